@@ -1,0 +1,79 @@
+"""dqgravity: gravity compensation torques and forces with dual-quaternion centroids.
+
+>>> import dqgravity as dqg
+>>> robot = dqg.load("ur5")
+>>> tau = robot.gravity_torques([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+"""
+
+from ._builder import JOINT_KINDS, Builder
+from ._centroid import (
+    Centroid,
+    centroid_compact,
+    centroid_dq,
+    centroid_location,
+    centroid_mass,
+    centroid_transform,
+)
+from ._dual_quaternion import (
+    DQ_IDENTITY,
+    dqconj,
+    dqconj_neg_dual,
+    dqfrom_rt,
+    dqmul,
+    dqrotation,
+    dqtransform_point,
+    dqtranslation,
+)
+from ._errors import DQGravityError, InputError, ModelError, ParseError, UnknownModelError
+from ._loading import load
+from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ._quaternion import (
+    qconj,
+    qfrom_axis_angle,
+    qfrom_matrix,
+    qfrom_rpy,
+    qmul,
+    qrotate,
+    qrotate_inverse,
+    qto_matrix,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DQ_IDENTITY",
+    "JOINT_HELICAL",
+    "JOINT_KINDS",
+    "JOINT_PRISMATIC",
+    "JOINT_REVOLUTE",
+    "Builder",
+    "Centroid",
+    "DQGravityError",
+    "InputError",
+    "Model",
+    "ModelError",
+    "ParseError",
+    "UnknownModelError",
+    "__version__",
+    "centroid_compact",
+    "centroid_dq",
+    "centroid_location",
+    "centroid_mass",
+    "centroid_transform",
+    "dqconj",
+    "dqconj_neg_dual",
+    "dqfrom_rt",
+    "dqmul",
+    "dqrotation",
+    "dqtransform_point",
+    "dqtranslation",
+    "load",
+    "qconj",
+    "qfrom_axis_angle",
+    "qfrom_matrix",
+    "qfrom_rpy",
+    "qmul",
+    "qrotate",
+    "qrotate_inverse",
+    "qto_matrix",
+]

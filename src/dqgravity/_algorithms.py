@@ -1,0 +1,151 @@
+"""The gravity algorithm in NumPy: the readable reference (paper sections III-B and IV).
+
+For a batch of configurations ``q`` (..., n) it runs
+
+1. ``B_i = N_i J_i(q_i)`` for every joint (eq. 35-36);
+2. a backward pass, leaves to root: ``A_i = C_i + sum_children B_c A_c B_c^{-*}``
+   (eq. 32-33), every centroid in its joint's frame;
+3. a forward pass, root to leaves: ``g_i = r_i^* g_parent r_i`` with ``r_i = direct(B_i)``
+   (eq. 34), starting from gravity in the base frame ``g_0``;
+4. ``tau_i = -(dual(A_i) x g_i) . u_i`` and ``f_i = -direct(A_i) g_i . u_i`` (eq. 28-29).
+
+Loops run over joints; every step is vectorised over the batch. The functions here use
+the dual-quaternion algebra of :mod:`dqgravity._dual_quaternion` literally; the compiled
+kernel expands the same products by hand and must agree with them to about 1e-12.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._centroid import centroid_transform
+from ._dual_quaternion import dqfrom_rt, dqmul
+from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ._quaternion import qfrom_axis_angle, qrotate_inverse
+from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+
+__all__ = [
+    "accumulate_centroids",
+    "base_gravity",
+    "centroids",
+    "efforts_from",
+    "gravity_torques",
+    "joint_transforms",
+    "local_gravity",
+    "propagate_gravity",
+]
+
+Array = NDArray[np.float64]
+
+
+def joint_transforms(model: Model, q: Array) -> Array:
+    """``B_i = N_i J_i(q_i)`` (eq. 35), shape (..., n, 8): ``parent_from_joint``.
+
+    ``J_i`` rotates by ``q_i`` about ``u_i`` (revolute, eq. 36), translates by ``q_i u_i``
+    (prismatic) or does both with translation ``pitch_i q_i u_i`` (helical).
+    """
+    kind = model.joint_type
+    angle = np.where(kind == JOINT_PRISMATIC, 0.0, q)
+    shift = np.where(
+        kind == JOINT_PRISMATIC, q, np.where(kind == JOINT_HELICAL, model.joint_pitch * q, 0.0)
+    )
+    axis = model.joint_axis
+    j = dqfrom_rt(qfrom_axis_angle(axis, angle), shift[..., None] * axis)
+    return dqmul(model.joint_neutral, j)
+
+
+def accumulate_centroids(model: Model, b: Array, body: Array) -> Array:
+    """Backward pass (eq. 32-33): accumulated centroids ``A`` (..., n, 4) in each ``O_i``.
+
+    ``b`` (..., n, 8) are the joint transforms, ``body`` (n, 4) the centroids ``C_i``.
+    """
+    a = np.array(np.broadcast_to(body, b.shape[:-1] + (4,)))
+    parent = model.joint_parent
+    # leaves to root: each subtree is complete before it is moved into its parent
+    for i in range(model.n - 1, -1, -1):
+        p = parent[i]
+        if p >= 0:
+            a[..., p, :] += centroid_transform(b[..., i, :], a[..., i, :])
+    return a
+
+
+def propagate_gravity(model: Model, b: Array, g0: Array) -> Array:
+    """Forward pass (eq. 34): gravity ``g_i`` (..., n, 3) in each ``O_i``; ``g0`` (3,) in ``O_0``."""
+    g = np.empty(b.shape[:-1] + (3,))
+    parent = model.joint_parent
+    # root to leaves: the parent's gravity is known before its children need it
+    for i in range(model.n):
+        p = parent[i]
+        above = g0 if p < 0 else g[..., p, :]
+        g[..., i, :] = qrotate_inverse(b[..., i, :4], above)
+    return g
+
+
+def efforts_from(model: Model, a: Array, g: Array) -> Array:
+    """Torques and forces (eq. 28-29) projected on each joint's axis, shape (..., n)."""
+    u = model.joint_axis
+    torque = -np.einsum("...i,...i->...", np.cross(a[..., 1:], g), u)
+    force = -a[..., 0] * np.einsum("...i,...i->...", g, u)
+    kind = model.joint_type
+    return np.where(
+        kind == JOINT_REVOLUTE,
+        torque,
+        np.where(kind == JOINT_PRISMATIC, force, torque + model.joint_pitch * force),
+    )
+
+
+def base_gravity(gravity: Array, base_orientation: Array) -> Array:
+    """Gravity in the base frame: ``g_0 = r_base^* g_world r_base``."""
+    return qrotate_inverse(base_orientation, gravity)
+
+
+def _prepare(
+    model: Model, q: ArrayLike, gravity: ArrayLike, base_orientation: ArrayLike, payload: Any
+) -> tuple[Array, Array, Array]:
+    qa = check_q(model, q)
+    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    extra, _ = payload_centroids(model, payload)
+    return qa, g0, model.body_centroid + extra
+
+
+def gravity_torques(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Gravity efforts (..., n); see :meth:`dqgravity.Model.gravity_torques`."""
+    qa, g0, body = _prepare(model, q, gravity, base_orientation, payload)
+    b = joint_transforms(model, qa)
+    return efforts_from(model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0))
+
+
+def centroids(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Accumulated centroids (..., n, 4); see :meth:`dqgravity.Model.centroids`."""
+    qa, _, body = _prepare(model, q, gravity, base_orientation, payload)
+    return accumulate_centroids(model, joint_transforms(model, qa), body)
+
+
+def local_gravity(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Local gravity (..., n, 3); see :meth:`dqgravity.Model.local_gravity`."""
+    qa, g0, _ = _prepare(model, q, gravity, base_orientation, payload)
+    return propagate_gravity(model, joint_transforms(model, qa), g0)

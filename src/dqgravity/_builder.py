@@ -1,0 +1,336 @@
+"""A programmatic builder for robot models.
+
+>>> import dqgravity as dqg
+>>> b = dqg.Builder("pendulum")
+>>> b.add_link("base")
+>>> b.add_link("arm", mass=1.0, com=(0.0, 0.0, -0.5))
+>>> b.add_joint("hinge", "base", "arm", "revolute", axis=(0, 1, 0))
+>>> robot = b.build()
+>>> robot.gravity_torques([0.0]).tolist()
+[0.0]
+
+The builder takes a URDF-like description (links with a centroid, joints from a parent
+link to a child link with an origin and an axis) in any order, and :meth:`Builder.build`
+checks the tree, sorts it topologically and folds fixed joints. Every loader goes through
+it, so every model obeys the same checks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._dual_quaternion import dqmul
+from ._errors import ModelError
+from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+
+__all__ = ["JOINT_KINDS", "Builder"]
+
+#: Joint kinds accepted by :meth:`Builder.add_joint`.
+JOINT_KINDS = ("revolute", "continuous", "prismatic", "helical", "fixed")
+_TYPE_OF_KIND = {
+    "revolute": JOINT_REVOLUTE,
+    "continuous": JOINT_REVOLUTE,
+    "prismatic": JOINT_PRISMATIC,
+    "helical": JOINT_HELICAL,
+}
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _vector(value: ArrayLike, size: int, what: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be {size} numbers, got {value!r}") from None
+    if arr.shape != (size,):
+        raise ModelError(f"{what} must have shape ({size},), got shape {arr.shape}: {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ModelError(f"{what} must be finite, got {arr.tolist()}")
+    return tuple(float(x) for x in arr)
+
+
+def _scalar(value: float, what: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be a number, got {value!r}") from None
+    if math.isnan(x):
+        raise ModelError(f"{what} must be a number, got nan")
+    return x
+
+
+def quat_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` as ``(w, x, y, z)``, in plain floats (URDF ``rpy``)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    )
+
+
+def transform_from_xyz_quat(
+    xyz: Sequence[float], quat: Sequence[float]
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """``B = r + eps (1/2) t r`` (eq. 10) from a translation and a unit quaternion, in floats."""
+    w, x, y, z = quat
+    tx, ty, tz = 0.5 * xyz[0], 0.5 * xyz[1], 0.5 * xyz[2]
+    # (0, t/2) r, written out: the builder calls this once per joint, and plain floats are
+    # about ten times faster than NumPy on arrays this small.
+    return (
+        w,
+        x,
+        y,
+        z,
+        -tx * x - ty * y - tz * z,
+        tx * w + ty * z - tz * y,
+        -tx * z + ty * w + tz * x,
+        tx * y - ty * x + tz * w,
+    )
+
+
+@dataclass
+class _Link:
+    name: str
+    mass: float
+    com: tuple[float, float, float]
+
+
+@dataclass
+class _Joint:
+    name: str
+    parent: str
+    child: str
+    kind: str
+    origin: tuple[float, ...]
+    axis: tuple[float, float, float]
+    pitch: float
+    lower: float
+    upper: float
+
+
+class Builder:
+    """Collects links and joints, then :meth:`build` makes an immutable :class:`Model`.
+
+    ``source`` (a file name, say) is quoted in every error message.
+    """
+
+    def __init__(self, name: str = "robot", *, source: str | None = None) -> None:
+        self.name = name
+        self.source = source
+        self._links: dict[str, _Link] = {}
+        self._joints: dict[str, _Joint] = {}
+
+    def _error(self, message: str) -> ModelError:
+        return ModelError(f"{self.source}: {message}" if self.source else message)
+
+    def add_link(self, name: str, *, mass: float = 0.0, com: ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame."""
+        if name in self._links:
+            raise self._error(f"duplicate link name {name!r}")
+        try:
+            m = _scalar(mass, f"mass of link {name!r}")
+            if not math.isfinite(m) or m < 0:
+                raise ModelError(f"mass of link {name!r} must be finite and >= 0, got {m!r}")
+            c = _vector(com, 3, f"centre of mass of link {name!r}")
+        except ModelError as exc:
+            raise self._error(str(exc)) from None
+        self._links[name] = _Link(name, m, (c[0], c[1], c[2]))
+
+    def add_joint(
+        self,
+        name: str,
+        parent: str,
+        child: str,
+        kind: str = "revolute",
+        *,
+        xyz: ArrayLike = (0.0, 0.0, 0.0),
+        rpy: ArrayLike | None = None,
+        quat: ArrayLike | None = None,
+        origin: ArrayLike | None = None,
+        axis: ArrayLike = (0.0, 0.0, 1.0),
+        pitch: float = 0.0,
+        lower: float = -math.inf,
+        upper: float = math.inf,
+    ) -> None:
+        """Add a joint that moves link ``child`` relative to link ``parent``.
+
+        The joint frame is the child link's frame. Its placement in the parent link at
+        ``q = 0`` is given either by ``xyz`` [m] with ``rpy`` (URDF roll-pitch-yaw [rad])
+        or ``quat`` (unit ``(w, x, y, z)``), or directly by ``origin``, a unit dual
+        quaternion ``parent_from_child`` of shape (8,). ``axis`` (normalised here) is in
+        the joint frame; ``pitch`` [m/rad] is for helical joints. ``kind`` is one of
+        ``JOINT_KINDS``; ``continuous`` ignores limits.
+        """
+        if name in self._joints:
+            raise self._error(f"duplicate joint name {name!r}")
+        if kind not in JOINT_KINDS:
+            raise self._error(
+                f"joint {name!r} has unknown type {kind!r}; expected one of {', '.join(JOINT_KINDS)}"
+            )
+        try:
+            if origin is not None:
+                if rpy is not None or quat is not None:
+                    raise ModelError(f"joint {name!r}: give origin or rpy/quat, not both")
+                o = _vector(origin, 8, f"origin of joint {name!r}")
+                norm = math.sqrt(sum(v * v for v in o[:4]))
+                if abs(norm - 1.0) > 1e-6:
+                    raise ModelError(
+                        f"origin of joint {name!r} is not a unit dual quaternion: "
+                        f"|direct part| = {norm!r}"
+                    )
+                o = tuple(v / norm for v in o)
+            else:
+                t = _vector(xyz, 3, f"origin xyz of joint {name!r}")
+                if quat is not None:
+                    if rpy is not None:
+                        raise ModelError(f"joint {name!r}: give rpy or quat, not both")
+                    r = _vector(quat, 4, f"origin quaternion of joint {name!r}")
+                    norm = math.sqrt(sum(v * v for v in r))
+                    if abs(norm - 1.0) > 1e-6:
+                        raise ModelError(
+                            f"origin quaternion of joint {name!r} is not unit: norm {norm!r}"
+                        )
+                    r = tuple(v / norm for v in r)
+                else:
+                    e = (0.0, 0.0, 0.0) if rpy is None else _vector(rpy, 3, f"rpy of joint {name!r}")
+                    r = quat_from_rpy(*e)
+                o = transform_from_xyz_quat(t, r)
+            a = _vector(axis, 3, f"axis of joint {name!r}")
+            a_norm = math.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+            if kind != "fixed" and a_norm < 1e-12:
+                raise ModelError(f"joint {name!r} has a zero axis {list(a)}")
+            if a_norm >= 1e-12:
+                a = (a[0] / a_norm, a[1] / a_norm, a[2] / a_norm)
+            p = _scalar(pitch, f"pitch of joint {name!r}")
+            lo = _scalar(lower, f"lower limit of joint {name!r}")
+            hi = _scalar(upper, f"upper limit of joint {name!r}")
+            if not math.isfinite(p):
+                raise ModelError(f"pitch of joint {name!r} must be finite, got {p!r}")
+            if kind == "continuous":
+                lo, hi = -math.inf, math.inf
+            if lo > hi:
+                raise ModelError(f"joint {name!r} has lower limit {lo!r} > upper limit {hi!r}")
+        except ModelError as exc:
+            raise self._error(str(exc)) from None
+        self._joints[name] = _Joint(name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi)
+
+    def build(self) -> Model:
+        """Check the tree and return the :class:`Model`.
+
+        Raises :class:`ModelError` naming the joint or link for: a joint whose parent or
+        child link does not exist, a link with two parent joints, no root or more than
+        one root, a cycle, an empty robot.
+        """
+        links, joints = self._links, self._joints
+        if not links:
+            raise self._error("the robot has no links")
+        parent_joint_of: dict[str, _Joint] = {}
+        children: dict[str, list[_Joint]] = {name: [] for name in links}
+        for j in joints.values():
+            for role, link in (("parent", j.parent), ("child", j.child)):
+                if link not in links:
+                    raise self._error(f"joint {j.name!r} has {role} link {link!r}, which does not exist")
+            if j.child in parent_joint_of:
+                other = parent_joint_of[j.child]
+                raise self._error(
+                    f"link {j.child!r} is the child of two joints, {other.name!r} and {j.name!r} "
+                    "(a kinematic loop is not a tree)"
+                )
+            if j.parent == j.child:
+                raise self._error(f"joint {j.name!r} connects link {j.child!r} to itself (a cycle)")
+            parent_joint_of[j.child] = j
+            children[j.parent].append(j)
+        roots = [name for name in links if name not in parent_joint_of]
+        if len(roots) > 1:
+            raise self._error(f"the robot has more than one root link: {', '.join(roots[:10])}")
+        if not roots:
+            raise self._error("the robot has no root link: its joints form a cycle")
+
+        # Depth-first pre-order keeps each chain contiguous, like Pinocchio's order, and an
+        # explicit stack handles chains of any length.
+        link_names: list[str] = []
+        link_parent: list[int] = []
+        link_joint: list[int] = []
+        link_placement: list[tuple[float, ...]] = []
+        link_centroid: list[tuple[float, float, float, float]] = []
+        joint_names: list[str] = []
+        joint_kinds: list[str] = []
+        joint_type: list[int] = []
+        joint_parent: list[int] = []
+        joint_axis: list[tuple[float, float, float]] = []
+        joint_pitch: list[float] = []
+        joint_neutral: list[tuple[float, ...]] = []
+        joint_lower: list[float] = []
+        joint_upper: list[float] = []
+        stack: list[tuple[str, _Joint | None, int]] = [(roots[0], None, -1)]
+        while stack:
+            name, via, parent_link = stack.pop()
+            index = len(link_names)
+            link = links[name]
+            if via is None:
+                body, placement = -1, _IDENTITY
+            elif via.kind == "fixed":
+                body = link_joint[parent_link]
+                above = link_placement[parent_link]
+                placement = via.origin if above == _IDENTITY else _dq_product(above, via.origin)
+            else:
+                above = link_placement[parent_link]
+                body = len(joint_names)
+                joint_names.append(via.name)
+                joint_kinds.append(via.kind)
+                joint_type.append(_TYPE_OF_KIND[via.kind])
+                joint_parent.append(link_joint[parent_link])
+                joint_axis.append(via.axis)
+                joint_pitch.append(via.pitch if via.kind == "helical" else 0.0)
+                joint_neutral.append(
+                    via.origin if above == _IDENTITY else _dq_product(above, via.origin)
+                )
+                joint_lower.append(via.lower)
+                joint_upper.append(via.upper)
+                placement = _IDENTITY
+            link_names.append(name)
+            link_parent.append(parent_link)
+            link_joint.append(body)
+            link_placement.append(placement)
+            m, c = link.mass, link.com
+            link_centroid.append((m, m * c[0], m * c[1], m * c[2]))
+            for j in reversed(children[name]):
+                stack.append((j.child, j, index))
+        if len(link_names) != len(links):
+            reached = set(link_names)
+            unreached = [name for name in links if name not in reached]
+            raise self._error(
+                "the joints form a cycle: links not reachable from the root "
+                f"{roots[0]!r}: {', '.join(unreached[:10])}"
+            )
+        n = len(joint_names)
+        return Model(
+            name=self.name,
+            joint_names=tuple(joint_names),
+            joint_kinds=tuple(joint_kinds),
+            joint_type=np.array(joint_type, dtype=np.int64).reshape(n),
+            joint_parent=np.array(joint_parent, dtype=np.int64).reshape(n),
+            joint_axis=np.array(joint_axis, dtype=float).reshape(n, 3),
+            joint_pitch=np.array(joint_pitch, dtype=float).reshape(n),
+            joint_neutral=np.array(joint_neutral, dtype=float).reshape(n, 8),
+            joint_lower=np.array(joint_lower, dtype=float).reshape(n),
+            joint_upper=np.array(joint_upper, dtype=float).reshape(n),
+            link_names=tuple(link_names),
+            link_parent=np.array(link_parent, dtype=np.int64),
+            link_joint=np.array(link_joint, dtype=np.int64),
+            link_placement=np.array(link_placement, dtype=float).reshape(-1, 8),
+            link_centroid=np.array(link_centroid, dtype=float).reshape(-1, 4),
+        )
+
+
+def _dq_product(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    out = dqmul(np.array(a), np.array(b))
+    return tuple(float(v) for v in out)

@@ -1,0 +1,49 @@
+"""Exceptions raised by dqgravity.
+
+Every error the library raises on bad input is a :class:`DQGravityError`, which is a
+:class:`ValueError`, so ``except ValueError`` keeps working for callers who do not care
+about the distinction.
+"""
+
+from __future__ import annotations
+
+__all__ = ["DQGravityError", "InputError", "ModelError", "ParseError", "UnknownModelError"]
+
+
+class DQGravityError(ValueError):
+    """Base class of every error dqgravity raises on bad input."""
+
+
+class InputError(DQGravityError):
+    """A call argument (q, gravity, base orientation, payload, ...) is invalid."""
+
+
+class ModelError(DQGravityError):
+    """A robot description is invalid: bad tree, bad joint, bad mass, ..."""
+
+
+class UnknownModelError(ModelError):
+    """A model name is neither a built-in model nor an existing file."""
+
+
+class ParseError(ModelError):
+    """A robot file cannot be read; the message names the file, element and line."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: str | None = None,
+        element: str | None = None,
+        line: int | None = None,
+    ) -> None:
+        self.path = path
+        self.element = element
+        self.line = line
+        where = []
+        if path is not None:
+            where.append(str(path) if line is None else f"{path}:{line}")
+        if element is not None:
+            where.append(element)
+        prefix = ": ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)

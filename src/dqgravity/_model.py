@@ -1,0 +1,249 @@
+"""The immutable robot model: a kinematic tree stored as flat arrays.
+
+Joints are numbered ``0 .. n-1`` in topological order (``joint_parent[i] < i``; ``-1`` is
+the base). Only movable joints are numbered: links joined by fixed joints are folded into
+the body of the nearest movable joint above them (centroid addition, eq. 19-21), yet stay
+addressable by name through ``link_joint`` and ``link_placement``.
+
+Frames: joint ``i``'s frame ``O_i`` is the frame of the link it moves, at the joint. The
+neutral transform ``N_i = joint_neutral[i]`` maps ``O_i`` into the frame of the parent
+joint (or the base frame ``O_0``) when ``q_i = 0``; the joint transform ``J_i(q_i)`` moves
+along ``joint_axis[i]`` (a unit vector in ``O_i``), and ``B_i = N_i J_i`` (eq. 35).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from ._centroid import Centroid
+
+__all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: ``joint_type`` codes.
+JOINT_REVOLUTE = 0
+JOINT_PRISMATIC = 1
+JOINT_HELICAL = 2
+JOINT_TYPE_NAMES = ("revolute", "prismatic", "helical")
+
+PayloadLike = Mapping[str, "Centroid | list[Centroid] | tuple[Centroid, ...]"] | None
+
+
+def _frozen(a: ArrayLike, dtype: Any) -> NDArray[Any]:
+    out = np.array(a, dtype=dtype)  # always a private copy
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A robot: an immutable kinematic tree in topological order.
+
+    Build one with :func:`dqgravity.load`, :class:`dqgravity.Builder` or
+    :func:`dqgravity.from_dh`. All arrays are read-only; ``n`` is the number of movable
+    joints (the length of ``q``) and ``L`` the number of links.
+
+    Attributes
+    ----------
+    name : str
+    joint_names : tuple[str, ...]
+        Movable joints, shape (n,): the order of ``q`` and of every result.
+    joint_kinds : tuple[str, ...]
+        ``"revolute"``, ``"continuous"``, ``"prismatic"`` or ``"helical"`` per joint.
+    joint_type : int64 (n,)
+        ``JOINT_REVOLUTE`` (continuous included), ``JOINT_PRISMATIC`` or ``JOINT_HELICAL``.
+    joint_parent : int64 (n,)
+        Index of the parent joint, ``-1`` for the base; ``joint_parent[i] < i``.
+    joint_axis : float64 (n, 3)
+        Unit joint axis ``u_i`` in ``O_i``.
+    joint_pitch : float64 (n,)
+        Helical pitch [m/rad]: ``J_i`` rotates by ``q_i`` and translates ``pitch * q_i``.
+    joint_neutral : float64 (n, 8)
+        ``N_i``, ``parent_from_joint`` at ``q_i = 0`` as a dual quaternion (eq. 35).
+    joint_lower, joint_upper : float64 (n,)
+        Position limits [rad or m]; ``-inf``/``inf`` when unlimited.
+    link_names : tuple[str, ...]
+        Links in topological order, shape (L,); ``link_names[0]`` is the base link.
+    link_parent : int64 (L,)
+        Index of the parent link, ``-1`` for the base link.
+    link_joint : int64 (L,)
+        The movable joint whose body the link belongs to, ``-1`` for the base body.
+    link_placement : float64 (L, 8)
+        ``joint_from_link``: the link frame in the frame of ``link_joint`` (or the base).
+    link_centroid : float64 (L, 4)
+        Each link's own centroid ``(m, m cx, m cy, m cz)`` in the link frame.
+    body_centroid : float64 (n, 4)
+        ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
+    base_centroid : float64 (4,)
+        The centroid of the links fixed to the base, in the base frame ``O_0``.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    joint_kinds: tuple[str, ...]
+    joint_type: IntArray
+    joint_parent: IntArray
+    joint_axis: Array
+    joint_pitch: Array
+    joint_neutral: Array
+    joint_lower: Array
+    joint_upper: Array
+    link_names: tuple[str, ...]
+    link_parent: IntArray
+    link_joint: IntArray
+    link_placement: Array
+    link_centroid: Array
+    body_centroid: Array = field(init=False)
+    base_centroid: Array = field(init=False)
+    _link_index: dict[str, int] = field(init=False, repr=False)
+    _joint_index: dict[str, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        n_links = len(self.link_names)
+        set_ = object.__setattr__
+        set_(self, "joint_type", _frozen(self.joint_type, np.int64).reshape(n))
+        set_(self, "joint_parent", _frozen(self.joint_parent, np.int64).reshape(n))
+        set_(self, "joint_axis", _frozen(self.joint_axis, float).reshape(n, 3))
+        set_(self, "joint_pitch", _frozen(self.joint_pitch, float).reshape(n))
+        set_(self, "joint_neutral", _frozen(self.joint_neutral, float).reshape(n, 8))
+        set_(self, "joint_lower", _frozen(self.joint_lower, float).reshape(n))
+        set_(self, "joint_upper", _frozen(self.joint_upper, float).reshape(n))
+        set_(self, "link_parent", _frozen(self.link_parent, np.int64).reshape(n_links))
+        set_(self, "link_joint", _frozen(self.link_joint, np.int64).reshape(n_links))
+        set_(self, "link_placement", _frozen(self.link_placement, float).reshape(n_links, 8))
+        set_(self, "link_centroid", _frozen(self.link_centroid, float).reshape(n_links, 4))
+        if np.any(self.joint_parent >= np.arange(n)):
+            raise AssertionError("joints are not in topological order")
+        from ._centroid import centroid_transform
+
+        # C_i = sum over the links of body i of joint_from_link C_link joint_from_link^{-*}
+        moved = centroid_transform(self.link_placement, self.link_centroid)
+        body = np.zeros((n + 1, 4))
+        np.add.at(body, self.link_joint + 1, moved)
+        set_(self, "base_centroid", _frozen(body[0], float))
+        set_(self, "body_centroid", _frozen(body[1:], float))
+        set_(self, "_link_index", {name: i for i, name in enumerate(self.link_names)})
+        set_(self, "_joint_index", {name: i for i, name in enumerate(self.joint_names)})
+
+    # -- sizes and look-ups ---------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of movable joints: the length of ``q``."""
+        return len(self.joint_names)
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot [kg], base included."""
+        return float(self.link_centroid[:, 0].sum())
+
+    def link_index(self, name: str) -> int:
+        """Index of a link in ``link_names``; :class:`InputError` naming it if unknown."""
+        try:
+            return self._link_index[name]
+        except KeyError:
+            from ._errors import InputError
+
+            raise InputError(
+                f"unknown link {name!r} in model {self.name!r}; links: "
+                + _short_list(self.link_names)
+            ) from None
+
+    def joint_index(self, name: str) -> int:
+        """Index of a movable joint in ``joint_names``; :class:`InputError` if unknown."""
+        try:
+            return self._joint_index[name]
+        except KeyError:
+            from ._errors import InputError
+
+            raise InputError(
+                f"unknown joint {name!r} in model {self.name!r}; movable joints: "
+                + _short_list(self.joint_names)
+            ) from None
+
+    def __repr__(self) -> str:
+        return f"Model({self.name!r}, joints={self.n}, links={len(self.link_names)})"
+
+    # -- algorithms -------------------------------------------------------------------
+    def gravity_torques(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """Joint efforts that hold the robot still against gravity, shape (..., n).
+
+        ``tau_i = -(dual(A_i) x g_i) . u_i`` for a revolute joint [N m] (eq. 28),
+        ``f_i = -direct(A_i) g_i . u_i`` for a prismatic joint [N] (eq. 29), and
+        ``tau_i + pitch_i f_i`` for a helical joint. This is ``dV/dq`` for the
+        gravitational potential energy ``V`` and equals Pinocchio's
+        ``computeGeneralizedGravity`` (``rnea(q, 0, 0)``).
+
+        Parameters
+        ----------
+        q : array (..., n)
+            Joint positions [rad or m] in the order of ``joint_names``; any batch shape.
+        gravity : array (3,)
+            Gravitational acceleration in the world frame [m/s^2].
+        base_orientation : array (4,)
+            Unit quaternion ``(w, x, y, z)`` of the base frame in the world frame
+            (``world_from_base``); its norm must be within 1e-6 of 1.
+        payload : mapping or None
+            ``{link_name: Centroid}`` (or a list of centroids per link), each com in that
+            link's frame, added to the robot for this call.
+        """
+        from ._algorithms import gravity_torques
+
+        return gravity_torques(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+    def centroids(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """Accumulated centroids ``A_i`` (eq. 32-33) in ``O_i``, shape (..., n, 4).
+
+        Each row is ``(m, m cx, m cy, m cz)`` of the subtree moved by joint ``i``, payload
+        included. ``gravity`` and ``base_orientation`` do not change the result; they are
+        accepted so the same keyword arguments work for every call.
+        """
+        from ._algorithms import centroids
+
+        return centroids(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+    def local_gravity(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
+        from ._algorithms import local_gravity
+
+        return local_gravity(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+
+def _short_list(names: tuple[str, ...], limit: int = 12) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")

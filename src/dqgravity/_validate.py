@@ -1,0 +1,107 @@
+"""Checks at the public boundary: every bad argument raises :class:`InputError` naming it.
+
+Kernels and the reference algorithm trust what these functions return.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._centroid import Centroid, centroid_transform
+from ._errors import InputError
+from ._model import Model
+
+__all__ = ["UNIT_TOLERANCE", "check_base_orientation", "check_gravity", "check_q", "payload_centroids"]
+
+Array = NDArray[np.float64]
+
+#: How far from 1 the norm of a base orientation quaternion may be (it is then normalised).
+UNIT_TOLERANCE = 1e-6
+
+
+def _float_array(value: ArrayLike, what: str) -> Array:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be an array of numbers, got {value!r}") from None
+
+
+def _check_finite(arr: Array, what: str) -> None:
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        where = f"[{', '.join(str(int(i)) for i in bad)}]" if arr.ndim else ""
+        raise InputError(f"{what}{where} is {arr[tuple(bad)]!r}; all values must be finite")
+
+
+def check_q(model: Model, q: ArrayLike) -> Array:
+    """q as a float array of shape (..., n), finite."""
+    arr = _float_array(q, "q")
+    n = model.n
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        names = ", ".join(model.joint_names[:8]) + (", ..." if n > 8 else "")
+        raise InputError(
+            f"q has shape {arr.shape}, expected (..., {n}) for model {model.name!r} "
+            f"with {n} joints ({names})"
+        )
+    _check_finite(arr, "q")
+    return arr
+
+
+def check_gravity(gravity: ArrayLike) -> Array:
+    """Gravity as a finite float array of shape (3,)."""
+    arr = _float_array(gravity, "gravity")
+    if arr.shape != (3,):
+        raise InputError(f"gravity must have shape (3,), got shape {arr.shape}: {gravity!r}")
+    _check_finite(arr, "gravity")
+    return arr
+
+
+def check_base_orientation(base_orientation: ArrayLike) -> Array:
+    """A unit quaternion (w, x, y, z); norms within ``UNIT_TOLERANCE`` of 1 are normalised."""
+    arr = _float_array(base_orientation, "base_orientation")
+    if arr.shape != (4,):
+        raise InputError(
+            f"base_orientation must be a quaternion (w, x, y, z) of shape (4,), "
+            f"got shape {arr.shape}: {base_orientation!r}"
+        )
+    _check_finite(arr, "base_orientation")
+    norm = float(np.linalg.norm(arr))
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        raise InputError(
+            f"base_orientation {arr.tolist()} is not a unit quaternion: its norm is {norm!r}, "
+            f"and it must be within {UNIT_TOLERANCE:g} of 1"
+        )
+    return arr / norm
+
+
+def payload_centroids(model: Model, payload: Mapping[str, Any] | None) -> tuple[Array, Array]:
+    """Payload centroids summed per body: ``(extra_body (n, 4), extra_base (4,))``.
+
+    Each centroid, given in its link's frame, is moved into the frame of the joint that
+    carries the link (eq. 24) and added there (eq. 19).
+    """
+    extra = np.zeros((model.n + 1, 4))
+    if payload is None:
+        return extra[1:], extra[0]
+    if not isinstance(payload, Mapping):
+        raise InputError(
+            f"payload must be a mapping {{link_name: Centroid}}, got {type(payload).__name__}"
+        )
+    for link, value in payload.items():
+        if not isinstance(link, str):
+            raise InputError(f"payload keys must be link names, got {link!r}")
+        index = model.link_index(link)
+        items = value if isinstance(value, (list, tuple)) else [value]
+        for c in items:
+            if not isinstance(c, Centroid):
+                raise InputError(
+                    f"payload on link {link!r} must be a Centroid or a list of Centroids, "
+                    f"got {c!r}"
+                )
+            moved = centroid_transform(model.link_placement[index], c.as_compact())
+            extra[model.link_joint[index] + 1] += moved
+    return extra[1:], extra[0]

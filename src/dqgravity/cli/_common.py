@@ -1,0 +1,64 @@
+"""Options shared by several sub-commands: the model, gravity, base orientation, payload."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from .._centroid import Centroid
+from .._errors import InputError
+
+__all__ = ["add_pose_options", "payload_from", "pose_kwargs"]
+
+
+def add_pose_options(parser: argparse.ArgumentParser) -> None:
+    """``--gravity``, ``--base-quat`` and ``--payload`` (repeatable)."""
+    parser.add_argument(
+        "--gravity",
+        nargs=3,
+        type=float,
+        metavar=("GX", "GY", "GZ"),
+        default=(0.0, 0.0, -9.81),
+        help="gravity in the world frame [m/s^2] (default: 0 0 -9.81)",
+    )
+    parser.add_argument(
+        "--base-quat",
+        nargs=4,
+        type=float,
+        metavar=("W", "X", "Y", "Z"),
+        default=(1.0, 0.0, 0.0, 0.0),
+        help="unit quaternion of the base frame in the world frame (default: 1 0 0 0); "
+        "e.g. a wall mount turned 90 deg about x: 0.7071068 0.7071068 0 0",
+    )
+    parser.add_argument(
+        "--payload",
+        nargs=5,
+        action="append",
+        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
+        help="a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
+    )
+
+
+def payload_from(values: list[list[str]] | None) -> dict[str, list[Centroid]] | None:
+    """Payload mapping from repeated ``--payload LINK MASS CX CY CZ`` options."""
+    if not values:
+        return None
+    out: dict[str, list[Centroid]] = {}
+    for link, *numbers in values:
+        try:
+            mass, cx, cy, cz = (float(x) for x in numbers)
+        except ValueError:
+            raise InputError(
+                f"--payload {link} {' '.join(numbers)}: MASS CX CY CZ must be numbers"
+            ) from None
+        out.setdefault(link, []).append(Centroid(mass, (cx, cy, cz)))
+    return out
+
+
+def pose_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """Keyword arguments ``gravity``, ``base_orientation``, ``payload`` from parsed options."""
+    return {
+        "gravity": tuple(args.gravity),
+        "base_orientation": tuple(args.base_quat),
+        "payload": payload_from(args.payload),
+    }

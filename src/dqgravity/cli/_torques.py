@@ -1,0 +1,68 @@
+"""``dqgravity torques MODEL --q ...``: gravity efforts at one configuration."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from .._loading import load
+from .._model import JOINT_PRISMATIC
+from ._common import add_pose_options, pose_kwargs
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "torques",
+        help="gravity compensation torques and forces at one configuration",
+        description="Print, per joint, the accumulated centroid A_i = m + eps m c in the "
+        "joint frame, gravity g_i in that frame, and the torque [N m] or force [N] that "
+        "holds the robot still against gravity.",
+    )
+    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    p.add_argument(
+        "--q", nargs="+", type=float, required=True, metavar="Q", help="joint positions [rad, m]"
+    )
+    add_pose_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    robot = load(args.model)
+    kwargs = pose_kwargs(args)
+    q = np.asarray(args.q, dtype=float)
+    # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
+    tau = robot.gravity_torques(q, **kwargs) + 0.0
+    a = robot.centroids(q, **kwargs) + 0.0
+    g = robot.local_gravity(q, **kwargs) + 0.0
+    units = ["N" if t == JOINT_PRISMATIC else "N m" for t in robot.joint_type]
+    if args.json:
+        doc = {
+            "model": robot.name,
+            "joint_names": list(robot.joint_names),
+            "torques": tau.tolist(),
+            "units": units,
+            "centroids": a.tolist(),
+            "gravity": g.tolist(),
+        }
+        print(json.dumps(doc))
+        return 0
+    rows = [("joint", "A_i [kg + eps kg m]", "g_i [m/s^2]", "effort")]
+    for i, name in enumerate(robot.joint_names):
+        ai, gi = a[i], g[i]
+        rows.append(
+            (
+                name,
+                f"{ai[0]:.4g} + eps({ai[1]:.3f}, {ai[2]:.3f}, {ai[3]:.3f})",
+                f"({gi[0]:.2f}, {gi[1]:.2f}, {gi[2]:.2f})",
+                f"{tau[i]:.6g} {units[i]}",
+            )
+        )
+    widths = [max(len(r[k]) for r in rows) for k in range(4)]
+    for r in rows:
+        print("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip())
+    return 0
