@@ -243,6 +243,12 @@ class Model:
             self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
         )
 
+    # -- compiled fast path ------------------------------------------------------------
+
+    # -- identification ----------------------------------------------------------------
+
+    # -- engineering tools: derivatives, energy, centre of mass, envelopes --------------
+
 
 def _short_list(names: tuple[str, ...], limit: int = 12) -> str:
     shown = ", ".join(names[:limit])
