@@ -73,7 +73,7 @@ def accumulate_centroids(model: Model, b: Array, body: Array) -> Array:
 
 
 def propagate_gravity(model: Model, b: Array, g0: Array) -> Array:
-    """Forward pass (eq. 34): gravity ``g_i`` (..., n, 3) in each ``O_i``; ``g0`` (3,) in ``O_0``."""
+    """Forward pass (eq. 34): gravity ``g_i`` (..., n, 3) in each ``O_i`` from ``g0`` (3,)."""
     g = np.empty(b.shape[:-1] + (3,))
     parent = model.joint_parent
     # root to leaves: the parent's gravity is known before its children need it
@@ -90,11 +90,12 @@ def efforts_from(model: Model, a: Array, g: Array) -> Array:
     torque = -np.einsum("...i,...i->...", np.cross(a[..., 1:], g), u)
     force = -a[..., 0] * np.einsum("...i,...i->...", g, u)
     kind = model.joint_type
-    return np.where(
+    out: Array = np.where(
         kind == JOINT_REVOLUTE,
         torque,
         np.where(kind == JOINT_PRISMATIC, force, torque + model.joint_pitch * force),
     )
+    return out
 
 
 def base_gravity(gravity: Array, base_orientation: Array) -> Array:
@@ -122,7 +123,8 @@ def gravity_torques(
     """Gravity efforts (..., n); see :meth:`dqgravity.Model.gravity_torques`."""
     qa, g0, body = _prepare(model, q, gravity, base_orientation, payload)
     b = joint_transforms(model, qa)
-    return efforts_from(model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0))
+    a = accumulate_centroids(model, b, body)
+    return efforts_from(model, a, propagate_gravity(model, b, g0))
 
 
 def centroids(

@@ -57,7 +57,8 @@ def _as_dq(compact: Array) -> Array:
 
 def centroid_mass(c: ArrayLike) -> Array:
     """Mass ``m = direct(C)`` (eq. 16) of centroids in compact (..., 4) or full (..., 8) form."""
-    return np.asarray(c, dtype=float)[..., 0].copy()
+    out: Array = np.array(np.asarray(c, dtype=float)[..., 0])
+    return out
 
 
 def centroid_location(c: ArrayLike) -> Array:

@@ -71,7 +71,8 @@ def dqfrom_rt(r: ArrayLike, t: ArrayLike) -> Array:
 
 def dqrotation(b: ArrayLike) -> Array:
     """Rotation ``r = direct(B)`` (..., 4)."""
-    return np.asarray(b, dtype=float)[..., :4].copy()
+    out: Array = np.array(np.asarray(b, dtype=float)[..., :4])
+    return out
 
 
 def dqtranslation(b: ArrayLike) -> Array:

@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 
 
 def qmul(a: ArrayLike, b: ArrayLike) -> Array:
-    """Hamilton product ``a b`` of quaternions of shape (..., 4), following i^2 = j^2 = k^2 = ijk = -1 (eq. 2)."""
+    """Hamilton product ``a b`` of quaternions (..., 4); ``i^2 = j^2 = k^2 = ijk = -1`` (eq. 2)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
@@ -43,8 +43,8 @@ def qmul(a: ArrayLike, b: ArrayLike) -> Array:
 
 def qconj(a: ArrayLike) -> Array:
     """Conjugate ``a^* = w - (x, y, z)``; the inverse of a unit quaternion."""
-    a = np.asarray(a, dtype=float)
-    return a * np.array([1.0, -1.0, -1.0, -1.0])
+    out: Array = np.asarray(a, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+    return out
 
 
 def _pure(v: ArrayLike) -> Array:

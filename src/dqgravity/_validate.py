@@ -15,7 +15,13 @@ from ._centroid import Centroid, centroid_transform
 from ._errors import InputError
 from ._model import Model
 
-__all__ = ["UNIT_TOLERANCE", "check_base_orientation", "check_gravity", "check_q", "payload_centroids"]
+__all__ = [
+    "UNIT_TOLERANCE",
+    "check_base_orientation",
+    "check_gravity",
+    "check_q",
+    "payload_centroids",
+]
 
 Array = NDArray[np.float64]
 
@@ -34,7 +40,7 @@ def _check_finite(arr: Array, what: str) -> None:
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         where = f"[{', '.join(str(int(i)) for i in bad)}]" if arr.ndim else ""
-        raise InputError(f"{what}{where} is {arr[tuple(bad)]!r}; all values must be finite")
+        raise InputError(f"{what}{where} is {float(arr[tuple(bad)])!r}; all values must be finite")
 
 
 def check_q(model: Model, q: ArrayLike) -> Array:
@@ -99,8 +105,7 @@ def payload_centroids(model: Model, payload: Mapping[str, Any] | None) -> tuple[
         for c in items:
             if not isinstance(c, Centroid):
                 raise InputError(
-                    f"payload on link {link!r} must be a Centroid or a list of Centroids, "
-                    f"got {c!r}"
+                    f"payload on link {link!r} must be a Centroid or a list of Centroids, got {c!r}"
                 )
             moved = centroid_transform(model.link_placement[index], c.as_compact())
             extra[model.link_joint[index] + 1] += moved

@@ -64,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
         )
     widths = [max(len(r[k]) for r in rows) for k in range(4)]
     for r in rows:
-        print("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip())
+        print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
     return 0
