@@ -44,7 +44,7 @@ def test_transform_keeps_mass_and_moves_the_location_like_a_point(
 ) -> None:
     moved = dqg.centroid_transform(b, c)
     # mass: unchanged up to the rounding of |r|^2 = 1
-    assert abs(moved[0] - c[0]) <= 1e-14 * c[0]
+    assert abs(moved[0] - c[0]) <= 1e-14 * c[0] + 1e-300
     np.testing.assert_allclose(moved[1:4], 0.0, atol=1e-9 * (1 + c[0]))
     if c[0] > 1e-6:
         expected = dqg.dqtransform_point(b, dqg.centroid_location(c))
