@@ -1,0 +1,202 @@
+"""MuJoCo MJCF files, read through the ``mujoco`` package (extra ``dqgravity[mjcf]``).
+
+MuJoCo compiles the file first, so defaults, classes, includes, ``<frame>`` elements,
+angle units and inertias from geoms are exactly as MuJoCo itself sees them; this module
+reads the compiled ``mjModel`` arrays (``body_parentid``, ``body_pos``, ``body_quat``,
+``body_mass``, ``body_ipos``, ``jnt_*``) and goes through the :class:`~dqgravity.Builder`.
+
+Mapping to the model:
+
+- Every body is a link with its own name, its centroid ``body_mass`` at ``body_ipos``
+  (eq. 15) in the body frame. The world body is the base link ``world``. Unnamed bodies
+  and joints are called ``body{id}`` and ``joint{id}``.
+- A body without joints is welded to its parent (a fixed joint at ``body_pos``,
+  ``body_quat``).
+- ``hinge`` joints are ``revolute`` (``continuous`` when not limited), ``slide`` joints
+  ``prismatic``; the axis is ``jnt_axis`` and the limits are ``jnt_range`` when
+  ``jnt_limited``. ``q`` is MuJoCo's ``qpos``: a joint with a ``ref`` turns by
+  ``qpos - ref`` from the pose the file draws, as in MuJoCo.
+- A hinge turns about the line through ``jnt_pos`` (in the body frame), so its joint frame
+  ``O_i`` is placed at ``jnt_pos``; a body with several joints chains them in MuJoCo's
+  order, each joint's frame a massless link ``{joint}_frame``, and the body frame sits at
+  ``-jnt_pos`` from the last one. A single joint at the body origin needs no extra link.
+- A ``free`` joint of a top-level body makes that body the base: ``base_orientation`` is
+  then its orientation in the world, the free joint's ``qpos[3:7]``, and bodies outside it
+  that cannot move (scenery) are left out. A free joint elsewhere, two free bodies, or
+  moving bodies outside the free one raise :class:`~dqgravity.ParseError`.
+- ``ball`` joints raise :class:`~dqgravity.ParseError`: their coordinate is a quaternion,
+  not one angle per degree of freedom, so no ``q`` of ours could stand for MuJoCo's
+  ``qpos``. Replace one by three hinges with the same ``pos``.
+
+The model's ``<option gravity>`` is not part of the model: pass it as ``gravity=``. The
+efforts equal MuJoCo's ``qfrc_bias`` at zero velocity (with ``gravcomp`` off), joint by
+joint.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._builder import Builder
+from .._errors import ParseError
+from .._model import Model
+from .._quaternion import qmul, qrotate
+
+__all__ = ["from_mujoco", "load_mjcf"]
+
+# mjtJoint values, fixed by MuJoCo's C API (mjJNT_FREE .. mjJNT_HINGE)
+_FREE, _BALL, _SLIDE, _HINGE = 0, 1, 2, 3
+
+
+def _import_mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError:
+        raise ParseError(
+            "reading MuJoCo MJCF files needs the mujoco package: pip install 'dqgravity[mjcf]'"
+        ) from None
+    return mujoco
+
+
+def load_mjcf(path: str | os.PathLike[str]) -> Model:
+    """Load a MuJoCo MJCF file (``.xml`` or ``.mjcf``) as a :class:`Model`.
+
+    MuJoCo compiles it (following includes and opening the meshes it needs for
+    inertias), then :func:`from_mujoco` reads the compiled model. Raises
+    :class:`ParseError` naming the file when MuJoCo rejects it or when it has a joint the
+    model cannot hold (see the module documentation).
+    """
+    source = os.fspath(path)
+    mujoco = _import_mujoco()
+    if not os.path.isfile(source):
+        raise ParseError("no such file", path=source)
+    try:
+        compiled = mujoco.MjModel.from_xml_path(source)
+    except ValueError as exc:  # MuJoCo reports XML and compiler errors as ValueError
+        message = " ".join(str(exc).split())
+        raise ParseError(f"MuJoCo cannot compile the file: {message}", path=source) from None
+    name = os.path.splitext(os.path.basename(source))[0]
+    return from_mujoco(compiled, name=name, source=source)
+
+
+def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = None) -> Model:
+    """A :class:`Model` from a compiled ``mujoco.MjModel``; ``source`` is quoted in errors."""
+    m = mj_model
+    where = source if source is not None else f"MuJoCo model {name!r}"
+    nbody = int(m.nbody)
+    parent = np.asarray(m.body_parentid, dtype=np.int64)
+    body_names = [m.body(b).name or f"body{b}" for b in range(nbody)]
+    body_names[0] = "world"
+    jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
+    jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
+    joint_names = [m.joint(j).name or f"joint{j}" for j in range(int(m.njnt))]
+
+    def error(message: str, element: str) -> ParseError:
+        return ParseError(message, path=where, element=element)
+
+    balls = [int(j) for j in np.flatnonzero(jnt_type == _BALL)]
+    if balls:
+        j = balls[0]
+        raise error(
+            f"a ball joint (in body {body_names[jnt_body[j]]!r}) has a quaternion coordinate, "
+            "not one angle per degree of freedom; replace it by three hinge joints",
+            f"joint {joint_names[j]!r}",
+        )
+    root = _root_body(m, body_names, joint_names, error)
+
+    # The robot is the subtree of the root; bodies are stored parent before child.
+    inside = np.zeros(nbody, dtype=bool)
+    inside[root] = True
+    for b in range(root + 1, nbody):
+        inside[b] = inside[parent[b]]
+    if root != 0:
+        for j in range(int(m.njnt)):
+            if not inside[jnt_body[j]]:
+                raise error(
+                    f"body {body_names[jnt_body[j]]!r} moves but is not part of the free "
+                    f"body {body_names[root]!r}: the model holds one robot",
+                    f"joint {joint_names[j]!r}",
+                )
+
+    builder = Builder(name, source=where)
+    builder.add_link(body_names[root], mass=float(m.body_mass[root]), com=m.body_ipos[root])
+    for b in range(root + 1, nbody):
+        if not inside[b]:
+            continue
+        body = body_names[b]
+        builder.add_link(body, mass=float(m.body_mass[b]), com=m.body_ipos[b])
+        above = body_names[parent[b]]
+        r = np.asarray(m.body_quat[b], dtype=float)
+        t = np.asarray(m.body_pos[b], dtype=float)
+        first, count = int(m.body_jntadr[b]), int(m.body_jntnum[b])
+        if count == 0:
+            builder.add_joint(f"{body}_fixed", above, body, "fixed", xyz=t, quat=r)
+            continue
+        offset = np.zeros(3)  # jnt_pos of the previous joint: the current frame's origin
+        for k, j in enumerate(range(first, first + count)):
+            axis = np.asarray(m.jnt_axis[j], dtype=float)
+            pos = np.asarray(m.jnt_pos[j], dtype=float)
+            ref = float(m.qpos0[m.jnt_qposadr[j]])
+            # the joint frame sits at jnt_pos in the current body frame and is already
+            # moved by J(-ref), so that J(qpos) there turns by qpos - ref, as MuJoCo does.
+            step = pos - offset
+            if jnt_type[j] == _HINGE:
+                turn = np.concatenate([[math.cos(-0.5 * ref)], math.sin(-0.5 * ref) * axis])
+                kind = "revolute" if m.jnt_limited[j] else "continuous"
+            else:
+                step = step - ref * axis
+                turn = np.array([1.0, 0.0, 0.0, 0.0])
+                kind = "prismatic"
+            xyz, quat = (t + qrotate(r, step), qmul(r, turn)) if k == 0 else (step, turn)
+            last = k == count - 1
+            child = body if last and not np.any(pos) else f"{joint_names[j]}_frame"
+            if child != body:
+                builder.add_link(child)
+            lower, upper = (-math.inf, math.inf)
+            if m.jnt_limited[j]:
+                lower, upper = (float(v) for v in m.jnt_range[j])
+            builder.add_joint(
+                joint_names[j],
+                above,
+                child,
+                kind,
+                xyz=xyz,
+                quat=quat,
+                axis=axis,
+                lower=lower,
+                upper=upper,
+            )
+            above, offset = child, pos
+        if above != body:
+            builder.add_joint(f"{body}_fixed", above, body, "fixed", xyz=-offset)
+    return builder.build()
+
+
+def _root_body(
+    m: Any, body_names: list[str], joint_names: list[str], error: Callable[[str, str], ParseError]
+) -> int:
+    """The base body: the world (0), or the one top-level body with a free joint."""
+    jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
+    free = [int(j) for j in np.flatnonzero(np.asarray(m.jnt_type) == _FREE)]
+    if not free:
+        return 0
+    for j in free:
+        b = int(jnt_body[j])
+        if m.body_parentid[b] != 0:
+            raise error(
+                f"a free joint in body {body_names[b]!r}, which is not a top-level body: "
+                "only a top-level body can float",
+                f"joint {joint_names[j]!r}",
+            )
+    if len(free) > 1:
+        names = ", ".join(body_names[jnt_body[j]] for j in free)
+        raise error(f"more than one free body ({names}): the model holds one robot", "worldbody")
+    root = int(jnt_body[free[0]])
+    if int(m.body_jntnum[root]) != 1:
+        raise error("a free joint must be its body's only joint", f"body {body_names[root]!r}")
+    return root
