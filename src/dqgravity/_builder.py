@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._dual_quaternion import dqmul
 from ._errors import ModelError
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 
@@ -38,10 +37,20 @@ _TYPE_OF_KIND = {
     "prismatic": JOINT_PRISMATIC,
     "helical": JOINT_HELICAL,
 }
-_IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_IDENTITY: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _vector(value: ArrayLike, size: int, what: str) -> tuple[float, ...]:
+    if isinstance(value, tuple) and len(value) == size:
+        # Loaders pass tuples of floats once per link and joint; checking them in plain
+        # Python is about ten times faster than a round trip through NumPy.
+        try:
+            out = tuple(map(float, value))
+            # fsum is finite for finite values; inf, nan and overflow go the slow way
+            if math.isfinite(math.fsum(out)):
+                return out
+        except (TypeError, ValueError, OverflowError):
+            pass
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -96,14 +105,14 @@ def transform_from_xyz_quat(
     )
 
 
-@dataclass
+@dataclass(slots=True)
 class _Link:
     name: str
     mass: float
     com: tuple[float, float, float]
 
 
-@dataclass
+@dataclass(slots=True)
 class _Joint:
     name: str
     parent: str
@@ -144,6 +153,10 @@ class Builder:
             raise self._error(str(exc)) from None
         self._links[name] = _Link(name, m, (c[0], c[1], c[2]))
 
+    def _discard_link(self, name: str) -> None:
+        """Forget a link (a loader's world link above a floating base)."""
+        del self._links[name]
+
     def add_joint(
         self,
         name: str,
@@ -173,7 +186,8 @@ class Builder:
             raise self._error(f"duplicate joint name {name!r}")
         if kind not in JOINT_KINDS:
             raise self._error(
-                f"joint {name!r} has unknown type {kind!r}; expected one of {', '.join(JOINT_KINDS)}"
+                f"joint {name!r} has unknown type {kind!r}; "
+                f"expected one of {', '.join(JOINT_KINDS)}"
             )
         try:
             if origin is not None:
@@ -200,7 +214,11 @@ class Builder:
                         )
                     r = tuple(v / norm for v in r)
                 else:
-                    e = (0.0, 0.0, 0.0) if rpy is None else _vector(rpy, 3, f"rpy of joint {name!r}")
+                    e = (
+                        (0.0, 0.0, 0.0)
+                        if rpy is None
+                        else _vector(rpy, 3, f"rpy of joint {name!r}")
+                    )
                     r = quat_from_rpy(*e)
                 o = transform_from_xyz_quat(t, r)
             a = _vector(axis, 3, f"axis of joint {name!r}")
@@ -235,9 +253,11 @@ class Builder:
         parent_joint_of: dict[str, _Joint] = {}
         children: dict[str, list[_Joint]] = {name: [] for name in links}
         for j in joints.values():
-            for role, link in (("parent", j.parent), ("child", j.child)):
-                if link not in links:
-                    raise self._error(f"joint {j.name!r} has {role} link {link!r}, which does not exist")
+            for role, end in (("parent", j.parent), ("child", j.child)):
+                if end not in links:
+                    raise self._error(
+                        f"joint {j.name!r} has {role} link {end!r}, which does not exist"
+                    )
             if j.child in parent_joint_of:
                 other = parent_joint_of[j.child]
                 raise self._error(
@@ -332,5 +352,20 @@ class Builder:
 
 
 def _dq_product(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
-    out = dqmul(np.array(a), np.array(b))
-    return tuple(float(v) for v in out)
+    """``A B = r_a r_b + eps (r_a p_b + p_a r_b)`` (eq. 6) in plain floats.
+
+    Called once per link behind a fixed joint; written out because a NumPy round trip on
+    eight numbers costs about twenty times as much.
+    """
+    aw, ax, ay, az, pw, px, py, pz = a
+    bw, bx, by, bz, qw, qx, qy, qz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        (aw * qw - ax * qx - ay * qy - az * qz) + (pw * bw - px * bx - py * by - pz * bz),
+        (aw * qx + ax * qw + ay * qz - az * qy) + (pw * bx + px * bw + py * bz - pz * by),
+        (aw * qy - ax * qz + ay * qw + az * qx) + (pw * by - px * bz + py * bw + pz * bx),
+        (aw * qz + ax * qy - ay * qx + az * qw) + (pw * bz + px * by - py * bx + pz * bw),
+    )

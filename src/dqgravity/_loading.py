@@ -15,12 +15,29 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
     """Load a robot model.
 
     ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example) or the
-    path of a robot file. Raises :class:`UnknownModelError` listing the built-in names
+    path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`); ``.xml``
+    or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see :mod:`dqgravity.loaders._mjcf`).
+    Raises :class:`UnknownModelError` listing the built-in names
     when it is neither.
     """
     key = os.fspath(name_or_path)
     if key in BUILTIN_MODELS:
         return BUILTIN_MODELS[key]()
+    if key.lower().endswith((".xml", ".mjcf")):
+        from .loaders._mjcf import load_mjcf  # mujoco is imported only when needed
+
+        return load_mjcf(key)
+    if key.lower().endswith(".urdf"):
+        from .loaders._urdf import load_urdf
+
+        return load_urdf(key)
+    suffix = os.path.splitext(key)[1]
+    if suffix and os.path.isfile(key):
+        raise UnknownModelError(
+            f"{key}: unknown robot file type {suffix!r}; dqgravity reads .urdf (URDF), "
+            ".xml or .mjcf (MuJoCo MJCF), or a built-in name "
+            f"({', '.join(sorted(BUILTIN_MODELS))})"
+        )
     raise UnknownModelError(
         f"unknown model {key!r}: not a built-in model ({', '.join(sorted(BUILTIN_MODELS))}) "
         "and not a robot file"

@@ -1,0 +1,207 @@
+"""``dqgravity info MODEL``: what a model contains, and what in it looks wrong.
+
+It lists the movable joints (type, parent, axis, limits), the links (mass, centroid in the
+link frame, the joint whose body carries the link), the total mass, and warnings:
+
+- a movable joint whose whole subtree is massless: its effort is identically zero, which
+  usually means missing ``<inertial>`` elements (only the topmost such joint is named);
+- a centroid far outside the robot: at ``q = 0`` it lies farther from the base origin
+  than ``max(2 R, 1 m)``, where the extent ``R`` is the largest distance of a link origin
+  from the base origin at ``q = 0``. Millimetres read as metres, or a centroid given in
+  the wrong frame, trip this rule; a real link's centroid lies within the robot;
+- a revolute, prismatic or helical joint without finite limits (URDF ``continuous`` joints
+  are unlimited by definition and not reported), or with ``lower == upper`` (a URDF
+  ``<limit>`` without ``lower`` and ``upper`` gives 0 and 0: the joint cannot move).
+
+With ``--json`` it prints one object with keys ``model``, ``joints``, ``links``,
+``total_mass`` and ``warnings``; unlimited bounds are ``null``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from .._dual_quaternion import dqtransform_point, dqtranslation
+from .._kinematics import base_from_link
+from .._loading import load
+from .._model import JOINT_PRISMATIC, Model
+
+__all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
+
+#: A centroid is "far" beyond ``max(FAR_CENTROID_FACTOR * R, FAR_CENTROID_FLOOR)`` [m].
+FAR_CENTROID_FACTOR = 2.0
+FAR_CENTROID_FLOOR = 1.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "info",
+        help="list joints, links, masses and centroids, with warnings about suspicious values",
+        description="List the movable joints (type, parent, axis, limits), the links (mass, "
+        "centroid in the link frame, the joint whose body carries the link) and the total "
+        "mass, then warn about massless subtrees, centroids far outside the robot and "
+        "missing or zero joint limits.",
+    )
+    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(handler=run)
+
+
+def _bound(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def describe(model: Model) -> dict[str, Any]:
+    """The ``info`` document: ``model``, ``joints``, ``links``, ``total_mass``, ``warnings``."""
+    n = model.n
+    joint_names = model.joint_names
+    joints = [
+        {
+            "name": joint_names[i],
+            "type": model.joint_kinds[i],
+            "parent": None if model.joint_parent[i] < 0 else joint_names[model.joint_parent[i]],
+            "axis": model.joint_axis[i].tolist(),
+            "lower": _bound(model.joint_lower[i]),
+            "upper": _bound(model.joint_upper[i]),
+            "unit": "m" if model.joint_type[i] == JOINT_PRISMATIC else "rad",
+        }
+        for i in range(n)
+    ]
+    mass = model.link_centroid[:, 0]
+    safe = np.where(mass > 0, mass, 1.0)
+    com = model.link_centroid[:, 1:] / safe[:, None]
+    links = [
+        {
+            "name": model.link_names[k],
+            "parent": None if model.link_parent[k] < 0 else model.link_names[model.link_parent[k]],
+            "mass": float(mass[k]),
+            "centroid": com[k].tolist() if mass[k] > 0 else None,
+            "joint": None if model.link_joint[k] < 0 else joint_names[model.link_joint[k]],
+        }
+        for k in range(len(model.link_names))
+    ]
+    return {
+        "model": model.name,
+        "joints": joints,
+        "links": links,
+        "total_mass": model.total_mass,
+        "warnings": warnings(model),
+    }
+
+
+def warnings(model: Model) -> list[str]:
+    """Everything in ``model`` a user should look at, as sentences (see the module doc)."""
+    out: list[str] = []
+    n = model.n
+    parent = model.joint_parent
+    # subtree masses, leaves to root: a subtree is complete before it is added to its parent
+    subtree = np.array(model.body_centroid[:, 0])
+    below = [0] * n
+    for i in range(n - 1, -1, -1):
+        if parent[i] >= 0:
+            subtree[parent[i]] += subtree[i]
+            below[parent[i]] += below[i] + 1
+    for i in range(n):
+        if subtree[i] == 0.0 and (parent[i] < 0 or subtree[parent[i]] > 0.0):
+            tail = f", nor do the {below[i]} joints below it" if below[i] else ""
+            out.append(
+                f"joint {model.joint_names[i]!r} moves no mass{tail}: every link it carries "
+                "is massless, so its effort is always 0 (missing <inertial>?)"
+            )
+
+    # centroids at q = 0 in the base frame, against the robot's extent
+    pose = base_from_link(model, np.asarray(model.joint_neutral))
+    origins = dqtranslation(pose)
+    extent = float(np.max(np.linalg.norm(origins, axis=-1), initial=0.0))
+    limit = max(FAR_CENTROID_FACTOR * extent, FAR_CENTROID_FLOOR)
+    mass = model.link_centroid[:, 0]
+    heavy = np.flatnonzero(mass > 0)
+    if heavy.size:
+        com = model.link_centroid[heavy, 1:] / mass[heavy, None]
+        where = dqtransform_point(pose[heavy], com)
+        distance = np.linalg.norm(where, axis=-1)
+        for k, d in zip(heavy, distance, strict=True):
+            if d > limit:
+                out.append(
+                    f"link {model.link_names[k]!r}: its centroid lies {d:.4g} m from the base "
+                    f"origin at q = 0, beyond max(2 x extent, 1 m) = {limit:.4g} m (extent: the "
+                    "farthest link origin); check its units (mm read as m?) and frame"
+                )
+
+    for i in range(n):
+        kind, lo, hi = model.joint_kinds[i], model.joint_lower[i], model.joint_upper[i]
+        name = model.joint_names[i]
+        if kind == "continuous":
+            continue
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            out.append(
+                f"joint {name!r} ({kind}) has no finite limits [{lo:g}, {hi:g}]: give it "
+                "<limit lower upper>, or make it continuous if it turns without end"
+            )
+        elif lo == hi:
+            out.append(
+                f"joint {name!r} ({kind}) has zero range: lower = upper = {lo:g} (a URDF "
+                "<limit> without lower and upper gives 0 and 0)"
+            )
+    return out
+
+
+def _fmt(values: list[float] | None) -> str:
+    if values is None:
+        return "-"
+    return "(" + ", ".join(f"{v + 0.0:.6g}" for v in values) + ")"
+
+
+def _table(rows: list[tuple[str, ...]]) -> list[str]:
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    return [
+        "  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows
+    ]
+
+
+def run(args: argparse.Namespace) -> int:
+    model = load(args.model)
+    doc = describe(model)
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    base_mass = float(model.base_centroid[0])
+    print(
+        f"model {doc['model']}: {model.n} movable joints, {len(model.link_names)} links, "
+        f"total mass {doc['total_mass']:.6g} kg ({base_mass:.6g} kg fixed to the base)"
+    )
+    print("\njoints")
+    if doc["joints"]:
+        rows: list[tuple[str, ...]] = [("name", "type", "parent", "axis", "limits")]
+        for j in doc["joints"]:
+            lo = "-inf" if j["lower"] is None else f"{j['lower']:.6g}"
+            hi = "inf" if j["upper"] is None else f"{j['upper']:.6g}"
+            rows.append(
+                (
+                    j["name"],
+                    j["type"],
+                    j["parent"] or "base",
+                    _fmt(j["axis"]),
+                    f"[{lo}, {hi}] {j['unit']}",
+                )
+            )
+        print("\n".join(_table(rows)))
+    else:
+        print("  none (the robot does not move)")
+    print("\nlinks")
+    link_rows: list[tuple[str, ...]] = [
+        ("name", "mass [kg]", "centroid [m, link frame]", "carried by")
+    ]
+    for link in doc["links"]:
+        link_rows.append(
+            (link["name"], f"{link['mass']:.6g}", _fmt(link["centroid"]), link["joint"] or "base")
+        )
+    print("\n".join(_table(link_rows)))
+    print("\nwarnings")
+    print("\n".join(f"  - {w}" for w in doc["warnings"]) if doc["warnings"] else "  none")
+    return 0
