@@ -9,9 +9,11 @@ For a batch of configurations ``q`` (..., n) it runs
    (eq. 34), starting from gravity in the base frame ``g_0``;
 4. ``tau_i = -(dual(A_i) x g_i) . u_i`` and ``f_i = -direct(A_i) g_i . u_i`` (eq. 28-29).
 
-Loops run over joints; every step is vectorised over the batch. The functions here use
-the dual-quaternion algebra of :mod:`dqgravity._dual_quaternion` literally; the compiled
-kernel expands the same products by hand and must agree with them to about 1e-12.
+Loops run over joints; every step is vectorised over the batch. The ``reference_*``
+functions here use the dual-quaternion algebra of :mod:`dqgravity._dual_quaternion`
+literally; the compiled kernel (:mod:`dqgravity._kernels`), which the public
+``gravity_torques``, ``centroids`` and ``local_gravity`` run, expands the same products by
+hand and must agree with them to about 1e-12.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _compiled
 from ._centroid import centroid_transform
 from ._dual_quaternion import dqfrom_rt, dqmul
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
@@ -36,6 +39,9 @@ __all__ = [
     "joint_transforms",
     "local_gravity",
     "propagate_gravity",
+    "reference_centroids",
+    "reference_gravity_torques",
+    "reference_local_gravity",
 ]
 
 Array = NDArray[np.float64]
@@ -112,6 +118,52 @@ def _prepare(
     return qa, g0, model.body_centroid + extra
 
 
+def reference_gravity_torques(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Gravity efforts (..., n) in NumPy; the oracle of the compiled kernel."""
+    qa, g0, body = _prepare(model, q, gravity, base_orientation, payload)
+    b = joint_transforms(model, qa)
+    return efforts_from(
+        model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0)
+    )
+
+
+def reference_centroids(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Accumulated centroids (..., n, 4) in NumPy."""
+    qa, _, body = _prepare(model, q, gravity, base_orientation, payload)
+    return accumulate_centroids(model, joint_transforms(model, qa), body)
+
+
+def reference_local_gravity(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Local gravity (..., n, 3) in NumPy."""
+    qa, g0, _ = _prepare(model, q, gravity, base_orientation, payload)
+    return propagate_gravity(model, joint_transforms(model, qa), g0)
+
+
+# The public functions run the compiled kernels (dqgravity._compiled), which agree with
+# the reference above to about 1e-12 and are some hundred times faster on small robots.
+
+
 def gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -121,10 +173,7 @@ def gravity_torques(
     payload: Any = None,
 ) -> Array:
     """Gravity efforts (..., n); see :meth:`dqgravity.Model.gravity_torques`."""
-    qa, g0, body = _prepare(model, q, gravity, base_orientation, payload)
-    b = joint_transforms(model, qa)
-    a = accumulate_centroids(model, b, body)
-    return efforts_from(model, a, propagate_gravity(model, b, g0))
+    return _compiled.gravity_torques(model, q, gravity, base_orientation, payload)
 
 
 def centroids(
@@ -136,8 +185,7 @@ def centroids(
     payload: Any = None,
 ) -> Array:
     """Accumulated centroids (..., n, 4); see :meth:`dqgravity.Model.centroids`."""
-    qa, _, body = _prepare(model, q, gravity, base_orientation, payload)
-    return accumulate_centroids(model, joint_transforms(model, qa), body)
+    return _compiled.centroids(model, q, gravity, base_orientation, payload)
 
 
 def local_gravity(
@@ -149,5 +197,4 @@ def local_gravity(
     payload: Any = None,
 ) -> Array:
     """Local gravity (..., n, 3); see :meth:`dqgravity.Model.local_gravity`."""
-    qa, g0, _ = _prepare(model, q, gravity, base_orientation, payload)
-    return propagate_gravity(model, joint_transforms(model, qa), g0)
+    return _compiled.local_gravity(model, q, gravity, base_orientation, payload)

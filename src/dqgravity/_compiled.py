@@ -1,0 +1,367 @@
+"""The compiled fast path: what the public functions call, and :meth:`Model.compile`.
+
+:func:`gravity_torques`, :func:`centroids` and :func:`local_gravity` validate their
+arguments cheaply and run the numba kernels of :mod:`dqgravity._kernels`; numba is
+imported on the first call, not with the package. Per model, the kernel's plan (the
+model's flat arrays packed one row per joint) is built once and kept while the model lives.
+
+:class:`CompiledGravity`, returned by :meth:`Model.compile`, is for control loops: gravity,
+base orientation and payload are fixed on the object (and validated when set), so that a
+call does no more than hand ``q`` and ``out`` to the kernel.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._errors import InputError
+from ._model import Model
+from ._quaternion import qrotate_inverse
+from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+
+__all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity"]
+
+Array = NDArray[np.float64]
+
+_F8 = np.dtype(np.float64)
+
+#: Batches with at least this many joint evaluations (configurations x joints) run on
+#: every core; below it, starting the threads costs more than it saves. Equal to
+#: ``dqgravity._kernels.PARALLEL_MIN_WORK``, which numba freezes into the kernels.
+PARALLEL_MIN_WORK = 6000
+
+# The parallel kernel runs in one thread at a time: numba's fallback threading layer
+# ("workqueue") aborts the process on concurrent launches. A caller that finds it busy
+# runs the serial kernel, which with two cores loses nothing.
+_parallel_lock = threading.Lock()
+
+# id(model) -> (weak reference to the model, plan without payload)
+_plans: dict[int, tuple[weakref.ref[Model], Array]] = {}
+
+# (gravity, base_orientation) tuples -> g0; only tuples, which cannot change in place
+_g0_cache: dict[tuple[Any, Any], Array] = {}
+# the last (gravity, base_orientation, g0) seen as tuples: the defaults, in a loop
+_last_pose: list[tuple[Any, Any, Array]] = [((), (), np.zeros(3))]
+
+
+_loaded: list[Any] = []
+
+
+def _kernels() -> Any:
+    """:mod:`dqgravity._kernels`, imported (with numba) on first use."""
+    if not _loaded:
+        from . import _kernels
+
+        _loaded.append(_kernels)
+    return _loaded[0]
+
+
+def _plan(model: Model, body: Array | None = None) -> Array:
+    """The kernel's plan of ``model``; ``body`` (n, 4) replaces ``body_centroid``."""
+    if body is None:
+        entry = _plans.get(id(model))
+        if entry is not None and entry[0]() is model:
+            return entry[1]
+    plan: Array = _kernels().make_plan(
+        model.joint_neutral,
+        model.joint_axis,
+        model.joint_pitch,
+        model.joint_parent,
+        model.joint_type,
+        model.body_centroid if body is None else body,
+    )
+    if body is None:
+        key = id(model)
+
+        def forget(_: object) -> None:
+            _plans.pop(key, None)
+
+        _plans[key] = (weakref.ref(model, forget), plan)
+    return plan
+
+
+def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Array:
+    if payload is None:
+        return _plan(model)
+    extra, _ = payload_centroids(model, payload)
+    return _plan(model, model.body_centroid + extra)
+
+
+def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
+    """``g0 = r_base^* g r_base`` (validated), cached for tuple arguments."""
+    last = _last_pose[0]
+    if gravity is last[0] and base_orientation is last[1]:
+        return last[2]
+    key = None
+    if type(gravity) is tuple and type(base_orientation) is tuple:
+        key = (gravity, base_orientation)
+        try:
+            g0 = _g0_cache.get(key)
+        except TypeError:  # unhashable entries: validated below, never cached
+            g0 = key = None
+        if g0 is not None:
+            _last_pose[0] = (gravity, base_orientation, g0)
+            return g0
+    g0 = np.ascontiguousarray(
+        qrotate_inverse(check_base_orientation(base_orientation), check_gravity(gravity))
+    )
+    if key is not None:
+        if len(_g0_cache) > 256:
+            _g0_cache.clear()
+        _g0_cache[key] = g0
+        # tuples of numbers cannot change, so the same objects mean the same g0
+        _last_pose[0] = (gravity, base_orientation, g0)
+    return g0
+
+
+def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
+    """``q`` as a C-contiguous float64 (N, n) array, and its batch shape."""
+    if type(q) is not np.ndarray or q.dtype is not _F8 or q.ndim == 0 or q.shape[-1] != model.n:
+        q = check_q(model, q)
+    batch = q.shape[:-1]
+    rows = int(np.prod(batch, dtype=np.int64))  # not reshape(-1, n): n may be 0
+    return np.ascontiguousarray(q.reshape(rows, model.n)), batch
+
+
+def _run_batch(plan: Array, g0: Array, q: Array, out: Array) -> int:
+    """The serial or the parallel batch kernel, whichever is faster for ``q`` (N, n)."""
+    k = _kernels()
+    if q.shape[0] > 1 and q.size >= PARALLEL_MIN_WORK and _parallel_lock.acquire(blocking=False):
+        try:
+            from numba import get_num_threads
+
+            blocks = min(q.shape[0], get_num_threads())
+            return int(k.gravity_batch_parallel(plan, g0, q, out, blocks))
+        finally:
+            _parallel_lock.release()
+    return int(k.gravity_batch(plan, g0, q, out))
+
+
+def gravity_torques(
+    model: Model,
+    q: ArrayLike,
+    gravity: Any,
+    base_orientation: Any,
+    payload: Mapping[str, Any] | None,
+) -> Array:
+    """Efforts (..., n) through the compiled kernels; see :meth:`Model.gravity_torques`.
+
+    The common call, one C-contiguous float64 configuration with tuple (default) gravity
+    and base orientation and no payload, costs one dictionary look-up per argument and the
+    kernel: finiteness and length of ``q`` are checked inside the kernel and only a failure
+    goes through :func:`check_q` for its message.
+    """
+    g0 = _base_gravity(gravity, base_orientation)
+    plan = _plan(model) if payload is None else _payload_plan(model, payload)
+    k = _kernels()
+    if type(q) is np.ndarray and q.dtype is _F8 and q.ndim == 1 and q.flags.c_contiguous:
+        out = np.empty(q.shape[0])
+        if k.gravity_one(plan, g0, q, out):
+            check_q(model, q)  # raises InputError naming the bad entry or the length
+        return out
+    qa, batch = _as_batch(model, q)
+    out = np.empty(qa.shape)
+    if _run_batch(plan, g0, qa, out):
+        check_q(model, qa)
+    return out.reshape(batch + (model.n,))
+
+
+def _centroids_and_gravity(
+    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+) -> tuple[Array, Array, tuple[int, ...]]:
+    g0 = _base_gravity(gravity, base_orientation)
+    plan = _payload_plan(model, payload)
+    qa, batch = _as_batch(model, q)
+    n = model.n
+    out = np.empty(qa.shape)
+    a = np.empty(qa.shape + (4,))
+    g = np.empty(qa.shape + (3,))
+    if _kernels().centroids_gravity_batch(plan, g0, qa, out, a, g):
+        check_q(model, qa)
+    return a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3)), batch
+
+
+def centroids(
+    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+) -> Array:
+    """Accumulated centroids (..., n, 4) through the compiled kernel."""
+    return _centroids_and_gravity(model, q, gravity, base_orientation, payload)[0]
+
+
+def local_gravity(
+    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+) -> Array:
+    """Local gravity (..., n, 3) through the compiled kernel."""
+    return _centroids_and_gravity(model, q, gravity, base_orientation, payload)[1]
+
+
+class CompiledGravity:
+    """Gravity efforts of one model for a control loop: ``kernel(q, out=None)``.
+
+    Made by :meth:`Model.compile`. Gravity, base orientation and payload are attributes:
+    setting one (``kernel.gravity = (0, 0, -9.8)``, ``kernel.payload = {"tool0":
+    Centroid(0.5, (0, 0, 0.05))}``, or several at once with :meth:`set`) validates it and
+    takes effect at the next call, without compiling again.
+
+    **The call skips validation**, to cost well under a microsecond on a 6-joint arm:
+
+    - ``q`` should be a C-contiguous float64 array of shape (n,) or (N, n), and ``out``
+      (optional) a writable C-contiguous float64 array of the same shape, overwritten and
+      returned. Such arrays go straight to the kernel; anything else (a list, another
+      dtype, a strided view) takes a slower path that converts and checks it.
+    - Only what is free is checked: a wrong length raises :class:`InputError` instead of
+      reading past the end, and so does a NaN or infinity in ``q``, which the kernel counts.
+
+    Threads: one object may be called from several threads at once, each passing its own
+    ``out``: the kernel releases the GIL and allocates its scratch per call. A batch large
+    enough runs on every core.
+
+    Attributes
+    ----------
+    model : Model
+    gravity : array (3,)
+        Gravity in the world frame [m/s^2].
+    base_orientation : array (4,)
+        Unit quaternion ``(w, x, y, z)``, ``world_from_base``.
+    payload : mapping or None
+        ``{link_name: Centroid or list of Centroid}``, each com in that link's frame.
+    """
+
+    __slots__ = ("_base", "_body_plan", "_gravity", "_hot", "_n", "_payload", "_plan", "model")
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.model = model
+        self._n = model.n
+        self._hot = _kernels().hot()
+        self._gravity: Array = check_gravity(gravity).copy()
+        self._base: Array = check_base_orientation(base_orientation)
+        self._payload: Mapping[str, Any] | None = None
+        self._body_plan = _payload_plan(model, payload)
+        self._payload = payload
+        self._plan: Array = self._body_plan
+        self.set()
+        # load the kernel now, not inside the first control period
+        self(np.zeros(self._n), np.empty(self._n))
+
+    def set(
+        self,
+        *,
+        gravity: ArrayLike | None = None,
+        base_orientation: ArrayLike | None = None,
+        payload: Mapping[str, Any] | str | None = "unchanged",
+    ) -> None:
+        """Change gravity, base orientation and/or payload together, validated.
+
+        Arguments left out keep their value; ``payload=None`` removes the payload. A call
+        running in another thread sees either the old or the new values, never a mix.
+        """
+        g = self._gravity if gravity is None else check_gravity(gravity).copy()
+        b = self._base if base_orientation is None else check_base_orientation(base_orientation)
+        p, body_plan = self._payload, self._body_plan
+        if isinstance(payload, str):
+            if payload != "unchanged":
+                raise InputError(f"payload must be a mapping or None, got {payload!r}")
+        else:
+            p, body_plan = payload, _payload_plan(self.model, payload)
+        plan = body_plan.copy()
+        plan[-1, 0:3] = qrotate_inverse(b, g)  # g0, read by the kernel from the last row
+        g.setflags(write=False)
+        b.setflags(write=False)
+        self._gravity, self._base, self._payload, self._body_plan = g, b, p, body_plan
+        self._plan = plan  # one assignment: a call sees the old plan or the new one
+
+    @property
+    def gravity(self) -> Array:
+        """Gravity in the world frame [m/s^2], shape (3,), read-only."""
+        return self._gravity
+
+    @gravity.setter
+    def gravity(self, value: ArrayLike) -> None:
+        self.set(gravity=value)
+
+    @property
+    def base_orientation(self) -> Array:
+        """``world_from_base`` unit quaternion ``(w, x, y, z)``, read-only."""
+        return self._base
+
+    @base_orientation.setter
+    def base_orientation(self, value: ArrayLike) -> None:
+        self.set(base_orientation=value)
+
+    @property
+    def payload(self) -> Mapping[str, Any] | None:
+        """The payload mapping, or None."""
+        return self._payload
+
+    @payload.setter
+    def payload(self, value: Mapping[str, Any] | None) -> None:
+        self.set(payload=value)
+
+    def __call__(self, q: Any, out: Any = None) -> Array:
+        """Efforts at ``q`` (n,) or (N, n), written to ``out`` if given; not validated."""
+        if out is not None:
+            try:
+                bad = self._hot(self._plan, q, out)
+            except TypeError:  # not C-contiguous float64 arrays of one or two dimensions
+                return self._general(q, out)
+            if not bad:
+                return out  # type: ignore[no-any-return]
+        # no out, a big batch (-2), a wrong length (-1) or NaN (> 0): the careful path
+        return self._general(q, out)
+
+    def _general(self, q: Any, out: Any) -> Array:
+        n = self._n
+        plan = self._plan
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.ndim not in (1, 2) or q.shape[-1] != n:
+            raise InputError(f"q has shape {q.shape}, expected ({n},) or (N, {n})")
+        if out is None:
+            out = np.empty(q.shape)
+        elif type(out) is not np.ndarray or out.shape != q.shape or not out.flags.writeable:
+            raise InputError(
+                f"out must be a writable array of shape {q.shape} like q, got "
+                f"{type(out).__name__} of shape {np.shape(out)}"
+            )
+        result = out
+        if out.dtype != np.float64 or not out.flags.c_contiguous or not out.flags.writeable:
+            result = np.empty(q.shape)
+        if q.ndim == 2 and q.size >= PARALLEL_MIN_WORK:
+            bad = _run_batch(plan, plan[-1, 0:3].copy(), q, result)
+        else:
+            if not q.flags.writeable:
+                q = q.copy()
+            bad = self._hot(plan, q, result)
+        if bad:
+            self._fail(q, result)
+        if result is not out:
+            out[...] = result
+        return out  # type: ignore[no-any-return]
+
+    def _fail(self, q: Any, out: Any) -> None:
+        q = np.asarray(q)
+        n = self._n
+        if q.shape[-1:] != (n,) or np.shape(out) != q.shape:
+            raise InputError(
+                f"q has shape {q.shape} and out {np.shape(out)}; both must be ({n},) or (N, {n})"
+            )
+        check_q(self.model, q)  # raises InputError naming the first NaN or infinity
+
+    def __repr__(self) -> str:
+        payload = "None" if self._payload is None else sorted(self._payload)
+        return (
+            f"CompiledGravity({self.model.name!r}, gravity={self._gravity.tolist()}, "
+            f"base_orientation={self._base.tolist()}, payload={payload})"
+        )

@@ -1,0 +1,294 @@
+"""The compiled fast path (numba kernels, ``Model.compile``) against the NumPy reference.
+
+The reference (``dqgravity._algorithms.reference_*``) multiplies dual quaternions
+literally; the kernels expand the products by hand. Every model here, from every loader,
+must agree to 1e-12 (relative), and the compiled kernel must follow its gravity, base
+orientation and payload when they change after compilation.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import sysconfig
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dqgravity as dqg
+from dqgravity import _kernels
+from dqgravity._algorithms import reference_gravity_torques
+
+from ._fastpath import assert_agree, assert_fast_equals_reference, random_pose, random_q
+from ._trees import random_tree
+
+
+@pytest.fixture(scope="module")
+def ur5() -> dqg.Model:
+    return dqg.load("ur5")
+
+
+def _robots_dir() -> Path | None:
+    for key in ("purelib", "platlib"):
+        d = Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
+        if d.is_dir():
+            return d
+    return None
+
+
+ROBOTS = _robots_dir()
+URDFS = sorted(p.relative_to(ROBOTS).as_posix() for p in ROBOTS.glob("**/*.urdf")) if ROBOTS else []
+
+
+def test_builtin_ur5(ur5: dqg.Model) -> None:
+    assert_fast_equals_reference(ur5, np.random.default_rng(1))
+
+
+def test_builtin_ur5_table_iv(ur5: dqg.Model) -> None:
+    """The kernel alone (no reference) reproduces the paper's Table IV torques."""
+    q = 0.1 * np.arange(1, 7)
+    expected = [0.0, -6.29883, -1.28212, -0.27943, 0.089465, 0.0]
+    np.testing.assert_allclose(ur5.compile()(q), expected, atol=5e-6)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_trees_every_joint_kind(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    model = random_tree(rng, n_links=int(rng.integers(2, 14))).build(f"tree{seed}")
+    assert_fast_equals_reference(model, rng)
+
+
+@pytest.mark.parametrize("kind", ["revolute", "prismatic", "helical"])
+def test_trees_of_one_kind(kind: str) -> None:
+    rng = np.random.default_rng(7)
+    model = random_tree(rng, n_links=10, kinds=(kind,)).build(kind)
+    assert set(model.joint_kinds) == {kind}
+    assert_fast_equals_reference(model, rng)
+
+
+def test_denavit_hartenberg_model() -> None:
+    rng = np.random.default_rng(3)
+    rows = [
+        {
+            "d": float(rng.uniform(0, 0.3)),
+            "theta": float(rng.uniform(-1, 1)),
+            "a": float(rng.uniform(0, 0.4)),
+            "alpha": float(rng.uniform(-2, 2)),
+            "mass": float(rng.uniform(0.5, 4)),
+            "com": rng.normal(size=3) * 0.1,
+            "joint": "prismatic" if i == 2 else "revolute",
+        }
+        for i in range(6)
+    ]
+    for convention in ("standard", "modified"):
+        assert_fast_equals_reference(dqg.from_dh(rows, convention), rng, shapes=((), (3,)))
+
+
+def test_mjcf_model(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    path = tmp_path / "arm.xml"
+    path.write_text(
+        """<mujoco><worldbody><body name="a" pos="0 0 0.1">
+        <joint name="j1" type="hinge" axis="0 0 1"/><geom size="0.05" mass="2"/>
+        <body name="b" pos="0.2 0 0" euler="0.3 0.2 0.1">
+          <joint name="j2" type="slide" axis="1 0 0"/><geom size="0.04" pos="0.1 0 0" mass="1"/>
+          <body name="c" pos="0 0.1 0"><joint name="j3" type="hinge" axis="0 1 1"/>
+            <geom size="0.03" pos="0 0 0.1" mass="0.5"/></body>
+          <body name="d" pos="0 -0.1 0"><joint name="j4" type="hinge" axis="1 0 0"/>
+            <geom size="0.03" pos="0 0.1 0" mass="0.7"/></body>
+        </body></body></worldbody></mujoco>"""
+    )
+    assert_fast_equals_reference(dqg.load(path), np.random.default_rng(4))
+
+
+@pytest.mark.skipif(not URDFS, reason="example-robot-data is not installed (extra 'test')")
+def test_every_example_robot_data_urdf() -> None:
+    """Every URDF the loader accepts (the others are the loader tests' business)."""
+    rng = np.random.default_rng(5)
+    assert ROBOTS is not None
+    checked = 0
+    for name in URDFS:
+        try:
+            model = dqg.load(ROBOTS / name)
+        except dqg.DQGravityError:
+            continue
+        if model.n == 0:
+            continue
+        assert_fast_equals_reference(model, rng, shapes=((), (2, 3)))
+        checked += 1
+    assert checked >= 40, checked
+
+
+def test_compiled_follows_changes_after_compile(ur5: dqg.Model) -> None:
+    rng = np.random.default_rng(6)
+    kernel = ur5.compile()
+    q = random_q(rng, ur5, (5,))
+    assert_agree(kernel(q), reference_gravity_torques(ur5, q), "defaults")
+    for _ in range(3):
+        pose = random_pose(rng, ur5)
+        kernel.gravity = pose["gravity"]
+        kernel.base_orientation = pose["base_orientation"]
+        kernel.payload = pose["payload"]
+        assert_agree(kernel(q), ur5.gravity_torques(q, **pose), "setters")
+        np.testing.assert_array_equal(kernel.gravity, pose["gravity"])
+        assert kernel.payload is pose["payload"]
+    pose = random_pose(rng, ur5)
+    kernel.set(**pose)
+    assert_agree(kernel(q), reference_gravity_torques(ur5, q, **pose), "set()")
+    kernel.set(payload=None)
+    expected = reference_gravity_torques(
+        ur5, q, gravity=pose["gravity"], base_orientation=pose["base_orientation"]
+    )
+    assert_agree(kernel(q), expected, "payload removed, the rest kept")
+
+
+def test_out_is_written_and_returned(ur5: dqg.Model) -> None:
+    rng = np.random.default_rng(8)
+    kernel = ur5.compile(gravity=(0.0, 9.81, 0.0))
+    for shape in ((), (7,), (3000,)):  # the last runs the parallel kernel
+        q = random_q(rng, ur5, shape)
+        out = np.full(q.shape, np.nan)
+        assert kernel(q, out=out) is out
+        assert_agree(out, reference_gravity_torques(ur5, q, gravity=(0, 9.81, 0)), str(shape))
+        assert_agree(kernel(q), out, f"{shape} without out")
+
+
+def test_conversions_on_the_slow_path(ur5: dqg.Model) -> None:
+    """Lists, strided views, read-only and float32 arrays are converted, not misread."""
+    rng = np.random.default_rng(9)
+    kernel = ur5.compile()
+    q = random_q(rng, ur5, (4,))
+    expected = reference_gravity_torques(ur5, q)
+    assert_agree(kernel(q.tolist()), expected, "list")
+    wide = np.zeros((4, 12))
+    wide[:, ::2] = q
+    assert_agree(kernel(wide[:, ::2]), expected, "strided")
+    frozen = q.copy()
+    frozen.setflags(write=False)
+    assert_agree(kernel(frozen, np.empty((4, 6))), expected, "read-only q")
+    assert_agree(kernel(q[0].tolist(), np.empty(6)), expected[0], "list with out")
+    out32 = np.empty((4, 6), dtype=np.float32)
+    assert kernel(q, out32) is out32
+    np.testing.assert_allclose(out32, expected, rtol=1e-6, atol=1e-5)
+    strided_out = np.zeros((4, 12))[:, 1::2]
+    assert kernel(q, strided_out) is strided_out
+    assert_agree(strided_out, expected, "strided out")
+
+
+def test_bad_arguments_raise(ur5: dqg.Model) -> None:
+    kernel = ur5.compile()
+    with pytest.raises(dqg.InputError, match=r"q\[3\] is nan"):
+        kernel(np.array([0, 0, 0, np.nan, 0, 0.0]), np.empty(6))
+    with pytest.raises(dqg.InputError, match=r"q\[1, 2\] is inf"):
+        q = np.zeros((2, 6))
+        q[1, 2] = np.inf
+        kernel(q)
+    with pytest.raises(dqg.InputError, match=r"expected \(6,\) or \(N, 6\)"):
+        kernel(np.zeros(5))
+    with pytest.raises(dqg.InputError, match=r"out must be a writable array of shape \(6,\)"):
+        kernel(np.zeros(6), np.empty(5))
+    with pytest.raises(dqg.InputError, match="out must be a writable array of shape"):
+        kernel(np.zeros((2, 6)), np.empty((3, 6)))
+    frozen = np.empty(6)
+    frozen.setflags(write=False)
+    with pytest.raises(dqg.InputError, match="out must be a writable array"):
+        kernel(np.zeros(6), frozen)
+    with pytest.raises(dqg.InputError, match=r"q\[0, 4\] is nan"):
+        ur5.gravity_torques(np.array([[0, 0, 0, 0, np.nan, 0.0]]))
+    with pytest.raises(dqg.InputError, match=r"q has shape \(7,\), expected \(\.\.\., 6\)"):
+        ur5.gravity_torques(np.zeros(7))
+
+
+def test_setters_validate_and_keep_the_old_values(ur5: dqg.Model) -> None:
+    kernel = ur5.compile(gravity=(0, 0, -9.0))
+    q = np.full(6, 0.3)
+    before = kernel(q).copy()
+    with pytest.raises(dqg.InputError, match=r"gravity must have shape \(3,\)"):
+        kernel.gravity = (0.0, 1.0)
+    with pytest.raises(dqg.InputError, match=r"gravity\[2\] is nan"):
+        kernel.gravity = (0.0, 0.0, float("nan"))
+    with pytest.raises(dqg.InputError, match=r"is not a unit quaternion: its norm is 2\.0"):
+        kernel.base_orientation = (2.0, 0.0, 0.0, 0.0)
+    with pytest.raises(dqg.InputError, match="unknown link 'gripper'"):
+        kernel.payload = {"gripper": dqg.Centroid(1.0)}
+    with pytest.raises(dqg.InputError, match="must be a Centroid"):
+        kernel.payload = {"flange": 1.0}  # type: ignore[dict-item]
+    with pytest.raises(dqg.InputError, match="payload must be a mapping or None"):
+        kernel.set(payload="heavy")
+    with pytest.raises(dqg.InputError, match=r"gravity must have shape \(3,\)"):
+        kernel.set(gravity=(1.0,), payload={"flange": dqg.Centroid(5.0)})
+    np.testing.assert_array_equal(kernel(q), before)
+    assert kernel.payload is None
+    with pytest.raises(ValueError, match="read-only"):
+        kernel.gravity[0] = 1.0
+
+
+def test_threads_with_their_own_out(ur5: dqg.Model) -> None:
+    """One kernel, four threads, each with its own out: no scratch is shared."""
+    rng = np.random.default_rng(10)
+    kernel = ur5.compile(payload={"link3": dqg.Centroid(2.0, (0.1, 0, 0))})
+    qs = random_q(rng, ur5, (4, 200))
+    expected = [kernel(q) for q in qs]
+
+    def work(t: int) -> float:
+        out = np.empty(6)
+        worst = 0.0
+        for _ in range(5):
+            for k, q in enumerate(qs[t]):
+                kernel(q, out=out)
+                worst = max(worst, float(np.max(np.abs(out - expected[t][k]))))
+        return worst
+
+    def batches(t: int) -> float:
+        # big batches: one thread gets the parallel kernel, the others the serial one
+        q = np.tile(qs[t], (10, 1))
+        return float(np.max(np.abs(kernel(q) - np.tile(expected[t], (10, 1)))))
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        assert max(pool.map(work, range(4))) == 0.0
+        assert max(pool.map(batches, range(4))) == 0.0
+
+
+def test_kernels_report_bad_shapes_instead_of_reading_past_the_end(ur5: dqg.Model) -> None:
+    kernel = ur5.compile()
+    plan = kernel._plan
+    g0 = np.array([0.0, 0.0, -9.81])
+    assert _kernels.gravity_one(plan, g0, np.zeros(7), np.empty(7)) == -1
+    assert _kernels.gravity_batch(plan, g0, np.zeros((2, 6)), np.empty((3, 6))) == -1
+    assert _kernels.gravity_batch_parallel(plan, g0, np.zeros((2, 5)), np.empty((2, 5)), 2) == -1
+    assert _kernels.hot()(plan, np.zeros(6), np.empty(5)) == -1
+    big = np.zeros((2000, 6))
+    assert _kernels.hot()(plan, big, np.empty_like(big)) == -2  # left to the parallel kernel
+
+
+_CACHE_PROBE = """
+import json, numpy as np, dqgravity as dqg
+from dqgravity import _kernels
+robot = dqg.load("ur5")
+robot.gravity_torques(np.zeros(6))
+robot.compile()(np.zeros(6), np.empty(6))
+stats = {}
+for name, f in (("gravity_one", _kernels.gravity_one), ("hot", _kernels.hot())):
+    s = f.stats
+    stats[name] = [sum(s.cache_hits.values()), sum(s.cache_misses.values()), s.cache_path]
+print(json.dumps(stats))
+"""
+
+
+def test_second_process_loads_the_kernels_from_the_disk_cache() -> None:
+    def probe() -> dict[str, list[object]]:
+        proc = subprocess.run(
+            [sys.executable, "-c", _CACHE_PROBE], capture_output=True, text=True, timeout=300
+        )
+        assert proc.returncode == 0, proc.stderr
+        result: dict[str, list[object]] = json.loads(proc.stdout.strip().splitlines()[-1])
+        return result
+
+    probe()  # compiles if the cache is cold
+    second = probe()
+    for name, (hits, misses, path) in second.items():
+        assert int(str(hits)) >= 1 and misses == 0, (name, hits, misses)
+        assert list(Path(str(path)).glob("_kernels.*.nbi")), path
