@@ -1,0 +1,140 @@
+"""The gravity Jacobian ``d tau / d q``, analytically from the centroid recursion.
+
+Everything is written in the base frame ``O_0``. With ``X_i = B_1 ... B_i`` (eq. 12) the
+pose of ``O_i``, ``R_i`` its rotation, let
+
+- ``w_i = R_i u_i``: joint ``i``'s axis,
+- ``S_i = R_i dual(A_i)``: the first moment of the subtree moved by joint ``i`` about the
+  origin of ``O_i`` (the accumulated centroid of eq. 32-33, rotated into ``O_0``),
+- ``M_i = direct(A_i)``: the subtree's mass, and ``g_0`` gravity in ``O_0``.
+
+Rotations do not change dot or triple products, so eq. (28)-(29) read
+``tau_i = -(S_i x g_0) . w_i = -P_i . g_0`` with ``P_i = w_i x S_i``, and
+``f_i = -M_i g_0 . w_i``. Moving joint ``j`` moves its subtree only:
+
+- a strict ancestor ``j`` of ``i`` (revolute or helical) turns ``S_i`` and ``w_i``
+  together about ``w_j`` (its translation moves neither), which is the same as turning
+  gravity the other way: ``d g_i / d q_j = -(u_j in O_i) x g_i``. With
+  ``G_j = w_j x g_0``: ``d tau_i / d q_j = P_i . G_j`` and
+  ``d f_i / d q_j = -M_i G_i . w_j``;
+- ``j = i`` (revolute or helical) turns ``S_i`` about ``w_i`` and leaves ``w_i``:
+  ``d tau_i / d q_i = P_i . G_i``; a prismatic or helical joint slides ``O_i`` with its
+  subtree, so ``S_i`` does not change through the translation;
+- a strict descendant ``j`` of ``i`` moves the subtree's centroid, and ``O_i`` stays:
+  ``d S_i / d q_j = D_j`` with ``D_j = w_j x S_j`` (revolute), ``M_j w_j`` (prismatic),
+  ``w_j x S_j + pitch_j M_j w_j`` (helical), so ``d tau_i / d q_j = G_i . D_j`` and
+  ``d f_i / d q_j = 0`` (the subtree's mass does not change);
+- any other joint is on another branch: zero.
+
+The row of a helical joint is the torque row plus ``pitch_i`` times the force row, like
+its effort. This is Pinocchio's ``computeGeneralizedGravityDerivatives``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._algorithms import accumulate_centroids, base_gravity, joint_transforms
+from ._kinematics import base_from_joint
+from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ._quaternion import qrotate
+from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+
+__all__ = [
+    "ancestor_matrix",
+    "gravity_jacobian",
+    "torques_and_jacobian",
+]
+
+Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+def ancestor_matrix(model: Model) -> BoolArray:
+    """``anc[i, j]`` is true when joint ``j`` is a strict ancestor of joint ``i``, shape (n, n)."""
+    n = model.n
+    anc = np.zeros((n, n), dtype=bool)
+    # root to leaves: a joint's ancestors are its parent's ancestors and its parent
+    for i in range(n):
+        p = model.joint_parent[i]
+        if p >= 0:
+            anc[i] = anc[p]
+            anc[i, p] = True
+    return anc
+
+
+def _dot(a: Array, b: Array) -> Array:
+    """``a_i . b_j`` for every pair: (..., n, 3) x (..., n, 3) -> (..., n, n)."""
+    out: Array = np.einsum("...ik,...jk->...ij", a, b)
+    return out
+
+
+def _by_kind(model: Model, torque_rows: Array, force_rows: Array) -> Array:
+    """Rows of revolute joints from ``torque_rows``, prismatic from ``force_rows``, helical
+    ``torque + pitch force``, like the efforts themselves."""
+    row_kind = model.joint_type[:, None]
+    return np.where(
+        row_kind == JOINT_REVOLUTE,
+        torque_rows,
+        np.where(
+            row_kind == JOINT_PRISMATIC,
+            force_rows,
+            torque_rows + model.joint_pitch[:, None] * force_rows,
+        ),
+    )
+
+
+def torques_and_jacobian(model: Model, q: Array, g0: Array, body: Array) -> tuple[Array, Array]:
+    """Efforts (..., n) and ``d tau / d q`` (..., n, n) of checked inputs, in one pass.
+
+    ``q`` (..., n) joint positions, ``g0`` (3,) gravity in ``O_0``, ``body`` (n, 4) the body
+    centroids ``C_i`` with any payload added. The efforts are eq. (28)-(29) in ``O_0``.
+    """
+    b = joint_transforms(model, q)
+    a = accumulate_centroids(model, b, body)
+    r = base_from_joint(model, b)[..., :4]
+    w = qrotate(r, model.joint_axis)  # (..., n, 3)
+    s = qrotate(r, a[..., 1:])
+    m = a[..., 0]
+    p = np.cross(w, s)
+    g = np.cross(w, np.broadcast_to(g0, w.shape))
+
+    kind = model.joint_type
+    turns = kind != JOINT_PRISMATIC  # revolute and helical joints rotate their subtree
+    slide = np.where(
+        kind == JOINT_PRISMATIC, 1.0, np.where(kind == JOINT_HELICAL, model.joint_pitch, 0.0)
+    )
+    d = np.where(turns[:, None], p, 0.0) + (slide * m)[..., None] * w
+
+    anc = ancestor_matrix(model)
+    above = anc & turns[None, :]  # strict ancestors that rotate
+    own = np.diag(turns)
+    torque_rows = np.where(above | own, _dot(p, g), 0.0) + np.where(anc.T, _dot(g, d), 0.0)
+    force_rows = np.where(above, -m[..., :, None] * _dot(g, w), 0.0)
+    torque = -np.einsum("...ik,k->...i", p, g0)
+    force = -m * np.einsum("...ik,k->...i", w, g0)
+    tau = np.where(
+        kind == JOINT_REVOLUTE,
+        torque,
+        np.where(kind == JOINT_PRISMATIC, force, torque + model.joint_pitch * force),
+    )
+    jac = _by_kind(model, torque_rows, force_rows)
+    return tau, jac
+
+
+def gravity_jacobian(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """``d tau / d q`` (..., n, n); see :meth:`dqgravity.Model.gravity_jacobian`."""
+    qa = check_q(model, q)
+    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    extra, _ = payload_centroids(model, payload)
+    return torques_and_jacobian(model, qa, g0, model.body_centroid + extra)[1]

@@ -1,0 +1,70 @@
+"""The whole robot's centroid ``A_0``: centre of mass and gravitational potential energy.
+
+``A_0`` is the accumulated centroid of eq. (32)-(33) one step further down, in the base
+frame ``O_0``: the centroid of the links fixed to the base plus every root joint's
+subtree moved into ``O_0``,
+
+    A_0 = C_0 + sum_{roots i} B_i A_i B_i^{-*}.
+
+Its location ``dual(A_0) / direct(A_0)`` (eq. 17) is the centre of mass, and since
+``dual(A_0) = sum m c`` the potential energy is ``V = -g_0 . dual(A_0)``, with ``g_0``
+gravity in the base frame: zero when the centre of mass is at the base origin. Joint
+efforts are ``dV/dq`` (paper eq. 1).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._algorithms import accumulate_centroids, base_gravity, joint_transforms
+from ._centroid import centroid_location, centroid_transform
+from ._model import Model
+from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+
+__all__ = ["center_of_mass", "potential_energy", "robot_centroid"]
+
+Array = NDArray[np.float64]
+
+
+def robot_centroid(model: Model, q: ArrayLike, payload: Any = None) -> Array:
+    """``A_0`` (..., 4): the whole robot's centroid ``(m, m cx, m cy, m cz)`` in ``O_0``."""
+    qa = check_q(model, q)
+    extra, extra_base = payload_centroids(model, payload)
+    b = joint_transforms(model, qa)
+    a = accumulate_centroids(model, b, model.body_centroid + extra)
+    roots = np.flatnonzero(model.joint_parent < 0)
+    moved = centroid_transform(b[..., roots, :], a[..., roots, :]).sum(axis=-2)
+    out: Array = moved + model.base_centroid + extra_base
+    return out
+
+
+def center_of_mass(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Centre of mass (..., 3) in ``O_0``; see :meth:`dqgravity.Model.center_of_mass`."""
+    check_gravity(gravity)
+    check_base_orientation(base_orientation)
+    return centroid_location(robot_centroid(model, q, payload))
+
+
+def potential_energy(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> Array:
+    """Potential energy (...) [J]; see :meth:`dqgravity.Model.potential_energy`."""
+    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    a0 = robot_centroid(model, q, payload)
+    energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)
+    return energy

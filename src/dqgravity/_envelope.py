@@ -1,0 +1,468 @@
+"""Motor sizing: the peak holding effort of each joint over its range, and sweeps.
+
+The envelope of joint ``i`` is ``max |tau_i(q)|`` over the box of joint ranges. The search
+draws uniform random poses, keeps for each joint the best few, and climbs from each of
+them by bounded gradient ascent on ``|tau_i|`` with the analytic Jacobian
+(:mod:`dqgravity._derivatives`). A step is taken only when it raises ``|tau_i|``, so the
+result is never below the best sample. Plots use matplotlib (the optional extra
+``plot``), imported only when a plot is drawn.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._algorithms import (
+    accumulate_centroids,
+    base_gravity,
+    efforts_from,
+    joint_transforms,
+    propagate_gravity,
+)
+from ._derivatives import torques_and_jacobian
+from ._errors import InputError
+from ._model import JOINT_HELICAL, JOINT_PRISMATIC, Model
+from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+
+__all__ = [
+    "TorqueEnvelope",
+    "TorqueSweep",
+    "plot_envelope",
+    "plot_sweep",
+    "search_limits",
+    "torque_envelope",
+    "torque_sweep",
+]
+
+Array = NDArray[np.float64]
+
+#: Starting poses per joint for the local search: the best samples for that joint.
+STARTS_PER_JOINT = 6
+#: Ascent iterations; each is one batched evaluation of efforts and Jacobian.
+ITERATIONS = 100
+#: Rounds of one-joint hops to another peak (see ``_jump``), each followed by an ascent.
+JUMPS = 4
+#: Objectives remembered by the non-monotone acceptance rule of the ascent.
+MEMORY = 8
+
+
+def _units(model: Model) -> tuple[str, ...]:
+    return tuple("N" if t == JOINT_PRISMATIC else "N m" for t in model.joint_type)
+
+
+@dataclass(frozen=True, eq=False)
+class TorqueEnvelope:
+    """Peak holding efforts over the joint ranges (see :func:`torque_envelope`).
+
+    Attributes
+    ----------
+    joint_names, units : tuple[str, ...]
+        Per joint; units ``"N m"`` (revolute, helical) or ``"N"`` (prismatic).
+    max_abs : float64 (n,)
+        The largest ``|tau_i|`` found over the ranges.
+    argmax_q : float64 (n, n)
+        Row ``i`` is the pose where joint ``i``'s peak occurs.
+    peak : float64 (n,)
+        The signed effort ``tau_i(argmax_q[i])``.
+    lower, upper : float64 (n,)
+        The ranges searched (unlimited revolute joints: one turn).
+    n_samples : int
+        Random poses drawn before the local search.
+    """
+
+    joint_names: tuple[str, ...]
+    units: tuple[str, ...]
+    max_abs: Array
+    argmax_q: Array
+    peak: Array
+    lower: Array
+    upper: Array
+    n_samples: int
+
+
+@dataclass(frozen=True, eq=False)
+class TorqueSweep:
+    """Every joint's effort while one joint sweeps its range (see :func:`torque_sweep`).
+
+    ``joint`` is the swept joint's name and ``index`` its position in ``joint_names``;
+    ``values`` (points,) are its positions, ``q`` (points, n) the poses and ``torques``
+    (points, n) the efforts.
+    """
+
+    joint: str
+    index: int
+    joint_names: tuple[str, ...]
+    units: tuple[str, ...]
+    values: Array
+    q: Array
+    torques: Array
+
+
+def _limit(value: Any, what: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number, got {value!r}") from None
+    if math.isnan(x):
+        raise InputError(f"{what} must be a number, got nan")
+    return x
+
+
+def search_limits(model: Model, joint_limits: Any = None) -> tuple[Array, Array]:
+    """The ranges to search, ``(lower, upper)`` each (n,), finite.
+
+    ``joint_limits`` is ``None`` (the model's limits), an array (n, 2) of
+    ``(lower, upper)``, or a mapping ``{joint_name: (lower, upper)}`` overriding some.
+    An unlimited revolute or helical joint gets one turn: ``[-pi, pi]``, or ``2 pi`` from
+    its one finite limit; efforts of revolute joints repeat every turn. A prismatic joint
+    without a limit has no finite peak: :class:`InputError` asks for one.
+    """
+    lower = np.array(model.joint_lower, dtype=float)
+    upper = np.array(model.joint_upper, dtype=float)
+    pairs: list[tuple[int, Any]] = []
+    if isinstance(joint_limits, Mapping):
+        pairs = [(model.joint_index(str(name)), v) for name, v in joint_limits.items()]
+    elif joint_limits is not None:
+        rows = list(joint_limits)
+        if len(rows) != model.n:
+            raise InputError(
+                f"joint_limits must have {model.n} rows (lower, upper), one per joint of "
+                f"{model.name!r}, got {len(rows)}"
+            )
+        pairs = list(enumerate(rows))
+    for i, value in pairs:
+        name = model.joint_names[i]
+        try:
+            lo, hi = value
+        except (TypeError, ValueError):
+            raise InputError(
+                f"joint_limits for joint {name!r} must be (lower, upper), got {value!r}"
+            ) from None
+        lower[i] = _limit(lo, f"lower limit of joint {name!r}")
+        upper[i] = _limit(hi, f"upper limit of joint {name!r}")
+        if lower[i] > upper[i]:
+            raise InputError(
+                f"joint {name!r}: lower limit {float(lower[i])!r} > upper limit {float(upper[i])!r}"
+            )
+    for i in range(model.n):
+        lo, hi = lower[i], upper[i]
+        if math.isfinite(lo) and math.isfinite(hi):
+            continue
+        if model.joint_type[i] == JOINT_PRISMATIC:
+            raise InputError(
+                f"prismatic joint {model.joint_names[i]!r} has the range [{lo}, {hi}] m: "
+                "its holding efforts have no finite peak; give joint_limits for it"
+            )
+        if not math.isfinite(lo) and not math.isfinite(hi):
+            lower[i], upper[i] = -math.pi, math.pi
+        elif math.isfinite(hi):
+            lower[i] = hi - 2 * math.pi
+        else:
+            upper[i] = lo + 2 * math.pi
+    return lower, upper
+
+
+def _ascend(
+    model: Model,
+    q: Array,
+    rows: NDArray[np.int64],
+    lower: Array,
+    upper: Array,
+    g0: Array,
+    body: Array,
+) -> tuple[Array, Array, Array]:
+    """Bounded ascent on ``|tau_rows|`` from the poses ``q`` (k, n), all starts at once.
+
+    The spectral projected gradient method (Birgin, Martinez and Raydan) in coordinates
+    scaled to the range box: the direction is the step along the gradient, of the
+    Barzilai-Borwein length (the secant estimate of the inverse curvature), clipped to
+    the box. A trial is accepted when it is no lower than the lowest of the last
+    ``MEMORY`` objectives of its start, else its step is halved; that non-monotone rule
+    is what lets the secant lengths work. The best pose each start visits is kept apart,
+    so the result never drops below the starting samples. Starts whose step has vanished
+    leave the batch.
+
+    Rejected: a fixed, self-adapting step (ten times more iterations on a 44-joint
+    humanoid for the same peaks), and a diagonal Newton step with the analytic curvature
+    along each joint (no faster: the slow directions couple several joints).
+
+    Returns the best poses, their objectives and signed efforts.
+    """
+    span = upper - lower
+    k = np.arange(len(rows))
+
+    def evaluate(x: Array, r: NDArray[np.int64]) -> tuple[Array, Array]:
+        """``|tau_r|`` and its gradient at ``x``, in box coordinates."""
+        tau, jac = torques_and_jacobian(model, lower + x * span, g0, body)
+        i = np.arange(len(r))
+        sign = np.where(tau[i, r] < 0, -1.0, 1.0)
+        return np.abs(tau[i, r]), sign[:, None] * jac[i, r, :] * span
+
+    x = np.where(span > 0, (q - lower) / np.where(span > 0, span, 1.0), 0.0)
+    value, grad = evaluate(x, rows)
+    best_x, best_value = x.copy(), value.copy()
+    recent = np.repeat(value[:, None], MEMORY, axis=1)
+    # the first step moves the furthest coordinate by a twentieth of its range
+    alpha = 0.05 / np.maximum(np.abs(grad).max(axis=1, initial=0.0), 1e-300)
+    direction = np.clip(x + alpha[:, None] * grad, 0.0, 1.0) - x
+    lam = np.ones(len(rows))
+    live = np.abs(direction).max(axis=1, initial=0.0) > 1e-13
+    for it in range(ITERATIONS):
+        idx = k[live]
+        if len(idx) == 0:
+            break
+        trial = x[idx] + lam[idx, None] * direction[idx]
+        t_value, t_grad = evaluate(trial, rows[idx])
+        slope = np.einsum("ij,ij->i", grad[idx], direction[idx])  # >= 0: an ascent direction
+        accept = t_value >= recent[idx].min(axis=1) + 1e-4 * lam[idx] * slope
+        lam[idx[~accept]] *= 0.5  # a refused trial halves the step, same direction
+        up = idx[accept]
+        s = trial[accept] - x[up]
+        y = t_grad[accept] - grad[up]
+        curvature = -np.einsum("ij,ij->i", s, y)  # > 0 where |tau| bends down
+        secant = np.einsum("ij,ij->i", s, s) / np.where(curvature > 0, curvature, 1e-300)
+        alpha[up] = np.clip(secant, 1e-12, 1e12)
+        x[up], value[up], grad[up] = trial[accept], t_value[accept], t_grad[accept]
+        recent[up, it % MEMORY] = value[up]
+        gain = up[value[up] > best_value[up]]
+        best_x[gain], best_value[gain] = x[gain], value[gain]
+        direction[up] = np.clip(x[up] + alpha[up, None] * grad[up], 0.0, 1.0) - x[up]
+        lam[up] = 1.0
+        step = lam[idx, None] * direction[idx]
+        live[idx[np.abs(step).max(axis=1, initial=0.0) <= 1e-13]] = False
+    q_best = lower + best_x * span
+    tau, _ = torques_and_jacobian(model, q_best, g0, body)
+    return q_best, best_value, tau[k, rows]
+
+
+def _efforts(model: Model, q: Array, g0: Array, body: Array) -> Array:
+    """Efforts (..., n) of checked inputs: the reference passes, without the Jacobian."""
+    b = joint_transforms(model, q)
+    return efforts_from(
+        model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0)
+    )
+
+
+def _jump(
+    model: Model,
+    q: Array,
+    rows: NDArray[np.int64],
+    lower: Array,
+    upper: Array,
+    g0: Array,
+    body: Array,
+) -> tuple[Array, Array]:
+    """The best move of one joint for each start: poses (k, n) and their ``|tau_rows|``.
+
+    Along one revolute joint ``j`` an effort is exactly a sinusoid,
+    ``tau(q_j) = a + A cos(q_j - phi)``: the value and derivative at ``q_j`` and the value
+    at ``q_j + pi`` fix it, and its largest magnitude over ``[lower_j, upper_j]`` is at a
+    crest, a trough or a limit. Along a prismatic joint it is linear: a limit. This finds
+    the other peaks a local ascent cannot see (a limit beyond a trough, say), one
+    evaluation per joint. Helical joints (sinusoid plus slope) are left to the ascent.
+    """
+    k, n = q.shape
+    i = np.arange(k)
+    tau, jac = torques_and_jacobian(model, q, g0, body)
+    f0 = tau[i, rows]
+    slope = jac[i, rows, :]  # (k, n)
+    half_turn = np.repeat(q[:, None, :], n, axis=1) + np.pi * np.eye(n)
+    f_pi = _efforts(model, half_turn, g0, body)[i, :, rows]  # (k, n): tau_rows at q + pi e_j
+    mean = 0.5 * (f0[:, None] + f_pi)
+    cos_part = 0.5 * (f0[:, None] - f_pi)  # A cos(q_j - phi)
+    amp = np.hypot(cos_part, slope)
+    phi = q - np.arctan2(-slope, cos_part)
+    candidates = [np.broadcast_to(lower, q.shape), np.broadcast_to(upper, q.shape)]
+    for offset in (0.0, np.pi):  # crests and troughs
+        first = phi + offset + 2 * np.pi * np.ceil((lower - phi - offset) / (2 * np.pi))
+        candidates.append(np.where(first <= upper, first, lower))
+    best_q = q.copy()
+    best_value = np.abs(f0)
+    turns = model.joint_type != JOINT_PRISMATIC
+    usable = model.joint_type != JOINT_HELICAL
+    for c in candidates:
+        along = np.where(turns, mean + amp * np.cos(c - phi), f0[:, None] + slope * (c - q))
+        value = np.where(usable, np.abs(along), -np.inf)
+        j = np.argmax(value, axis=1)
+        better = value[i, j] > best_value
+        best_value = np.where(better, value[i, j], best_value)
+        best_q[better] = q[better]
+        best_q[i[better], j[better]] = c[i[better], j[better]]
+    return best_q, best_value
+
+
+def torque_envelope(
+    model: Model,
+    *,
+    payload: Any = None,
+    joint_limits: Any = None,
+    n_samples: int = 2000,
+    seed: int | None = None,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+) -> TorqueEnvelope:
+    """Peak ``|tau_i|`` of every joint over the joint ranges, and where it occurs.
+
+    ``n_samples`` uniform random poses (``seed`` for a repeatable draw) are evaluated in
+    one batch; from the ``STARTS_PER_JOINT`` best of them for each joint, bounded
+    gradient ascent with the analytic Jacobian climbs to a local peak. Ranges come from
+    :func:`search_limits`. Arguments ``payload``, ``gravity``, ``base_orientation`` as
+    for :meth:`dqgravity.Model.gravity_torques`.
+    """
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
+        raise InputError(f"n_samples must be an integer, got {n_samples!r}")
+    if n_samples < 1:
+        raise InputError(f"n_samples must be >= 1, got {n_samples}")
+    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    extra, _ = payload_centroids(model, payload)
+    body = model.body_centroid + extra
+    lower, upper = search_limits(model, joint_limits)
+    n = model.n
+    rng = np.random.default_rng(seed)
+    samples = lower + rng.random((int(n_samples), n)) * (upper - lower)
+    tau = _efforts(model, samples, g0, body)
+
+    starts = min(STARTS_PER_JOINT, len(samples))
+    best = np.argsort(-np.abs(tau), axis=0)[:starts]  # (starts, n): best samples per joint
+    rows = np.repeat(np.arange(n), starts)
+    q, value, signed = _ascend(model, samples[best.T.reshape(-1)], rows, lower, upper, g0, body)
+    # hop to a better peak along one joint where there is one, and climb again from there
+    for _ in range(JUMPS):
+        hop_q, predicted = _jump(model, q, rows, lower, upper, g0, body)
+        hop = np.flatnonzero(predicted > value * (1 + 1e-6) + 1e-12)
+        if len(hop) == 0:
+            break
+        new_q, new_value, new_signed = _ascend(model, hop_q[hop], rows[hop], lower, upper, g0, body)
+        gain = new_value > value[hop]
+        keep = hop[gain]
+        q[keep], value[keep], signed[keep] = new_q[gain], new_value[gain], new_signed[gain]
+        if not np.any(gain):
+            break
+
+    value = value.reshape(n, starts)
+    pick = np.argmax(value, axis=1)
+    chosen = np.arange(n) * starts + pick
+    max_abs = value[np.arange(n), pick]
+    return TorqueEnvelope(
+        joint_names=model.joint_names,
+        units=_units(model),
+        max_abs=max_abs,
+        argmax_q=q[chosen],
+        peak=signed[chosen],
+        lower=lower,
+        upper=upper,
+        n_samples=int(n_samples),
+    )
+
+
+def torque_sweep(
+    model: Model,
+    joint: str | int,
+    *,
+    points: int = 181,
+    q: ArrayLike | None = None,
+    joint_limits: Any = None,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> TorqueSweep:
+    """Efforts of every joint while ``joint`` (name or index) sweeps its search range.
+
+    The other joints stay at ``q`` (n,) (default: zeros); ``points`` evenly spaced
+    positions cover the range of :func:`search_limits`.
+    """
+    if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
+        if not 0 <= joint < model.n:
+            raise InputError(f"joint index {joint} is out of range for {model.n} joints")
+        index = int(joint)
+    else:
+        index = model.joint_index(str(joint))
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+        raise InputError(f"points must be an integer >= 2, got {points!r}")
+    held = np.zeros(model.n) if q is None else check_q(model, q)
+    if held.ndim != 1:
+        raise InputError(f"q must be one pose of shape ({model.n},), got shape {held.shape}")
+    lower, upper = search_limits(model, joint_limits)
+    values = np.linspace(lower[index], upper[index], int(points))
+    poses = np.repeat(held[None, :], len(values), axis=0)
+    poses[:, index] = values
+    tau = model.gravity_torques(
+        poses, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
+    return TorqueSweep(
+        joint=model.joint_names[index],
+        index=index,
+        joint_names=model.joint_names,
+        units=_units(model),
+        values=values,
+        q=poses,
+        torques=tau,
+    )
+
+
+def _figure() -> Any:
+    """A matplotlib Figure with the Agg canvas, without pyplot's global state."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise ImportError("plotting needs matplotlib: pip install 'dqgravity[plot]'") from None
+    fig = Figure(figsize=(7.0, 4.2), dpi=120, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _unit_label(units: tuple[str, ...]) -> str:
+    kinds = sorted(set(units), key=units.index)
+    return " / ".join(f"[{u}]" for u in kinds)
+
+
+def plot_envelope(
+    envelope: TorqueEnvelope, path: str | os.PathLike[str], *, title: str | None = None
+) -> None:
+    """Bar chart of ``envelope.max_abs`` per joint, saved to ``path`` (PNG, or any format
+    matplotlib infers from the suffix)."""
+    fig = _figure()
+    ax = fig.subplots()
+    x = np.arange(len(envelope.joint_names))
+    bars = ax.bar(x, envelope.max_abs, color="#3b6ea5")
+    for bar, value, unit in zip(bars, envelope.max_abs, envelope.units, strict=True):
+        ax.annotate(
+            f"{value:.3g} {unit}",
+            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            xytext=(0, 2),
+            textcoords="offset points",
+        )
+    ax.set_xticks(x, envelope.joint_names, rotation=30 if len(x) > 8 else 0)
+    ax.set_ylabel(f"peak holding effort {_unit_label(envelope.units)}")
+    ax.set_title(title or "Peak gravity effort over the joint ranges")
+    ax.margins(y=0.12)
+    ax.grid(axis="y", alpha=0.3)
+    fig.savefig(os.fspath(path))
+
+
+def plot_sweep(
+    sweep: TorqueSweep, path: str | os.PathLike[str], *, title: str | None = None
+) -> None:
+    """Every joint's effort against the swept joint's position, saved to ``path``."""
+    fig = _figure()
+    ax = fig.subplots()
+    for i, name in enumerate(sweep.joint_names):
+        ax.plot(sweep.values, sweep.torques[:, i], label=f"{name} [{sweep.units[i]}]")
+    unit = "m" if sweep.units[sweep.index] == "N" else "rad"
+    ax.set_xlabel(f"{sweep.joint} [{unit}]")
+    ax.set_ylabel(f"holding effort {_unit_label(sweep.units)}")
+    ax.set_title(title or f"Gravity efforts while {sweep.joint} sweeps its range")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncols=2 if len(sweep.joint_names) > 6 else 1)
+    fig.savefig(os.fspath(path))

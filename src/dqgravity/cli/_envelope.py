@@ -1,0 +1,185 @@
+"""``dqgravity envelope MODEL`` and ``dqgravity sweep MODEL --joint J``: motor sizing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+
+import numpy as np
+
+from .._envelope import plot_envelope, plot_sweep, torque_envelope, torque_sweep
+from .._errors import InputError
+from .._loading import load
+from .._model import Model
+from ._common import add_pose_options, pose_kwargs
+
+__all__ = ["register"]
+
+
+def _add_limits_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--limit",
+        nargs=3,
+        action="append",
+        metavar=("JOINT", "LOWER", "UPPER"),
+        help="search JOINT over [LOWER, UPPER] instead of its limits; repeat for more "
+        "(unlimited revolute joints default to one turn, [-pi, pi])",
+    )
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "envelope",
+        help="peak holding torque or force of every joint over its range (motor sizing)",
+        description="For each joint, the largest torque [N m] or force [N] needed to hold the "
+        "robot still against gravity anywhere in the joint ranges, and the pose where it "
+        "occurs: random poses, then gradient ascent with the analytic gravity Jacobian.",
+    )
+    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    add_pose_options(p)
+    _add_limits_option(p)
+    p.add_argument(
+        "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
+    )
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed")
+    p.add_argument("--plot", metavar="PNG", help="save a bar chart of the peaks to this file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.set_defaults(handler=run_envelope)
+
+    s = sub.add_parser(
+        "sweep",
+        help="every joint's holding effort while one joint sweeps its range",
+        description="Sweep joint J over its range (unlimited revolute joints: [-pi, pi]) with "
+        "the other joints at 0 or at --q, and plot every joint's torque or force.",
+    )
+    s.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    s.add_argument(
+        "--joint", required=True, metavar="J", help="the joint to sweep: a name, or its index in q"
+    )
+    s.add_argument("--plot", metavar="PNG", help="save the plot to this file")
+    s.add_argument(
+        "--points", type=int, default=181, metavar="N", help="positions in the sweep (default: 181)"
+    )
+    s.add_argument(
+        "--q", nargs="+", type=float, metavar="Q", help="positions of the other joints (default: 0)"
+    )
+    add_pose_options(s)
+    _add_limits_option(s)
+    s.add_argument("--json", action="store_true", help="print the sweep as one JSON object")
+    s.set_defaults(handler=run_sweep)
+
+
+def _limits(robot: Model, values: list[list[str]] | None) -> dict[str, tuple[float, float]] | None:
+    if not values:
+        return None
+    out = {}
+    for name, lo, hi in values:
+        robot.joint_index(name)
+        try:
+            out[name] = (float(lo), float(hi))
+        except ValueError:
+            raise InputError(f"--limit {name} {lo} {hi}: LOWER and UPPER must be numbers") from None
+    return out
+
+
+def _plot(draw: Callable[[], None]) -> int:
+    """Draw a plot; a missing matplotlib is a one-line error, not a traceback."""
+    try:
+        draw()
+    except ImportError as exc:
+        print(f"dqgravity: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _pose(q: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in q + 0.0) + ")"
+
+
+def run_envelope(args: argparse.Namespace) -> int:
+    robot = load(args.model)
+    kwargs = pose_kwargs(args)
+    env = torque_envelope(
+        robot,
+        joint_limits=_limits(robot, args.limit),
+        n_samples=args.samples,
+        seed=args.seed,
+        **kwargs,
+    )
+    if args.json:
+        doc = {
+            "model": robot.name,
+            "joint_names": list(env.joint_names),
+            "units": list(env.units),
+            "max_abs": env.max_abs.tolist(),
+            "argmax_q": env.argmax_q.tolist(),
+            "lower": env.lower.tolist(),
+            "upper": env.upper.tolist(),
+            "n_samples": env.n_samples,
+        }
+        print(json.dumps(doc))
+    else:
+        rows = [("joint", "peak |effort|", "at pose q [rad, m]")]
+        # a peak at round-off level is a joint gravity cannot load (a vertical axis, a
+        # centroid on the axis): any pose is its peak
+        floor = 1e-12 * max(1.0, float(env.max_abs.max(initial=0.0)))
+        for i, name in enumerate(env.joint_names):
+            if env.max_abs[i] <= floor:
+                rows.append((name, f"0 {env.units[i]}", "any (gravity does not load it)"))
+            else:
+                peak = f"{env.max_abs[i]:.6g} {env.units[i]}"
+                rows.append((name, peak, _pose(env.argmax_q[i])))
+        widths = [max(len(r[k]) for r in rows) for k in range(3)]
+        for r in rows:
+            print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
+    if args.plot:
+        title = f"{robot.name}: peak gravity effort over the joint ranges"
+        if kwargs["payload"]:
+            mass = sum(c.mass for cs in kwargs["payload"].values() for c in cs)
+            title += f" ({mass:g} kg payload)"
+        return _plot(lambda: plot_envelope(env, args.plot, title=title))
+    return 0
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    robot = load(args.model)
+    joint: str | int = args.joint
+    if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
+        joint = int(args.joint)
+    sweep = torque_sweep(
+        robot,
+        joint,
+        points=args.points,
+        q=None if args.q is None else np.asarray(args.q),
+        joint_limits=_limits(robot, args.limit),
+        **pose_kwargs(args),
+    )
+    if args.json:
+        doc = {
+            "model": robot.name,
+            "joint": sweep.joint,
+            "joint_names": list(sweep.joint_names),
+            "units": list(sweep.units),
+            "values": sweep.values.tolist(),
+            "torques": sweep.torques.tolist(),
+        }
+        print(json.dumps(doc))
+    else:
+        lo, hi = sweep.values[0], sweep.values[-1]
+        print(f"{sweep.joint} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
+        rows = [("joint", "min", "max")]
+        for i, name in enumerate(sweep.joint_names):
+            t = sweep.torques[:, i] + 0.0
+            rows.append(
+                (name, f"{t.min():.6g} {sweep.units[i]}", f"{t.max():.6g} {sweep.units[i]}")
+            )
+        widths = [max(len(r[k]) for r in rows) for k in range(3)]
+        for r in rows:
+            print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
+    if args.plot:
+        return _plot(
+            lambda: plot_sweep(sweep, args.plot, title=f"{robot.name}: {sweep.joint} sweep")
+        )
+    return 0
