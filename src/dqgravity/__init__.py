@@ -14,6 +14,8 @@ from ._centroid import (
     centroid_mass,
     centroid_transform,
 )
+from ._codegen import generate_c
+from ._compiled import CompiledGravity
 from ._dual_quaternion import (
     DQ_IDENTITY,
     dqconj,
@@ -24,7 +26,26 @@ from ._dual_quaternion import (
     dqtransform_point,
     dqtranslation,
 )
+from ._envelope import (
+    TorqueEnvelope,
+    TorqueSweep,
+    plot_envelope,
+    plot_sweep,
+    torque_envelope,
+    torque_sweep,
+)
 from ._errors import DQGravityError, InputError, ModelError, ParseError, UnknownModelError
+from ._identification import (
+    IdentificationError,
+    PayloadEstimate,
+    RobotIdentification,
+    ToolEstimate,
+    identify_payload,
+    identify_robot,
+    identify_tool,
+    suggest_poses,
+    tool_wrench,
+)
 from ._loading import load
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 from ._quaternion import (
@@ -37,6 +58,7 @@ from ._quaternion import (
     qrotate_inverse,
     qto_matrix,
 )
+from .loaders import from_dh, load_urdf
 
 __version__ = "0.1.0"
 
@@ -48,11 +70,18 @@ __all__ = [
     "JOINT_REVOLUTE",
     "Builder",
     "Centroid",
+    "CompiledGravity",
     "DQGravityError",
+    "IdentificationError",
     "InputError",
     "Model",
     "ModelError",
     "ParseError",
+    "PayloadEstimate",
+    "RobotIdentification",
+    "ToolEstimate",
+    "TorqueEnvelope",
+    "TorqueSweep",
     "UnknownModelError",
     "__version__",
     "centroid_compact",
@@ -67,7 +96,15 @@ __all__ = [
     "dqrotation",
     "dqtransform_point",
     "dqtranslation",
+    "from_dh",
+    "generate_c",
+    "identify_payload",
+    "identify_robot",
+    "identify_tool",
     "load",
+    "load_urdf",
+    "plot_envelope",
+    "plot_sweep",
     "qconj",
     "qfrom_axis_angle",
     "qfrom_matrix",
@@ -76,4 +113,8 @@ __all__ = [
     "qrotate",
     "qrotate_inverse",
     "qto_matrix",
+    "suggest_poses",
+    "tool_wrench",
+    "torque_envelope",
+    "torque_sweep",
 ]

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     from ._centroid import Centroid
+    from ._compiled import CompiledGravity
 
 __all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
 
@@ -202,11 +203,9 @@ class Model:
             ``{link_name: Centroid}`` (or a list of centroids per link), each com in that
             link's frame, added to the robot for this call.
         """
-        from ._algorithms import gravity_torques
-
-        return gravity_torques(
-            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
+        # the compiled kernel, bound at the end of this module: an import statement here
+        # would cost about a microsecond, more than the kernel itself on a 6-joint arm
+        return _compiled.gravity_torques(self, q, gravity, base_orientation, payload)
 
     def centroids(
         self,
@@ -244,12 +243,183 @@ class Model:
         )
 
     # -- compiled fast path ------------------------------------------------------------
+    def compile(
+        self,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> CompiledGravity:
+        """A callable ``kernel(q, out=None)`` for control loops; see :class:`CompiledGravity`.
+
+        ``kernel.gravity``, ``kernel.base_orientation`` and ``kernel.payload`` (or
+        ``kernel.set(...)``) change the pose arguments without compiling again; they are
+        validated when set, and the call itself skips validation to stay fast.
+        """
+        from ._compiled import CompiledGravity
+
+        return CompiledGravity(
+            self, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
 
     # -- identification ----------------------------------------------------------------
+    def gravity_regressor(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    ) -> Array:
+        """Gravity regressor ``Y`` (..., n, 4 L): the efforts as a linear map of the centroids.
+
+        ``gravity_torques(q) == gravity_regressor(q) @ centroid_parameters()``.
+
+        The efforts of eq. 28-29 are linear in every link's compact centroid
+        ``(m, m cx, m cy, m cz)`` (in that link's frame): column ``4 l + k`` is the effort
+        per unit of component ``k`` of link ``link_names[l]``. Links fixed to the base give
+        zero columns. Derived from the backward pass (eq. 32-33) in
+        :mod:`dqgravity._regressor`; ``gravity`` and ``base_orientation`` as in
+        :meth:`gravity_torques`.
+        """
+        from ._regressor import gravity_regressor
+
+        return gravity_regressor(self, q, gravity=gravity, base_orientation=base_orientation)
+
+    def centroid_parameters(self) -> Array:
+        """Every link's compact centroid ``(m, m cx, m cy, m cz)`` concatenated, shape (4 L,).
+
+        In the order of ``link_names``, each in its link's frame: ``link_centroid.reshape(-1)``.
+        """
+        return np.array(self.link_centroid.reshape(-1))
 
     # -- engineering tools: derivatives, energy, centre of mass, envelopes --------------
+    def gravity_jacobian(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """``d tau_i / d q_j``, shape (..., n, n), analytically from the recursion.
+
+        Row ``i`` is the gradient of :meth:`gravity_torques` ``[i]``. Derived from the
+        accumulated centroids (eq. 32-33) and gravity (eq. 34) of the same pass, not by
+        finite differences (see :mod:`dqgravity._derivatives`); equals Pinocchio's
+        ``computeGeneralizedGravityDerivatives``. Arguments as for :meth:`gravity_torques`.
+        """
+        from ._derivatives import gravity_jacobian
+
+        return gravity_jacobian(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+    def potential_energy(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """Gravitational potential energy ``V = -sum m g . c`` [J], shape (...).
+
+        ``c`` is each mass's position in the world frame, which is the base frame turned by
+        ``base_orientation`` with the same origin: ``V = 0`` when the centre of mass is at
+        the base origin. ``gravity_torques == dV/dq`` (paper eq. 1). Equals Pinocchio's
+        ``computePotentialEnergy`` (which omits bodies fixed to the base).
+        """
+        from ._energy import potential_energy
+
+        return potential_energy(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+    def center_of_mass(
+        self,
+        q: ArrayLike,
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Array:
+        """Centre of mass of the whole robot in the base frame ``O_0`` [m], shape (..., 3).
+
+        The location ``dual(A_0) / direct(A_0)`` (eq. 17) of the robot's centroid
+        ``A_0 = C_0 + sum_roots B_i A_i B_i^{-*}`` (eq. 33 at the base), payload included;
+        the base origin for a massless robot. ``gravity`` and ``base_orientation`` do not
+        change it. Equals Pinocchio's ``centerOfMass``.
+        """
+        from ._energy import center_of_mass
+
+        return center_of_mass(
+            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+
+    def torque_envelope(
+        self,
+        *,
+        payload: PayloadLike = None,
+        joint_limits: Any = None,
+        n_samples: int = 2000,
+        seed: int | None = None,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    ) -> Any:
+        """Peak holding effort of every joint over the joint ranges, for motor sizing.
+
+        Returns a :class:`dqgravity.TorqueEnvelope` with ``max_abs`` (n,), the largest
+        ``|tau_i|`` found, and ``argmax_q`` (n, n), row ``i`` the pose where joint ``i``'s
+        peak occurs. Found by ``n_samples`` uniform random poses, then bounded gradient
+        ascent from the best of them with :meth:`gravity_jacobian`; never below the best
+        sample. ``joint_limits`` ((n, 2) or ``{joint: (lower, upper)}``) overrides the
+        model's limits; see :func:`dqgravity.torque_envelope` for unlimited joints.
+        """
+        from ._envelope import torque_envelope
+
+        return torque_envelope(
+            self,
+            payload=payload,
+            joint_limits=joint_limits,
+            n_samples=n_samples,
+            seed=seed,
+            gravity=gravity,
+            base_orientation=base_orientation,
+        )
+
+    def torque_sweep(
+        self,
+        joint: str | int,
+        *,
+        points: int = 181,
+        q: ArrayLike | None = None,
+        joint_limits: Any = None,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        payload: PayloadLike = None,
+    ) -> Any:
+        """Every joint's effort while ``joint`` sweeps its range, the others held at ``q``.
+
+        Returns a :class:`dqgravity.TorqueSweep`; see :func:`dqgravity.torque_sweep`.
+        """
+        from ._envelope import torque_sweep
+
+        return torque_sweep(
+            self,
+            joint,
+            points=points,
+            q=q,
+            joint_limits=joint_limits,
+            gravity=gravity,
+            base_orientation=base_orientation,
+            payload=payload,
+        )
 
 
 def _short_list(names: tuple[str, ...], limit: int = 12) -> str:
     shown = ", ".join(names[:limit])
     return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+
+
+# The fast path needs Model, so it is imported once Model exists.
+from . import _compiled  # noqa: E402

@@ -13,11 +13,11 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from .._errors import DQGravityError
-from . import _torques
+from . import _codegen, _envelope, _identify, _info, _torques
 
 __all__ = ["main"]
 
-_COMMANDS = [_torques]
+_COMMANDS = [_torques, _info, _envelope, _codegen, _identify]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -11,8 +11,8 @@ from .._errors import InputError
 __all__ = ["add_pose_options", "payload_from", "pose_kwargs"]
 
 
-def add_pose_options(parser: argparse.ArgumentParser) -> None:
-    """``--gravity``, ``--base-quat`` and ``--payload`` (repeatable)."""
+def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -> None:
+    """``--gravity``, ``--base-quat`` and (unless ``payload=False``) ``--payload`` (repeatable)."""
     parser.add_argument(
         "--gravity",
         nargs=3,
@@ -30,6 +30,8 @@ def add_pose_options(parser: argparse.ArgumentParser) -> None:
         help="unit quaternion of the base frame in the world frame (default: 1 0 0 0); "
         "e.g. a wall mount turned 90 deg about x: 0.7071068 0.7071068 0 0",
     )
+    if not payload:
+        return
     parser.add_argument(
         "--payload",
         nargs=5,
@@ -60,5 +62,5 @@ def pose_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "gravity": tuple(args.gravity),
         "base_orientation": tuple(args.base_quat),
-        "payload": payload_from(args.payload),
+        "payload": payload_from(getattr(args, "payload", None)),
     }
