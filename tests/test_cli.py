@@ -141,3 +141,19 @@ def test_console_script_runs() -> None:
     )
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
+
+
+@pytest.mark.skipif(shutil.which("dqgravity") is None, reason="console script not installed")
+def test_closed_pipe_is_not_an_error() -> None:
+    """``dqgravity sweep ... | head -1``: the reader leaves early; no error, no traceback."""
+    proc = subprocess.Popen(
+        ["dqgravity", "sweep", "ur5", "--joint", "joint2", "--points", "20000", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.read(100)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0, err
+    assert err == ""

@@ -8,6 +8,7 @@ status 2; no traceback reaches the user.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -53,6 +54,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DQGravityError as exc:
         print(f"dqgravity: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (``dqgravity ... | head``): not an error of ours; point
+        # stdout at /dev/null so that the interpreter's final flush stays quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except OSError as exc:
         print(f"dqgravity: error: {exc}", file=sys.stderr)
         return 2
