@@ -73,6 +73,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from make_chain_urdf import write_chain_urdf
 
 Array = np.ndarray
+Cells = list[tuple[str, ...]]
 Loop = Callable[[int], float]  # run `calls` calls and return the elapsed seconds
 
 CHAINS = (10, 100, 1_000, 10_000, 100_000)
@@ -497,7 +498,9 @@ def fmt_time(s: float | None) -> str:
         return f"{s * 1e9:.0f} ns"
     if s < 1e-3:
         return f"{s * 1e6:.3g} µs"
-    return f"{s * 1e3:.3g} ms"
+    if s < 1.0:
+        return f"{s * 1e3:.3g} ms"
+    return f"{s:.3g} s"
 
 
 def fmt_rate(s: float | None) -> str:
@@ -793,15 +796,35 @@ def chain_only(path: str, s: Settings) -> None:
     tau = kernel(qs[0], np.empty(n))
     agree = max_diff(tau, robot.gravity_torques(qs[0]))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"n": n, "per_call": t, "load_s": load_s, "peak_mib": peak, "diff": agree}))
+    hwm = math.nan
+    with open("/proc/self/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                hwm = int(line.split()[1]) / 1024
+    print(
+        json.dumps(
+            {
+                "n": n,
+                "per_call": t,
+                "load_s": load_s,
+                "peak_mib": peak,
+                "hwm_mib": hwm,
+                "diff": agree,
+            }
+        )
+    )
 
 
 def settings_args(s: Settings) -> list[str]:
     return ["--repeats", str(s.repeats), "--budget", str(s.budget), "--max-calls", str(s.max_calls)]
 
 
-def scaling(paths: dict[int, Path], s: Settings) -> list[dict[str, float]]:
-    cells = [("joints", "kernel(q, out)", "per joint", "x previous", "load", "peak RSS [MiB]")]
+def scaling(paths: dict[int, Path], s: Settings) -> tuple[list[dict[str, float]], Cells]:
+    """One fresh process per chain (started while this process is still small: a child's
+    ``ru_maxrss`` starts from its parent's resident size at the fork)."""
+    cells: Cells = [
+        ("joints", "kernel(q, out)", "per joint", "x previous", "load", "ru_maxrss", "VmHWM")
+    ]
     results: list[dict[str, float]] = []
     previous: float | None = None
     for n, path in sorted(paths.items()):
@@ -828,11 +851,11 @@ def scaling(paths: dict[int, Path], s: Settings) -> list[dict[str, float]]:
                 fmt_time(r["per_call"] / n),
                 "—" if math.isnan(r["ratio"]) else f"{r['ratio']:.2f}",
                 f"{r['load_s']:.2f} s",
-                f"{r['peak_mib']:.0f}",
+                f"{r['peak_mib']:.0f} MiB",
+                f"{r['hwm_mib']:.0f} MiB",
             )
         )
-    _markdown(cells, right=(0, 1, 2, 3, 4, 5))
-    return results
+    return results, cells
 
 
 # -- start-up --------------------------------------------------------------------------
@@ -854,44 +877,35 @@ def _wall(cmd: Sequence[str], env: dict[str, str]) -> float:
     return time.perf_counter() - t0
 
 
-def first_call() -> None:
-    """Child process: the first calls of a fresh interpreter, timed one by one."""
-    t0 = time.perf_counter()
-    import dqgravity
-
-    t_import = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    robot = dqgravity.load("ur5")
-    t_load = time.perf_counter() - t0
-    q = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
-    t0 = time.perf_counter()
-    robot.gravity_torques(q)
-    t_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    robot.gravity_torques(q)
-    t_second = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    robot.compile()
-    t_compile = time.perf_counter() - t0
-    qb = np.zeros((2000, 6))
-    t0 = time.perf_counter()
-    robot.gravity_torques(qb)
-    t_batch = time.perf_counter() - t0
-    print(
-        json.dumps(
-            {
-                "import": t_import,
-                "load": t_load,
-                "first": t_first,
-                "second": t_second,
-                "compile": t_compile,
-                "batch": t_batch,
-            }
-        )
-    )
+_FIRST_CALL = """
+import json, time
+t0 = time.perf_counter()
+import numpy as np
+import dqgravity
+t_import = time.perf_counter() - t0
+t0 = time.perf_counter()
+robot = dqgravity.load("ur5")
+t_load = time.perf_counter() - t0
+q = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+t0 = time.perf_counter()
+robot.gravity_torques(q)
+t_first = time.perf_counter() - t0
+t0 = time.perf_counter()
+robot.gravity_torques(q)
+t_second = time.perf_counter() - t0
+t0 = time.perf_counter()
+robot.compile()
+t_compile = time.perf_counter() - t0
+t0 = time.perf_counter()
+robot.gravity_torques(np.zeros((2000, 6)))
+t_batch = time.perf_counter() - t0
+print(json.dumps({"import": t_import, "load": t_load, "first": t_first, "second": t_second,
+                  "compile": t_compile, "batch": t_batch}))
+"""
 
 
-def cold_start(s: Settings) -> dict[str, float]:
+def cold_start(s: Settings) -> tuple[dict[str, float], list[Cells]]:
+    """Wall time of the command line, and the first calls inside a fresh interpreter."""
     cmd = [*_cli(), *CLI_ARGS]
     env = dict(os.environ)
     out: dict[str, float] = {}
@@ -900,37 +914,40 @@ def cold_start(s: Settings) -> dict[str, float]:
         out["cold"] = _wall(cmd, env)
         out["cached"] = min(_wall(cmd, env) for _ in range(s.cli_repeats))
     out["default"] = min(_wall(cmd, dict(os.environ)) for _ in range(s.cli_repeats))
-    me = [sys.executable, os.path.abspath(__file__), "--first-call"]
+    out["python"] = min(_wall([sys.executable, "-c", "pass"], env) for _ in range(3))
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
         env["NUMBA_CACHE_DIR"] = cache
         runs = []
         for _ in range(2):
-            r = subprocess.run(me, env=env, check=True, capture_output=True, text=True)
+            r = subprocess.run(
+                [sys.executable, "-c", _FIRST_CALL],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    cells = [("dqgravity torques ur5 --q ... (subprocess wall time)", "time")]
-    cells.append(("fresh NUMBA_CACHE_DIR: first run, kernels compiled", f"{out['cold']:.2f} s"))
-    cells.append(
+    wall: Cells = [("`dqgravity torques ur5 --q 0.1 ... 0.6`, subprocess wall time", "time")]
+    wall.append(("fresh NUMBA_CACHE_DIR: first run, kernels compiled", f"{out['cold']:.2f} s"))
+    wall.append(
         (f"same NUMBA_CACHE_DIR again, cached (best of {s.cli_repeats})", f"{out['cached']:.2f} s")
     )
-    cells.append(
+    wall.append(
         (f"default cache location, cached (best of {s.cli_repeats})", f"{out['default']:.2f} s")
     )
-    _markdown(cells, right=(1,))
-    print()
-    cells = [("in-process, ur5", "cold cache", "cached")]
+    wall.append(("for scale: `python -c pass` (best of 3)", f"{out['python']:.2f} s"))
+    first: Cells = [("in a fresh interpreter, ur5", "cold cache", "cached")]
     labels = {
-        "import": "import dqgravity",
+        "import": "import numpy, dqgravity",
         "load": 'dqgravity.load("ur5")',
-        "first": "first gravity_torques(q) (numba import + kernel)",
+        "first": "first gravity_torques(q): numba import + kernel",
         "second": "second gravity_torques(q)",
-        "compile": "robot.compile() (hot kernel, first call inside)",
-        "batch": "first gravity_torques(Q), Q (2000, 6) (parallel kernel)",
+        "compile": "robot.compile(): hot kernel, first call inside",
+        "batch": "first gravity_torques(Q), Q (2000, 6): parallel kernel",
     }
     for key, text in labels.items():
-        cells.append((text, f"{runs[0][key]:.3g} s", f"{runs[1][key]:.3g} s"))
-    _markdown(cells, right=(1, 2))
-    out["first_cold"] = runs[0]["first"] + runs[0]["compile"] + runs[0]["batch"]
-    return out
+        first.append((text, fmt_time(runs[0][key]), fmt_time(runs[1][key])))
+    return out, [wall, first]
 
 
 # -- machine ---------------------------------------------------------------------------
@@ -986,7 +1003,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer, shorter repeats")
     parser.add_argument("--no-peers", action="store_true", help="time dqgravity only")
     parser.add_argument("--chain-only", metavar="URDF", help=argparse.SUPPRESS)
-    parser.add_argument("--first-call", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--repeats", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--budget", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--max-calls", type=int, help=argparse.SUPPRESS)
@@ -1000,25 +1016,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         s.budget = args.budget
     if args.max_calls is not None:
         s.max_calls = args.max_calls
-    if args.first_call:
-        first_call()
-        return 0
     if args.chain_only:
         chain_only(args.chain_only, s)
         return 0
 
     start = time.perf_counter()
-    print("# Gravity torques: dqgravity and its peers\n")
-    machine()
-    print(
-        f"mode: {'quick' if args.quick else 'full'}; best of {s.repeats} repeats; "
-        f"gravity {GRAVITY} m/s^2\n"
-    )
+    load_start = os.getloadavg()
     rdir = robots_dir()
     specs: list[Spec] = []
-    if rdir is None:
-        print("example-robot-data is not installed: chains only\n")
-    else:
+    if rdir is not None:
         specs += [
             Spec("UR5", rdir / "ur_description/urdf/ur5_robot.urdf"),
             Spec("Panda", rdir / "panda_description/urdf/panda.urdf"),
@@ -1032,6 +1038,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             chains[n] = scratch / f"chain{n}.urdf"
             write_chain_urdf(chains[n], n)
             specs.append(Spec(f"chain {n:,}", chains[n], chain=True))
+        # the child processes first, while this process is small (see scaling)
+        print("... chains, one process each", file=sys.stderr, flush=True)
+        scale, scale_cells = scaling(chains, s)
+        print("... start-up", file=sys.stderr, flush=True)
+        cold, cold_cells = cold_start(s)
+
+        print("# Gravity torques: dqgravity and its peers\n")
+        machine()
+        print(
+            f"mode: {'quick' if args.quick else 'full'}; best of {s.repeats} repeats; "
+            f"gravity {GRAVITY} m/s^2; load average at start "
+            f"{load_start[0]:.2f} (1 min), {load_start[1]:.2f} (5 min)\n"
+        )
+        if rdir is None:
+            print("example-robot-data is not installed: chains only\n")
         for spec in specs:
             print(f"... {spec.label}", file=sys.stderr, flush=True)
             bench_robot(spec, s, res, scratch)
@@ -1051,20 +1072,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("## 2. Ablation: the same numba kernel with 4x4 matrices\n", flush=True)
         print(
             "Raw kernels `dqgravity._kernels.gravity_one`/`gravity_batch` against "
-            "`_matrix_kernel.matrix_one`/`matrix_batch`, same plan layout, same call.\n"
+            "`_matrix_kernel.matrix_one`/`matrix_batch`, same plan layout, same call, "
+            "one thread.\n"
         )
         wanted = {"UR5", "chain 1,000", "chain 100,000"}
         abl = ablation([sp for sp in specs if sp.label in wanted], s)
         print()
 
-        print(
-            "## 3. Chains: one configuration through kernel(q, out), a fresh process per size\n",
-            flush=True,
-        )
-        scale = scaling(chains, s)
-        print()
-    print("## 4. Start-up\n", flush=True)
-    cold = cold_start(s)
+    print("## 3. Chains: one configuration through kernel(q, out), a fresh process per size\n")
+    print(
+        "Peak memory of each child after loading the URDF and computing: `ru_maxrss` "
+        "(getrusage) and the kernel's own high-water mark `VmHWM` (/proc/self/status).\n"
+    )
+    _markdown(scale_cells, right=(0, 1, 2, 3, 4, 5, 6))
+    print()
+    print("## 4. Start-up\n")
+    _markdown(cold_cells[0], right=(1,))
+    print()
+    _markdown(cold_cells[1], right=(1, 2))
     print()
 
     print("## Targets\n")
