@@ -14,7 +14,8 @@ a joint has none). What is timed, per call (one configuration unless it says bat
 - dqgravity ``robot.gravity_torques(q)``: the public call, input checks included;
 - dqgravity batches ``robot.gravity_torques(Q)`` and ``kernel(Q, out)``, Q of shape
   (N, n) with N = 100,000 configurations (N n <= 1e7 for long chains); batches with
-  enough work run on every core, the peers below on one;
+  enough work run on every core, the peers below on one (the table reports how many
+  cores a batch actually got: CPU time / wall time);
 - Pinocchio ``computeGeneralizedGravity(model, data, q)``, one call and a Python loop over
   a batch (each q already in Pinocchio's order);
 - MuJoCo: ``d.qpos[:] = q``, ``mj_kinematics``, ``mj_comPos`` and ``mj_rne(m, d, 0, res)``
@@ -25,19 +26,19 @@ a joint has none). What is timed, per call (one configuration unless it says bat
 - Robotics Toolbox for Python ``robot.gravload(q)`` on the same file (UR5 and Panda only:
   its import takes seconds and its calls milliseconds).
 
-Each time is the best of several repeats of a loop of up to 20,000 calls (at least a
-fifth of a second of work per repeat) over pre-made arrays, after a warm-up, with the
-garbage collector off; the loop's own overhead (some 20 ns per call) is included for
-everyone. "x Pinocchio" divides a time per configuration by Pinocchio's time per call in
-the same process (below 1: faster than Pinocchio). "max |diff|" is the largest difference
-in N m (or N) from ``robot.gravity_torques`` over 8 configurations.
+Each time is the best of several repeats (7; 3 for slow calls) of a loop of 20,000 calls,
+or of a fifth of a second of work if that is fewer, cycling over up to 64 pre-made
+arrays, after a warm-up, with the garbage collector off; the Python loop's own overhead
+is in every row alike. "x Pinocchio" divides a time per configuration by Pinocchio's
+time per call in the same process (below 1: faster than Pinocchio). "max |diff|" is the
+largest difference in N m (or N) from ``robot.gravity_torques`` over 8 configurations.
 
 Then: an ablation (the same numba kernel written with 4x4 homogeneous matrices,
 ``_matrix_kernel.py``, against the dual-quaternion kernel ``dqgravity._kernels``, both
 called raw, serial batches); the chains' scaling, each size in a fresh process that also
-reports its peak resident memory; and the start-up time of ``dqgravity torques ur5`` as a
-subprocess with a cold and a warm numba cache. PASS/FAIL lines for the project's targets
-close the output.
+reports its peak resident memory (``ru_maxrss`` and ``VmHWM``); and the start-up time of
+``dqgravity torques ur5`` as a subprocess with a cold and a warm numba cache. PASS/FAIL
+lines for the project's targets close the output.
 """
 
 from __future__ import annotations
@@ -108,15 +109,14 @@ class Skipped(Exception):
 def per_call(loop: Loop, s: Settings, *, max_calls: int | None = None) -> float:
     """Best time per call of ``loop`` over ``s.repeats`` repeats, after a warm-up."""
     cap = s.max_calls if max_calls is None else max_calls
-    loop(2)
-    probe = loop(3) / 3
-    calls = int(min(cap, max(3, s.budget / max(probe, 1e-9))))
-    if probe * calls > 10 * s.budget:  # a slow call: one long repeat is enough
-        calls = 1
+    loop(1)
+    probe = min(loop(1), loop(1))
+    calls = int(min(cap, max(1, s.budget / max(probe, 1e-9))))
+    repeats = s.repeats if probe * calls < 2 * s.budget else max(3, s.repeats // 2)
     best = math.inf
     gc.disable()
     try:
-        for _ in range(s.repeats):
+        for _ in range(repeats):
             best = min(best, loop(calls) / calls)
     finally:
         gc.enable()
@@ -257,6 +257,7 @@ class Peer:
     loop: Callable[[Sequence[Array]], Loop]
     batch_loop: Callable[[Sequence[Array]], Loop] | None = None
     close: Callable[[], None] = lambda: None
+    order: Array | None = None  # our index of the peer's k-th joint
 
 
 def pinocchio_peer(robot: dqg.Model, spec: Spec) -> Peer:
@@ -422,6 +423,7 @@ def pybullet_peer(robot: dqg.Model, spec: Spec, stripped: Path) -> Peer:
         torques,
         loop,
         close=lambda: p.disconnect(physicsClientId=cid),
+        order=idx,
     )
 
 
@@ -525,6 +527,41 @@ def max_diff(a: Array, b: Array) -> float:
     return float(np.max(np.abs(a - b), initial=0.0))
 
 
+PYBULLET_MAX_DOF = 128
+
+
+def disagreement(
+    name: str,
+    label: str,
+    peer: Peer,
+    qs: Array,
+    theirs: Array,
+    robot: dqg.Model,
+    agreeing: Sequence[str],
+) -> str:
+    """A footnote for a peer whose efforts differ from dqgravity's, with what was checked."""
+    text = f"{name} disagrees with dqgravity on {label}"
+    if name == "PyBullet" and peer.order is not None and robot.n > PYBULLET_MAX_DOF:
+        zeroed = qs.copy()
+        zeroed[:, peer.order[PYBULLET_MAX_DOF:]] = 0.0
+        d = max_diff(theirs, robot.gravity_torques(zeroed))
+        return (
+            f"{text}: its calculateInverseDynamics uses only the first {PYBULLET_MAX_DOF} joint "
+            f"positions and takes the others as 0 (against dqgravity at q with joints "
+            f"{PYBULLET_MAX_DOF + 1}.. set to 0: max |diff| {d:.1e} N m); its time is for that "
+            "smaller problem"
+        )
+    per_joint = np.max(np.abs(theirs - robot.gravity_torques(qs)), axis=0)
+    worst = int(np.argmax(per_joint))
+    text += (
+        f": largest difference {per_joint[worst]:.2g} on joint {robot.joint_names[worst]} "
+        f"({robot.joint_kinds[worst]})"
+    )
+    if agreeing:
+        text += f"; {', '.join(agreeing)} agree with dqgravity on this robot"
+    return text
+
+
 def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
     t0 = time.perf_counter()
     robot = dqg.load(spec.path)
@@ -545,15 +582,14 @@ def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
     t_api = per_call(loop_call(robot.gravity_torques, qs), s)
     batch_out = np.empty_like(batch)
     t_kb = per_call(loop_batch(kernel, batch, batch_out), s, max_calls=50) / big
-    d_kb = max_diff(
-        kernel(batch[:AGREE], np.empty((AGREE, n))), robot.gravity_torques(batch[:AGREE])
-    )
-    kernel(batch, batch_out)
-    d_kb = max(d_kb, max_diff(batch_out[:1], robot.gravity_torques(batch[0])))
     t_ab = per_call(loop_batch(robot.gravity_torques, batch), s, max_calls=50)
     t_ab /= big
+    c0, w0 = time.process_time(), time.perf_counter()
     api_batch = robot.gravity_torques(batch)
+    res.times[(label, "api_batch_cores")] = (time.process_time() - c0) / (time.perf_counter() - w0)
     d_ab = max(max_diff(api_batch[j], robot.gravity_torques(batch[j])) for j in range(AGREE))
+    kernel(batch, batch_out)
+    d_kb = max(d_ab, max_diff(batch_out, api_batch))
     res.times[(label, "kernel")] = t_kernel
     res.times[(label, "api")] = t_api
     res.times[(label, "kernel_batch")] = t_kb
@@ -594,9 +630,19 @@ def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
             theirs = np.array([peer.torques(q) for q in singles[:AGREE]])
             diff = max_diff(theirs, reference)
             res.agreement[(label, name)] = (diff, scale)
+            why = ""
+            if diff > 1e-6 * max(1.0, scale):
+                agreeing = [
+                    other
+                    for (lab, other), (d, sc) in res.agreement.items()
+                    if lab == label and other != name and d <= 1e-6 * max(1.0, sc)
+                ]
+                why = res.note(
+                    disagreement(name, label, peer, singles[:AGREE], theirs, robot, agreeing)
+                )
             t = per_call(peer.loop(qs), s)
             res.times[(label, name)] = t
-            timed.append((name, peer.call, "1", t, fmt_diff(diff), ""))
+            timed.append((name, peer.call, "1", t, fmt_diff(diff), why))
             if name == "Pinocchio":
                 pin_time = t
             if peer.batch_loop is not None:
@@ -604,7 +650,7 @@ def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
                 loop = peer.batch_loop([batch[j] for j in range(m)])
                 t_loop = _best_loop(loop, m, s)
                 res.times[(label, f"{name}_loop")] = t_loop
-                timed.append((name, "Python loop", f"{m:,}", t_loop, fmt_diff(diff), ""))
+                timed.append((name, "Python loop", f"{m:,}", t_loop, fmt_diff(diff), why))
         except Exception as exc:
             timed.append((name, peer.call, "1", None, "—", res.note(f"{name} failed: {exc!r}")))
         finally:
@@ -1064,9 +1110,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"[{k}] {text}")
         if _rtb_import:
             print(f"Robotics Toolbox: `import roboticstoolbox` took {_rtb_import[0]:.1f} s here.")
+        cores = ", ".join(
+            f"{lab} {v:.2f}" for (lab, key), v in res.times.items() if key == "api_batch_cores"
+        )
         print(
             "Batches through dqgravity with at least 6,000 joint evaluations run on both "
-            "cores; every other row is one thread.\n"
+            "cores; every other row is one thread. Cores in use during one gravity_torques(Q) "
+            f"(CPU time / wall time): {cores}.\n"
         )
 
         print("## 2. Ablation: the same numba kernel with 4x4 matrices\n", flush=True)
@@ -1082,7 +1132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("## 3. Chains: one configuration through kernel(q, out), a fresh process per size\n")
     print(
         "Peak memory of each child after loading the URDF and computing: `ru_maxrss` "
-        "(getrusage) and the kernel's own high-water mark `VmHWM` (/proc/self/status).\n"
+        "(getrusage) and the child's own high-water mark since exec, `VmHWM` (/proc/self/status).\n"
     )
     _markdown(scale_cells, right=(0, 1, 2, 3, 4, 5, 6))
     print()
@@ -1159,8 +1209,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     slow = [f"{lab} {d:.2f}x" for lab, dq_t, mx_t, _ in abl for d in [mx_t / dq_t]]
     print("ablation, 4x4-matrix time / dual-quaternion time: " + ", ".join(slow))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    load_end = os.getloadavg()
+    print(f"\nload average at the end: {load_end[0]:.2f} (1 min), {load_end[1]:.2f} (5 min)")
     print(
-        f"\nthis process: peak RSS {peak:.0f} MiB; total run time "
+        f"this process: peak RSS {peak:.0f} MiB; total run time "
         f"{time.perf_counter() - start:.0f} s; {verdicts.count('PASS')} PASS, "
         f"{verdicts.count('FAIL')} FAIL"
     )
