@@ -5,12 +5,16 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import dqgravity as dqg
 from dqgravity.cli import main
+from dqgravity.cli._torques import REFERENCE_MAX_JOINTS
+
+from ._urdf_helpers import random_tree_urdf
 
 Q = ["0.1", "0.2", "0.3", "0.4", "0.5", "0.6"]
 
@@ -157,3 +161,21 @@ def test_closed_pipe_is_not_an_error() -> None:
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 0, err
     assert err == ""
+
+
+@pytest.mark.parametrize("n", [12, 400], ids=["reference_path", "compiled_path"])
+def test_torques_json_agrees_with_the_library_on_both_paths(
+    n: int, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Small models print the NumPy reference, big ones the compiled kernel: same numbers."""
+    rng = np.random.default_rng(n)
+    path = tmp_path / "tree.urdf"
+    path.write_text(random_tree_urdf(rng, n + 1))
+    robot = dqg.load(path)
+    assert (robot.n > REFERENCE_MAX_JOINTS) == (n > REFERENCE_MAX_JOINTS)
+    q = rng.uniform(-3, 3, robot.n)
+    assert main(["torques", str(path), "--q", *[repr(float(x)) for x in q], "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(doc["torques"], robot.gravity_torques(q), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(doc["centroids"], robot.centroids(q), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(doc["gravity"], robot.local_gravity(q), rtol=0, atol=1e-10)

@@ -7,11 +7,18 @@ import json
 
 import numpy as np
 
+from .. import _algorithms
 from .._loading import load
 from .._model import JOINT_PRISMATIC
 from ._common import add_pose_options, pose_kwargs
 
 __all__ = ["register"]
+
+#: Up to this many joints the command evaluates its one configuration with the NumPy
+#: reference (:mod:`dqgravity._algorithms`), which agrees with the compiled kernel to
+#: 1e-12: starting numba and loading the cached kernels (about 0.8 s) costs more than the
+#: reference's Python loops over joints (about 1 ms a joint for the three results).
+REFERENCE_MAX_JOINTS = 200
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -36,9 +43,14 @@ def run(args: argparse.Namespace) -> int:
     kwargs = pose_kwargs(args)
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
-    tau = robot.gravity_torques(q, **kwargs) + 0.0
-    a = robot.centroids(q, **kwargs) + 0.0
-    g = robot.local_gravity(q, **kwargs) + 0.0
+    if robot.n <= REFERENCE_MAX_JOINTS:
+        tau = _algorithms.reference_gravity_torques(robot, q, **kwargs) + 0.0
+        a = _algorithms.reference_centroids(robot, q, **kwargs) + 0.0
+        g = _algorithms.reference_local_gravity(robot, q, **kwargs) + 0.0
+    else:
+        tau = robot.gravity_torques(q, **kwargs) + 0.0
+        a = robot.centroids(q, **kwargs) + 0.0
+        g = robot.local_gravity(q, **kwargs) + 0.0
     units = ["N" if t == JOINT_PRISMATIC else "N m" for t in robot.joint_type]
     if args.json:
         doc = {
