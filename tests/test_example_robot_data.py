@@ -8,7 +8,6 @@ reasons appear in pytest's short summary (``-ra``).
 
 from __future__ import annotations
 
-import sysconfig
 import zlib
 from pathlib import Path
 
@@ -17,21 +16,13 @@ import pytest
 
 import dqgravity as dqg
 
+from ._robots import ROBOTS, URDFS
 from ._urdf_helpers import assert_close, pinocchio_gravity, random_q, random_unit_quaternion
 
 pin = pytest.importorskip("pinocchio")
 
 
-def _robots_dir() -> Path | None:
-    for key in ("purelib", "platlib"):
-        d = Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
-        if d.is_dir():
-            return d
-    return None
-
-
-ROBOTS = _robots_dir()
-FILES = sorted(p.relative_to(ROBOTS).as_posix() for p in ROBOTS.glob("**/*.urdf")) if ROBOTS else []
+FILES = URDFS
 
 
 def test_example_robot_data_is_installed() -> None:

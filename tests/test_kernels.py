@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import sysconfig
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -23,24 +22,13 @@ from dqgravity import _kernels
 from dqgravity._algorithms import reference_gravity_torques
 
 from ._fastpath import assert_agree, assert_fast_equals_reference, random_pose, random_q
+from ._robots import ROBOTS, URDFS
 from ._trees import random_tree
 
 
 @pytest.fixture(scope="module")
 def ur5() -> dqg.Model:
     return dqg.load("ur5")
-
-
-def _robots_dir() -> Path | None:
-    for key in ("purelib", "platlib"):
-        d = Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
-        if d.is_dir():
-            return d
-    return None
-
-
-ROBOTS = _robots_dir()
-URDFS = sorted(p.relative_to(ROBOTS).as_posix() for p in ROBOTS.glob("**/*.urdf")) if ROBOTS else []
 
 
 def test_builtin_ur5(ur5: dqg.Model) -> None:

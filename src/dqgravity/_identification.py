@@ -197,8 +197,30 @@ def _vector_text(v: Array) -> str:
 
 
 # -- payloads ----------------------------------------------------------------------------
+class _Uncertainty:
+    """Standard errors from ``covariance`` (mass first) and ``com_covariance``."""
+
+    covariance: Array
+    com_covariance: Array
+
+    @property
+    def std_errors(self) -> Array:
+        """Standard errors, in the order of ``covariance``: ``(m, m cx, m cy, m cz, ...)``."""
+        return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def mass_std(self) -> float:
+        """Standard error of the mass [kg]."""
+        return float(np.sqrt(self.covariance[0, 0]))
+
+    @property
+    def com_std(self) -> Array:
+        """Standard errors (3,) of the centre of mass [m]."""
+        return np.sqrt(np.diag(self.com_covariance))
+
+
 @dataclass(frozen=True, eq=False)
-class PayloadEstimate:
+class PayloadEstimate(_Uncertainty):
     """A payload's centroid identified from joint efforts (:func:`identify_payload`).
 
     Attributes
@@ -227,21 +249,6 @@ class PayloadEstimate:
     residual_rms: float
     condition_number: float
     n_samples: int
-
-    @property
-    def std_errors(self) -> Array:
-        """Standard errors (4,) of ``(m, m cx, m cy, m cz)``."""
-        return np.sqrt(np.diag(self.covariance))
-
-    @property
-    def mass_std(self) -> float:
-        """Standard error of the mass [kg]."""
-        return float(np.sqrt(self.covariance[0, 0]))
-
-    @property
-    def com_std(self) -> Array:
-        """Standard errors (3,) of the centre of mass [m]."""
-        return np.sqrt(np.diag(self.com_covariance))
 
     def __str__(self) -> str:
         c, s = self.centroid.com, self.com_std
@@ -898,7 +905,7 @@ def tool_wrench(
 
 
 @dataclass(frozen=True, eq=False)
-class ToolEstimate:
+class ToolEstimate(_Uncertainty):
     """A tool's centroid and a force-torque sensor's bias (:func:`identify_tool`).
 
     The measured wrench is ``tool_wrench(centroid, r, gravity) + (force_bias, torque_bias)``.
@@ -930,21 +937,6 @@ class ToolEstimate:
     torque_residual_rms: float
     condition_number: float
     n_samples: int
-
-    @property
-    def std_errors(self) -> Array:
-        """Standard errors (10,) in the order of ``covariance``."""
-        return np.sqrt(np.diag(self.covariance))
-
-    @property
-    def mass_std(self) -> float:
-        """Standard error of the mass [kg]."""
-        return float(np.sqrt(self.covariance[0, 0]))
-
-    @property
-    def com_std(self) -> Array:
-        """Standard errors (3,) of the centre of mass [m]."""
-        return np.sqrt(np.diag(self.com_covariance))
 
 
 def _skew(v: Array) -> Array:
