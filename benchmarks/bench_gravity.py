@@ -127,6 +127,27 @@ def _cycle(items: Sequence[Any], calls: int) -> list[Any]:
     return [items[i % len(items)] for i in range(calls)]
 
 
+def cpu_marks() -> tuple[float, float, float]:
+    """(wall s, busy CPU s of the whole machine, CPU s of this process and its children)."""
+    busy = math.nan
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = [int(x) for x in f.readline().split()[1:8]]
+        user, nice, system, _idle, _iowait, irq, softirq = fields
+        busy = (user + nice + system + irq + softirq) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError):
+        pass
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    own = me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+    return time.perf_counter(), busy, own
+
+
+def others_load(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """Average number of cores that other processes kept busy between two marks."""
+    return max(0.0, (b[1] - a[1]) - (b[2] - a[2])) / max(b[0] - a[0], 1e-9)
+
+
 def loop_kernel(kernel: Callable[..., Any], qs: Sequence[Array], out: Array) -> Loop:
     def run(calls: int) -> float:
         seq = _cycle(qs, calls)
@@ -563,6 +584,7 @@ def disagreement(
 
 
 def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
+    mark = cpu_marks()
     t0 = time.perf_counter()
     robot = dqg.load(spec.path)
     load_s = time.perf_counter() - t0
@@ -674,6 +696,7 @@ def bench_robot(spec: Spec, s: Settings, res: Results, scratch: Path) -> None:
         rows.append(Row(label, n, impl, call, configs, t, ratio(t), diff, note))
     res.rows.extend(rows)
     res.times[(label, "load")] = load_s
+    res.times[(label, "others")] = others_load(mark, cpu_marks())
 
 
 def _best_loop(loop: Loop, configs: int, s: Settings) -> float:
@@ -958,6 +981,7 @@ def cold_start(s: Settings) -> tuple[dict[str, float], list[Cells]]:
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
         env["NUMBA_CACHE_DIR"] = cache
         out["cold"] = _wall(cmd, env)
+        written = sum(len(files) for _, _, files in os.walk(cache))
         out["cached"] = min(_wall(cmd, env) for _ in range(s.cli_repeats))
     out["default"] = min(_wall(cmd, dict(os.environ)) for _ in range(s.cli_repeats))
     out["python"] = min(_wall([sys.executable, "-c", "pass"], env) for _ in range(3))
@@ -974,7 +998,12 @@ def cold_start(s: Settings) -> tuple[dict[str, float], list[Cells]]:
             )
             runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
     wall: Cells = [("`dqgravity torques ur5 --q 0.1 ... 0.6`, subprocess wall time", "time")]
-    wall.append(("fresh NUMBA_CACHE_DIR: first run, kernels compiled", f"{out['cold']:.2f} s"))
+    wall.append(
+        (
+            f"empty fresh NUMBA_CACHE_DIR: first run ({written} numba cache files written)",
+            f"{out['cold']:.2f} s",
+        )
+    )
     wall.append(
         (f"same NUMBA_CACHE_DIR again, cached (best of {s.cli_repeats})", f"{out['cached']:.2f} s")
     )
@@ -1067,6 +1096,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
     start = time.perf_counter()
+    start_mark = cpu_marks()
     load_start = os.getloadavg()
     rdir = robots_dir()
     specs: list[Spec] = []
@@ -1113,10 +1143,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         cores = ", ".join(
             f"{lab} {v:.2f}" for (lab, key), v in res.times.items() if key == "api_batch_cores"
         )
+        others = ", ".join(
+            f"{lab} {v:.2f}" for (lab, key), v in res.times.items() if key == "others"
+        )
         print(
             "Batches through dqgravity with at least 6,000 joint evaluations run on both "
             "cores; every other row is one thread. Cores in use during one gravity_torques(Q) "
-            f"(CPU time / wall time): {cores}.\n"
+            f"(CPU time / wall time): {cores}. Cores kept busy by other processes meanwhile "
+            f"(average over each robot's rows): {others}.\n"
         )
 
         print("## 2. Ablation: the same numba kernel with 4x4 matrices\n", flush=True)
@@ -1210,7 +1244,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("ablation, 4x4-matrix time / dual-quaternion time: " + ", ".join(slow))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     load_end = os.getloadavg()
-    print(f"\nload average at the end: {load_end[0]:.2f} (1 min), {load_end[1]:.2f} (5 min)")
+    print(
+        f"\nload average at the end: {load_end[0]:.2f} (1 min), {load_end[1]:.2f} (5 min); "
+        f"other processes kept {others_load(start_mark, cpu_marks()):.2f} cores busy on "
+        "average during the run"
+    )
     print(
         f"this process: peak RSS {peak:.0f} MiB; total run time "
         f"{time.perf_counter() - start:.0f} s; {verdicts.count('PASS')} PASS, "
