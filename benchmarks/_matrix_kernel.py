@@ -14,7 +14,6 @@ any implementation:
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -22,8 +21,10 @@ from numba import njit
 from numpy.typing import NDArray
 
 import dqgravity as dqg
+from dqgravity._kernels import _passes as dq_passes
+from dqgravity._kernels import sincos
 
-__all__ = ["matrix_batch", "matrix_one", "matrix_plan"]
+__all__ = ["dq_batch_one_lane", "matrix_batch", "matrix_one", "matrix_plan"]
 
 # plan columns: R_N (0:9, row-major), t_N (9:12), R_N u (12:15), u (15:18), pitch (18),
 # C_i (19:23), parent (23), type (24)
@@ -51,9 +52,11 @@ def matrix_plan(model: dqg.Model) -> NDArray[np.float64]:
 
 @njit(cache=True, nogil=True)
 def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> None:
-    n = q.shape[1]
+    # q and out flat (N n,), configuration j at j n, as in dqgravity._kernels._passes
+    n = plan.shape[0]
+    base = j * n
     for i in range(n):
-        qi = q[j, i]
+        qi = q[base + i]
         k = plan[i, 24]
         ux = plan[i, 15]
         uy = plan[i, 16]
@@ -63,8 +66,7 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> None:
             s = 0.0
             d = qi
         else:
-            c = math.cos(qi)
-            s = math.sin(qi)
+            s, c = sincos(qi)
             d = plan[i, 18] * qi if k == 2 else 0.0
         v = 1.0 - c
         # Rodrigues: R_J = c I + s [u]x + (1 - c) u u^T
@@ -119,12 +121,12 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> None:
         k = plan[i, 24]
         force = -m * (gx * ux + gy * uy + gz * uz)
         if k == 1:
-            out[j, i] = force
+            out[base + i] = force
         else:
             torque = -(
                 (my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy + (mx * gy - my * gx) * uz
             )
-            out[j, i] = torque + plan[i, 18] * force if k == 2 else torque
+            out[base + i] = torque + plan[i, 18] * force if k == 2 else torque
         p = int(plan[i, 23])
         if p >= 0:
             work[p, 15] += m
@@ -137,12 +139,28 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> None:
 def matrix_one(plan: Any, g0: Any, q: Any, out: Any) -> None:
     """Efforts for one configuration ``q`` (n,) into ``out`` (n,)."""
     work = np.empty((q.shape[0], _WORK))
-    _passes(plan, g0, q[None, :], out[None, :], 0, work)
+    _passes(plan, g0, q, out, 0, work)
 
 
 @njit(cache=True, nogil=True)
 def matrix_batch(plan: Any, g0: Any, q: Any, out: Any) -> None:
     """Efforts for a batch ``q`` (N, n) into ``out`` (N, n), serially."""
     work = np.empty((q.shape[1], _WORK))
+    qf = q.reshape(q.size)
+    outf = out.reshape(out.size)
     for j in range(q.shape[0]):
-        _passes(plan, g0, q, out, j, work)
+        _passes(plan, g0, qf, outf, j, work)
+
+
+@njit(cache=True, nogil=True)
+def dq_batch_one_lane(plan: Any, g0: Any, q: Any, out: Any) -> None:
+    """dqgravity's dual-quaternion passes over a batch one configuration at a time.
+
+    The library's own batch kernel interleaves several configurations; this loop is
+    :func:`matrix_batch`'s, so that the two differ only in their algebra.
+    """
+    work = np.empty((q.shape[1], 14))
+    qf = q.reshape(q.size)
+    outf = out.reshape(out.size)
+    for j in range(q.shape[0]):
+        dq_passes(plan, g0[0], g0[1], g0[2], qf, outf, j, work)

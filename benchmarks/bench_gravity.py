@@ -771,7 +771,7 @@ def _markdown(cells: Sequence[Sequence[str]], right: Sequence[int] = ()) -> None
 
 def ablation(specs: Sequence[Spec], s: Settings) -> list[tuple[str, float, float, float]]:
     """Rows (label, dq s/config, matrix s/config, max |diff|); prints the table."""
-    from _matrix_kernel import matrix_batch, matrix_one, matrix_plan
+    from _matrix_kernel import dq_batch_one_lane, matrix_batch, matrix_one, matrix_plan
     from dqgravity import _kernels
 
     cells = [
@@ -814,7 +814,7 @@ def ablation(specs: Sequence[Spec], s: Settings) -> list[tuple[str, float, float
         _kernels.gravity_one(plan, g0, qs[0], one_a)
         matrix_one(mplan, g0, qs[0], one_b)
         d1 = max_diff(one_a, one_b)
-        tb_dq = per_call(loop_batch(_kernels.gravity_batch, plan, g0, batch, bo), s, max_calls=20)
+        tb_dq = per_call(loop_batch(dq_batch_one_lane, plan, g0, batch, bo), s, max_calls=20)
         tb_mx = per_call(loop_batch(matrix_batch, mplan, g0, batch, mo), s, max_calls=20)
         tb_dq /= big
         tb_mx /= big
@@ -1155,9 +1155,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print("## 2. Ablation: the same numba kernel with 4x4 matrices\n", flush=True)
         print(
-            "Raw kernels `dqgravity._kernels.gravity_one`/`gravity_batch` against "
-            "`_matrix_kernel.matrix_one`/`matrix_batch`, same plan layout, same call, "
-            "one thread.\n"
+            "Raw kernels `dqgravity._kernels.gravity_one` and a one-configuration-at-a-time "
+            "batch loop over the same passes (`_matrix_kernel.dq_batch_one_lane`; the "
+            "library's batch kernel also interleaves configurations) against "
+            "`_matrix_kernel.matrix_one`/`matrix_batch`: same plan layout, same sin/cos, "
+            "same loop, one thread.\n"
         )
         wanted = {"UR5", "chain 1,000", "chain 100,000"}
         abl = ablation([sp for sp in specs if sp.label in wanted], s)

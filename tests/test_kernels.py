@@ -280,3 +280,53 @@ def test_second_process_loads_the_kernels_from_the_disk_cache() -> None:
     for name, (hits, misses, path) in second.items():
         assert int(str(hits)) >= 1 and misses == 0, (name, hits, misses)
         assert list(Path(str(path)).glob("_kernels.*.nbi")), path
+
+
+def test_sincos_matches_the_c_library() -> None:
+    """The kernels' sin and cos: within 2 ulp of ``math`` inside the range, exact outside."""
+    import math
+
+    rng = np.random.default_rng(3)
+    k = np.arange(-400, 401)
+    xs = np.concatenate(
+        [
+            rng.uniform(-10, 10, 20_000),
+            rng.uniform(-_kernels.SINCOS_RANGE, _kernels.SINCOS_RANGE, 20_000),
+            k * np.pi / 4,  # quadrant boundaries, where the reduction changes k
+            np.nextafter(k * np.pi / 4, np.inf),
+            np.nextafter(k * np.pi / 4, -np.inf),
+            [0.0, -0.0, 5e-324, 1e-300, _kernels.SINCOS_RANGE, 1e300, np.inf, -np.inf, np.nan],
+        ]
+    )
+    for x in xs:
+        s, c = _kernels.sincos(float(x))
+        es, ec = (
+            math.sin(x) if np.isfinite(x) else np.nan,
+            math.cos(x) if np.isfinite(x) else np.nan,
+        )
+        if not np.isfinite(x):
+            assert np.isnan(s) and np.isnan(c)
+            continue
+        assert abs(s - es) <= 2.3e-16 and abs(c - ec) <= 2.3e-16, x
+
+
+@pytest.mark.parametrize("rows", [1, 2, 7, 8, 9, 17, 999, 1001, 2500])
+def test_batches_of_every_size_agree_with_one_at_a_time(rows: int) -> None:
+    """Interleaved lanes, their tail and the parallel split give each row's own result."""
+    rng = np.random.default_rng(rows)
+    model = random_tree(rng, n_links=12).build("lanes")
+    kernel = model.compile()
+    q = random_q(rng, model, (rows,))
+    single = np.stack([reference_gravity_torques(model, qi) for qi in q])
+    assert_agree(model.gravity_torques(q), single, f"gravity_torques, {rows} rows")
+    assert_agree(kernel(q, np.empty_like(q)), single, f"kernel(q, out), {rows} rows")
+
+
+@pytest.mark.parametrize("row", [0, 5, 8, 13])
+def test_nan_inside_a_lane_is_reported(ur5: dqg.Model, row: int) -> None:
+    q = np.zeros((14, ur5.n))
+    q[row, 3] = np.nan
+    with pytest.raises(dqg.InputError, match=rf"q\[{row}, 3\] is nan"):
+        ur5.gravity_torques(q)
+    with pytest.raises(dqg.InputError, match=rf"q\[{row}, 3\] is nan"):
+        ur5.compile()(q, np.empty_like(q))

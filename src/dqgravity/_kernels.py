@@ -36,9 +36,12 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import overload
 from numpy.typing import NDArray
 
 __all__ = [
+    "LANES",
+    "LANES_MAX_JOINTS",
     "PARALLEL_MIN_WORK",
     "PLAN_COLUMNS",
     "centroids_gravity_batch",
@@ -47,6 +50,7 @@ __all__ = [
     "gravity_one",
     "hot",
     "make_plan",
+    "sincos",
 ]
 
 # Joint type codes, as in _model.py (numba freezes module globals as constants).
@@ -107,19 +111,69 @@ def make_plan(
     return plan
 
 
-@_compile()
-def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> int:
-    """Both passes for configuration ``q[j]``, written to ``out[j]``; ``work`` (n, 14).
+# sin and cos for the kernels: the C library's cost about 25 ns a pair here, as much as
+# the rest of a joint's work. Cody-Waite reduction by pi/2 in three parts (as fdlibm's, the
+# first two with 33 bits, so that k * part is exact for |k| < 2**20) and fdlibm's minimax
+# polynomials on [-pi/4, pi/4]; within 2 ulp of the C library for |x| < 1e5, which is
+# where they are used; anything else goes to the C library.
+_TWO_OVER_PI = 0.63661977236758134308
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_3 = 2.02226624871116645580e-21
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+SINCOS_RANGE = 1e5
 
-    ``q`` and ``out`` are (N, n). On return ``work[:, 7:10]`` holds ``g_i`` and
-    ``work[:, 10:14]`` holds ``A_i``. Returns how many entries of ``q[j]`` are NaN or
-    infinite, a free check for the caller.
+
+@_compile()
+def sincos(x: float) -> tuple[float, float]:
+    """``(sin x, cos x)``, fast for ``|x| < SINCOS_RANGE``, the C library's elsewhere."""
+    if not abs(x) < SINCOS_RANGE:  # also NaN and infinity
+        return math.sin(x), math.cos(x)
+    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
+    z = r * r
+    sr = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    cr = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    quadrant = int(k) & 3
+    if quadrant == 0:
+        return sr, cr
+    if quadrant == 1:
+        return cr, -sr
+    if quadrant == 2:
+        return -sr, -cr
+    return -cr, sr
+
+
+@_compile()
+def _passes(
+    plan: Any, g0x: float, g0y: float, g0z: float, q: Any, out: Any, j: int, work: Any
+) -> int:
+    """Both passes for configuration ``j``, written to ``out``; ``work`` (n, 14).
+
+    ``q`` and ``out`` are flat (N n,): configuration ``j`` is ``q[j n : (j + 1) n]``, so
+    that one configuration needs no view (a reshape costs numba about 250 ns, as much as
+    the passes of a 6-joint arm); ``g0x, g0y, g0z`` is gravity in the base frame. On
+    return ``work[:, 7:10]`` holds ``g_i`` and ``work[:, 10:14]`` holds ``A_i``. Returns
+    how many entries of configuration ``j`` are NaN or infinite, a free check for the
+    caller.
     """
-    n = q.shape[1]
+    n = plan.shape[0] - 1
+    row = j * n
     bad = 0
     # root to leaves: B_i and g_i; a parent's gravity is ready before its children need it
     for i in range(n):
-        qi = q[j, i]
+        qi = q[row + i]
         if not math.isfinite(qi):
             bad += 1
         k = plan[i, 23]
@@ -128,8 +182,7 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> int:
             s = 0.0
             d = qi
         else:
-            c = math.cos(0.5 * qi)
-            s = math.sin(0.5 * qi)
+            s, c = sincos(0.5 * qi)
             d = plan[i, 17] * qi if k == _HELICAL else 0.0
         # r_i = c r_N + s r_N u: the direct part of N_i J_i
         rw = c * plan[i, 0] + s * plan[i, 4]
@@ -138,9 +191,9 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> int:
         rz = c * plan[i, 3] + s * plan[i, 7]
         p = int(plan[i, 22])
         if p < 0:
-            gx = g0[0]
-            gy = g0[1]
-            gz = g0[2]
+            gx = g0x
+            gy = g0y
+            gz = g0z
         else:
             gx = work[p, 7]
             gy = work[p, 8]
@@ -179,12 +232,12 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> int:
         # eq. 28-29: tau = -(dual(A) x g) . u, f = -direct(A) g . u
         force = -m * (gx * ux + gy * uy + gz * uz)
         if k == _PRISMATIC:
-            out[j, i] = force
+            out[row + i] = force
         else:
             torque = -(
                 (my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy + (mx * gy - my * gx) * uz
             )
-            out[j, i] = torque + plan[i, 17] * force if k == _HELICAL else torque
+            out[row + i] = torque + plan[i, 17] * force if k == _HELICAL else torque
         p = int(plan[i, 22])
         if p >= 0:
             rw = work[i, 0]
@@ -202,6 +255,137 @@ def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> int:
     return bad
 
 
+#: Configurations a batch kernel interleaves: the passes are chains of dependent
+#: operations joint after joint, and running LANES independent configurations side by side
+#: lets the processor overlap them (about 1.4x the throughput on a 6-joint arm).
+LANES = 8
+#: Above this many joints the scratch of interleaved configurations (LANES * n * 14 * 8
+#: bytes) outgrows the cache and gains little; bigger models run one configuration at a time.
+LANES_MAX_JOINTS = 1024
+
+
+@_compile()
+def _passes_lanes(
+    plan: Any, g0x: float, g0y: float, g0z: float, q: Any, out: Any, j0: int, work: Any, sc: Any
+) -> int:
+    """:func:`_passes` for configurations ``j0 .. j0 + LANES - 1`` side by side.
+
+    ``work`` (n, 14, LANES) holds the same columns as in :func:`_passes`, one lane per
+    configuration; ``sc`` (3, LANES) is scratch for cos, sin and the slide. The same
+    operations in the same order: results are identical to :func:`_passes`.
+    """
+    n = plan.shape[0] - 1
+    bad = 0
+    for i in range(n):
+        k = plan[i, 23]
+        p = int(plan[i, 22])
+        for b in range(LANES):
+            qi = q[(j0 + b) * n + i]
+            if not math.isfinite(qi):
+                bad += 1
+            if k == _PRISMATIC:
+                c = 1.0
+                s = 0.0
+                d = qi
+            else:
+                s, c = sincos(0.5 * qi)
+                d = plan[i, 17] * qi if k == _HELICAL else 0.0
+            sc[0, b] = c
+            sc[1, b] = s
+            sc[2, b] = d
+        for b in range(LANES):
+            c = sc[0, b]
+            s = sc[1, b]
+            d = sc[2, b]
+            rw = c * plan[i, 0] + s * plan[i, 4]
+            rx = c * plan[i, 1] + s * plan[i, 5]
+            ry = c * plan[i, 2] + s * plan[i, 6]
+            rz = c * plan[i, 3] + s * plan[i, 7]
+            if p < 0:
+                gx = g0x
+                gy = g0y
+                gz = g0z
+            else:
+                gx = work[p, 7, b]
+                gy = work[p, 8, b]
+                gz = work[p, 9, b]
+            ex = 2.0 * (ry * gz - rz * gy)
+            ey = 2.0 * (rz * gx - rx * gz)
+            ez = 2.0 * (rx * gy - ry * gx)
+            work[i, 0, b] = rw
+            work[i, 1, b] = rx
+            work[i, 2, b] = ry
+            work[i, 3, b] = rz
+            work[i, 4, b] = plan[i, 8] + d * plan[i, 11]
+            work[i, 5, b] = plan[i, 9] + d * plan[i, 12]
+            work[i, 6, b] = plan[i, 10] + d * plan[i, 13]
+            work[i, 7, b] = gx - rw * ex + (ry * ez - rz * ey)
+            work[i, 8, b] = gy - rw * ey + (rz * ex - rx * ez)
+            work[i, 9, b] = gz - rw * ez + (rx * ey - ry * ex)
+            work[i, 10, b] = plan[i, 18]
+            work[i, 11, b] = plan[i, 19]
+            work[i, 12, b] = plan[i, 20]
+            work[i, 13, b] = plan[i, 21]
+    for i in range(n - 1, -1, -1):
+        ux = plan[i, 14]
+        uy = plan[i, 15]
+        uz = plan[i, 16]
+        k = plan[i, 23]
+        pitch = plan[i, 17]
+        p = int(plan[i, 22])
+        for b in range(LANES):
+            m = work[i, 10, b]
+            mx = work[i, 11, b]
+            my = work[i, 12, b]
+            mz = work[i, 13, b]
+            gx = work[i, 7, b]
+            gy = work[i, 8, b]
+            gz = work[i, 9, b]
+            force = -m * (gx * ux + gy * uy + gz * uz)
+            if k == _PRISMATIC:
+                out[(j0 + b) * n + i] = force
+            else:
+                torque = -(
+                    (my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy + (mx * gy - my * gx) * uz
+                )
+                out[(j0 + b) * n + i] = torque + pitch * force if k == _HELICAL else torque
+            if p >= 0:
+                rw = work[i, 0, b]
+                rx = work[i, 1, b]
+                ry = work[i, 2, b]
+                rz = work[i, 3, b]
+                ex = 2.0 * (ry * mz - rz * my)
+                ey = 2.0 * (rz * mx - rx * mz)
+                ez = 2.0 * (rx * my - ry * mx)
+                work[p, 10, b] += m
+                work[p, 11, b] += mx + rw * ex + (ry * ez - rz * ey) + m * work[i, 4, b]
+                work[p, 12, b] += my + rw * ey + (rz * ex - rx * ez) + m * work[i, 5, b]
+                work[p, 13, b] += mz + rw * ez + (rx * ey - ry * ex) + m * work[i, 6, b]
+    return bad
+
+
+@_compile()
+def _rows(plan: Any, g0: Any, q: Any, out: Any, start: int, stop: int) -> int:
+    """Configurations ``start .. stop - 1`` of flat ``q``: LANES at a time, then singly."""
+    n = plan.shape[0] - 1
+    gx = g0[0]
+    gy = g0[1]
+    gz = g0[2]
+    bad = 0
+    j = start
+    if n <= LANES_MAX_JOINTS and stop - start >= LANES:
+        lanes = np.empty((n, _WORK, LANES))
+        sc = np.empty((3, LANES))
+        while j + LANES <= stop:
+            bad += _passes_lanes(plan, gx, gy, gz, q, out, j, lanes, sc)
+            j += LANES
+    work = np.empty((n, _WORK))
+    while j < stop:
+        bad += _passes(plan, gx, gy, gz, q, out, j, work)
+        j += 1
+    return bad
+
+
 @_compile()
 def gravity_one(plan: Any, g0: Any, q: Any, out: Any) -> int:
     """Efforts for one configuration, ``q`` and ``out`` (n,).
@@ -212,7 +396,7 @@ def gravity_one(plan: Any, g0: Any, q: Any, out: Any) -> int:
     if q.shape[0] != n or out.shape[0] != n:
         return -1
     work = np.empty((n, _WORK))
-    return _passes(plan, g0, q[None, :], out[None, :], 0, work)
+    return _passes(plan, g0[0], g0[1], g0[2], q, out, 0, work)
 
 
 @_compile()
@@ -220,29 +404,24 @@ def gravity_batch(plan: Any, g0: Any, q: Any, out: Any) -> int:
     """Efforts for a batch, serially: ``q`` and ``out`` (N, n); returns the NaN/inf count."""
     if q.shape[1] != plan.shape[0] - 1 or out.shape != q.shape:
         return -1
-    work = np.empty((q.shape[1], _WORK))
-    bad = 0
-    for j in range(q.shape[0]):
-        bad += _passes(plan, g0, q, out, j, work)
-    return bad
+    return _rows(plan, g0, q.reshape(q.size), out.reshape(out.size), 0, q.shape[0])
 
 
 @_compile(parallel=True)
 def gravity_batch_parallel(plan: Any, g0: Any, q: Any, out: Any, blocks: int) -> int:
     """Efforts for a batch (N, n) cut into ``blocks`` contiguous blocks run in parallel.
 
-    Each block has its own scratch, allocated before the parallel loop so that no two
-    threads share one. Returns the NaN/inf count.
+    Each block allocates its own scratch, so that no two threads share one. Returns the
+    NaN/inf count.
     """
     if q.shape[1] != plan.shape[0] - 1 or out.shape != q.shape:
         return -1
     big = q.shape[0]
-    work = np.empty((blocks, q.shape[1], _WORK))
+    qf = q.reshape(q.size)
+    outf = out.reshape(out.size)
     bad = 0
     for b in prange(blocks):
-        mine = work[b]
-        for j in range(b * big // blocks, (b + 1) * big // blocks):
-            bad += _passes(plan, g0, q, out, j, mine)
+        bad += _rows(plan, g0, qf, outf, b * big // blocks, (b + 1) * big // blocks)
     return bad
 
 
@@ -255,15 +434,33 @@ def centroids_gravity_batch(
     if n != plan.shape[0] - 1 or out.shape != q.shape:
         return -1
     work = np.empty((n, _WORK))
+    qf = q.reshape(q.size)
+    outf = out.reshape(out.size)
     bad = 0
     for j in range(q.shape[0]):
-        bad += _passes(plan, g0, q, out, j, work)
+        bad += _passes(plan, g0[0], g0[1], g0[2], qf, outf, j, work)
         for i in range(n):
             for c in range(4):
                 centroids[j, i, c] = work[i, 10 + c]
             for c in range(3):
                 gravity[j, i, c] = work[i, 7 + c]
     return bad
+
+
+def _flat(a: Any) -> Any:
+    """``a`` as a flat array: itself if it has one dimension (no view), else a reshape."""
+    return a.reshape(a.size)
+
+
+@overload(_flat)
+def _flat_typed(a: Any) -> Any:
+    if a.ndim == 1:
+
+        def same(a: Any) -> Any:
+            return a
+
+        return same
+    return _flat
 
 
 def _gravity_hot(plan: Any, q: Any, out: Any) -> int:
@@ -278,14 +475,11 @@ def _gravity_hot(plan: Any, q: Any, out: Any) -> int:
         return -1
     if q.ndim == 2 and q.shape[0] > 1 and q.size >= PARALLEL_MIN_WORK:
         return -2
-    q2 = q.reshape((-1, n))
-    out2 = out.reshape((-1, n))
-    work = np.empty((n, _WORK))
-    g0 = plan[n, 0:3]
-    bad = 0
-    for j in range(q2.shape[0]):
-        bad += _passes(plan, g0, q2, out2, j, work)
-    return bad
+    rows = q.shape[0] if q.ndim == 2 else 1
+    if rows == 1:
+        work = np.empty((n, _WORK))
+        return _passes(plan, plan[n, 0], plan[n, 1], plan[n, 2], _flat(q), _flat(out), 0, work)
+    return _rows(plan, plan[n, 0:3], _flat(q), _flat(out), 0, rows)
 
 
 _hot: list[Any] = []
