@@ -285,6 +285,10 @@ def test_missing_matplotlib_is_a_clear_error(
     with pytest.raises(ImportError, match=r"pip install 'dqgravity\[plot\]'"):
         dqg.plot_envelope(env, tmp_path / "x.png")
     assert main(["envelope", "ur5", "--samples", "10", "--plot", str(tmp_path / "x.png")]) == 2
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    err = captured.err
     assert err.count("\n") == 1 and "pip install 'dqgravity[plot]'" in err
+    assert captured.out == ""  # refused before any work, not after the table
     assert not (tmp_path / "x.png").exists()
+    assert main(["sweep", "ur5", "--joint", "joint2", "--plot", str(tmp_path / "y.png")]) == 2
+    assert "pip install 'dqgravity[plot]'" in capsys.readouterr().err

@@ -94,11 +94,28 @@ def _plot(draw: Callable[[], None]) -> int:
     return 0
 
 
+def _no_matplotlib(args: argparse.Namespace) -> bool:
+    """With ``--plot`` and no matplotlib: say so before any work is done."""
+    if not args.plot:
+        return False
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print(
+            "dqgravity: error: plotting needs matplotlib: pip install 'dqgravity[plot]'",
+            file=sys.stderr,
+        )
+        return True
+    return False
+
+
 def _pose(q: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q + 0.0) + ")"
 
 
 def run_envelope(args: argparse.Namespace) -> int:
+    if _no_matplotlib(args):
+        return 2
     robot = load(args.model)
     kwargs = pose_kwargs(args)
     env = torque_envelope(
@@ -144,6 +161,8 @@ def run_envelope(args: argparse.Namespace) -> int:
 
 
 def run_sweep(args: argparse.Namespace) -> int:
+    if _no_matplotlib(args):
+        return 2
     robot = load(args.model)
     joint: str | int = args.joint
     if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
