@@ -28,16 +28,18 @@ from ._centroid import centroid_transform
 from ._dual_quaternion import dqfrom_rt, dqmul
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 from ._quaternion import qfrom_axis_angle, qrotate_inverse
-from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+from ._validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
 __all__ = [
     "accumulate_centroids",
     "base_gravity",
     "centroids",
+    "checked_base_gravity",
     "efforts_from",
     "gravity_torques",
     "joint_transforms",
     "local_gravity",
+    "prepare",
     "propagate_gravity",
     "reference_centroids",
     "reference_gravity_torques",
@@ -109,13 +111,17 @@ def base_gravity(gravity: Array, base_orientation: Array) -> Array:
     return qrotate_inverse(base_orientation, gravity)
 
 
-def _prepare(
+def checked_base_gravity(gravity: ArrayLike, base_orientation: ArrayLike) -> Array:
+    """:func:`base_gravity` of world gravity and base orientation, both validated first."""
+    return base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+
+
+def prepare(
     model: Model, q: ArrayLike, gravity: ArrayLike, base_orientation: ArrayLike, payload: Any
 ) -> tuple[Array, Array, Array]:
+    """Validated ``q`` (..., n), ``g_0`` (3,) and body centroids with the payload (n, 4)."""
     qa = check_q(model, q)
-    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
-    extra, _ = payload_centroids(model, payload)
-    return qa, g0, model.body_centroid + extra
+    return qa, checked_base_gravity(gravity, base_orientation), payload_bodies(model, payload)
 
 
 def reference_gravity_torques(
@@ -127,7 +133,7 @@ def reference_gravity_torques(
     payload: Any = None,
 ) -> Array:
     """Gravity efforts (..., n) in NumPy; the oracle of the compiled kernel."""
-    qa, g0, body = _prepare(model, q, gravity, base_orientation, payload)
+    qa, g0, body = prepare(model, q, gravity, base_orientation, payload)
     b = joint_transforms(model, qa)
     return efforts_from(
         model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0)
@@ -143,7 +149,7 @@ def reference_centroids(
     payload: Any = None,
 ) -> Array:
     """Accumulated centroids (..., n, 4) in NumPy."""
-    qa, _, body = _prepare(model, q, gravity, base_orientation, payload)
+    qa, _, body = prepare(model, q, gravity, base_orientation, payload)
     return accumulate_centroids(model, joint_transforms(model, qa), body)
 
 
@@ -156,7 +162,7 @@ def reference_local_gravity(
     payload: Any = None,
 ) -> Array:
     """Local gravity (..., n, 3) in NumPy."""
-    qa, g0, _ = _prepare(model, q, gravity, base_orientation, payload)
+    qa, g0, _ = prepare(model, q, gravity, base_orientation, payload)
     return propagate_gravity(model, joint_transforms(model, qa), g0)
 
 

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._errors import InputError
 from ._model import Model
 from ._quaternion import qrotate_inverse
-from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+from ._validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
 __all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity"]
 
@@ -89,8 +89,7 @@ def _plan(model: Model, body: Array | None = None) -> Array:
 def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Array:
     if payload is None:
         return _plan(model)
-    extra, _ = payload_centroids(model, payload)
-    return _plan(model, model.body_centroid + extra)
+    return _plan(model, payload_bodies(model, payload))
 
 
 def _base_gravity(gravity: Any, base_orientation: Any) -> Array:

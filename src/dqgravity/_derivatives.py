@@ -37,11 +37,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import accumulate_centroids, base_gravity, joint_transforms
+from ._algorithms import accumulate_centroids, joint_transforms, prepare
 from ._kinematics import base_from_joint
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 from ._quaternion import qrotate
-from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
 
 __all__ = [
     "ancestor_matrix",
@@ -134,7 +133,4 @@ def gravity_jacobian(
     payload: Any = None,
 ) -> Array:
     """``d tau / d q`` (..., n, n); see :meth:`dqgravity.Model.gravity_jacobian`."""
-    qa = check_q(model, q)
-    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
-    extra, _ = payload_centroids(model, payload)
-    return torques_and_jacobian(model, qa, g0, model.body_centroid + extra)[1]
+    return torques_and_jacobian(model, *prepare(model, q, gravity, base_orientation, payload))[1]

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import accumulate_centroids, base_gravity, joint_transforms
+from ._algorithms import accumulate_centroids, checked_base_gravity, joint_transforms
 from ._centroid import centroid_location, centroid_transform
 from ._model import Model
 from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
@@ -64,7 +64,7 @@ def potential_energy(
     payload: Any = None,
 ) -> Array:
     """Potential energy (...) [J]; see :meth:`dqgravity.Model.potential_energy`."""
-    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    g0 = checked_base_gravity(gravity, base_orientation)
     a0 = robot_centroid(model, q, payload)
     energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)
     return energy

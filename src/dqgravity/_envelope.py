@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._algorithms import (
     accumulate_centroids,
-    base_gravity,
+    checked_base_gravity,
     efforts_from,
     joint_transforms,
     propagate_gravity,
@@ -29,7 +29,7 @@ from ._algorithms import (
 from ._derivatives import torques_and_jacobian
 from ._errors import InputError
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, Model
-from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+from ._validate import check_q, payload_bodies
 
 __all__ = [
     "TorqueEnvelope",
@@ -320,9 +320,8 @@ def torque_envelope(
         raise InputError(f"n_samples must be an integer, got {n_samples!r}")
     if n_samples < 1:
         raise InputError(f"n_samples must be >= 1, got {n_samples}")
-    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
-    extra, _ = payload_centroids(model, payload)
-    body = model.body_centroid + extra
+    g0 = checked_base_gravity(gravity, base_orientation)
+    body = payload_bodies(model, payload)
     lower, upper = search_limits(model, joint_limits)
     n = model.n
     rng = np.random.default_rng(seed)

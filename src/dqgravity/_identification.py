@@ -36,7 +36,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import base_gravity, joint_transforms
+from ._algorithms import base_gravity, checked_base_gravity, joint_transforms
 from ._centroid import Centroid
 from ._dual_quaternion import dqtranslation
 from ._errors import DQGravityError, InputError
@@ -182,10 +182,6 @@ def _check_weights(weights: ArrayLike | None, shape: tuple[int, ...]) -> Array |
     if not np.all(np.isfinite(w)) or np.any(w < 0):
         raise InputError("weights must be finite and >= 0")
     return np.array(w.reshape(-1))
-
-
-def _base_g0(gravity: ArrayLike, base_orientation: ArrayLike) -> Array:
-    return base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
 
 
 def _names(names: list[str]) -> str:
@@ -408,7 +404,7 @@ def identify_payload(
     """
     qa, ta = _check_samples(robot, q, tau)
     w = _check_weights(weights, ta.shape)
-    g0 = _base_g0(gravity, base_orientation)
+    g0 = checked_base_gravity(gravity, base_orientation)
     index = robot.link_index(link)
     cols = link_columns(robot, qa, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
     excess = ta - robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)
@@ -666,7 +662,7 @@ def identify_robot(
     """
     qa, ta = _check_samples(robot, q, tau)
     w = _check_weights(weights, ta.shape)
-    g0 = _base_g0(gravity, base_orientation)
+    g0 = checked_base_gravity(gravity, base_orientation)
     structure = _structure(robot, g0)
     n_links = len(robot.link_names)
     y = link_columns(robot, qa, g0, np.arange(n_links, dtype=np.int64))
@@ -758,7 +754,7 @@ def suggest_poses(
         raise InputError(f"k must be a positive integer number of poses, got {k!r}")
     k = int(k)
     limits = _limits(robot, joint_limits)
-    g0 = _base_g0(gravity, base_orientation)
+    g0 = checked_base_gravity(gravity, base_orientation)
     rng = np.random.default_rng(seed)
     if link is not None:
         index = np.array([robot.link_index(link)], dtype=np.int64)

@@ -27,12 +27,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import base_gravity, joint_transforms
+from ._algorithms import checked_base_gravity, joint_transforms
 from ._dual_quaternion import dqmul, dqtranslation
 from ._kinematics import base_from_joint
 from ._model import JOINT_HELICAL, JOINT_REVOLUTE, Model
 from ._quaternion import qrotate, qto_matrix
-from ._validate import check_base_orientation, check_gravity, check_q
+from ._validate import check_q
 
 __all__ = ["carried_links", "gravity_regressor", "link_columns"]
 
@@ -106,7 +106,7 @@ def gravity_regressor(
 ) -> Array:
     """Gravity regressor ``Y`` (..., n, 4 L); see :meth:`dqgravity.Model.gravity_regressor`."""
     qa = check_q(model, q)
-    g0 = base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
+    g0 = checked_base_gravity(gravity, base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)
     y = link_columns(model, qa, g0, links)
     return y.reshape(y.shape[:-2] + (4 * len(links),))

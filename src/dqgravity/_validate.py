@@ -20,6 +20,7 @@ __all__ = [
     "check_base_orientation",
     "check_gravity",
     "check_q",
+    "payload_bodies",
     "payload_centroids",
 ]
 
@@ -110,3 +111,9 @@ def payload_centroids(model: Model, payload: Mapping[str, Any] | None) -> tuple[
             moved = centroid_transform(model.link_placement[index], c.as_compact())
             extra[model.link_joint[index] + 1] += moved
     return extra[1:], extra[0]
+
+
+def payload_bodies(model: Model, payload: Mapping[str, Any] | None) -> Array:
+    """The body centroids ``C_i`` (n, 4) with the payload's added (:func:`payload_centroids`)."""
+    extra, _ = payload_centroids(model, payload)
+    return model.body_centroid + extra
