@@ -12,7 +12,8 @@ For a batch of configurations ``q`` (..., n) it runs
 Loops run over joints; every step is vectorised over the batch. The ``reference_*``
 functions here use the dual-quaternion algebra of :mod:`dqgravity._dual_quaternion`
 literally; the compiled kernel (:mod:`dqgravity._kernels`), which the public
-``gravity_torques``, ``centroids`` and ``local_gravity`` run, expands the same products by
+``Model.gravity_torques``, ``centroids`` and ``local_gravity`` run through
+:mod:`dqgravity._compiled`, expands the same products by
 hand and must agree with them to about 1e-12.
 """
 
@@ -23,7 +24,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _compiled
 from ._centroid import centroid_transform
 from ._dual_quaternion import dqfrom_rt, dqmul
 from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
@@ -33,12 +33,9 @@ from ._validate import check_base_orientation, check_gravity, check_q, payload_b
 __all__ = [
     "accumulate_centroids",
     "base_gravity",
-    "centroids",
     "checked_base_gravity",
     "efforts_from",
-    "gravity_torques",
     "joint_transforms",
-    "local_gravity",
     "prepare",
     "propagate_gravity",
     "reference_centroids",
@@ -164,43 +161,3 @@ def reference_local_gravity(
     """Local gravity (..., n, 3) in NumPy."""
     qa, g0, _ = prepare(model, q, gravity, base_orientation, payload)
     return propagate_gravity(model, joint_transforms(model, qa), g0)
-
-
-# The public functions run the compiled kernels (dqgravity._compiled), which agree with
-# the reference above to about 1e-12 and are some hundred times faster on small robots.
-
-
-def gravity_torques(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
-    payload: Any = None,
-) -> Array:
-    """Gravity efforts (..., n); see :meth:`dqgravity.Model.gravity_torques`."""
-    return _compiled.gravity_torques(model, q, gravity, base_orientation, payload)
-
-
-def centroids(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
-    payload: Any = None,
-) -> Array:
-    """Accumulated centroids (..., n, 4); see :meth:`dqgravity.Model.centroids`."""
-    return _compiled.centroids(model, q, gravity, base_orientation, payload)
-
-
-def local_gravity(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
-    payload: Any = None,
-) -> Array:
-    """Local gravity (..., n, 3); see :meth:`dqgravity.Model.local_gravity`."""
-    return _compiled.local_gravity(model, q, gravity, base_orientation, payload)

@@ -221,11 +221,7 @@ class Model:
         included. ``gravity`` and ``base_orientation`` do not change the result; they are
         accepted so the same keyword arguments work for every call.
         """
-        from ._algorithms import centroids
-
-        return centroids(
-            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
+        return _compiled.centroids(self, q, gravity, base_orientation, payload)
 
     def local_gravity(
         self,
@@ -236,11 +232,7 @@ class Model:
         payload: PayloadLike = None,
     ) -> Array:
         """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
-        from ._algorithms import local_gravity
-
-        return local_gravity(
-            self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
+        return _compiled.local_gravity(self, q, gravity, base_orientation, payload)
 
     # -- compiled fast path ------------------------------------------------------------
     def compile(
