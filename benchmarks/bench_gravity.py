@@ -58,7 +58,6 @@ import sysconfig
 import tempfile
 import time
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -72,6 +71,7 @@ import dqgravity as dqg
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from make_chain_urdf import write_chain_urdf
+from peer_urdf import stripped_urdf
 
 Array = np.ndarray
 Cells = list[tuple[str, ...]]
@@ -217,36 +217,6 @@ def random_configs(robot: dqg.Model, count: int, seed: int) -> Array:
     lower = np.where(np.isfinite(robot.joint_lower), robot.joint_lower, -math.pi)
     upper = np.where(np.isfinite(robot.joint_upper), robot.joint_upper, math.pi)
     return np.random.default_rng(seed).uniform(lower, upper, (count, robot.n))
-
-
-def stripped_urdf(path: Path, out: Path) -> Path:
-    """A copy of ``path`` that MuJoCo, PyBullet and the Robotics Toolbox read alike.
-
-    No visuals or collisions (their meshes would be opened), a diagonal inertia everywhere
-    (gravity does not depend on it), and MuJoCo compiler options: ``boundmass`` gives the
-    massless moving links the tiny mass MuJoCo requires (1e-9 kg: differences of ~1e-8 N m).
-    """
-    robot = ET.parse(path).getroot()
-    for link in robot.iter("link"):
-        for tag in ("visual", "collision"):
-            for element in link.findall(tag):
-                link.remove(element)
-    for inertia in robot.iter("inertia"):
-        inertia.attrib.update(ixx="1e-3", iyy="1e-3", izz="1e-3", ixy="0", ixz="0", iyz="0")
-    for element in list(robot):
-        if element.tag in ("gazebo", "transmission", "mujoco"):
-            robot.remove(element)
-    extension = ET.SubElement(robot, "mujoco")
-    ET.SubElement(
-        extension,
-        "compiler",
-        discardvisual="true",
-        fusestatic="false",
-        boundmass="1e-9",
-        boundinertia="1e-12",
-    )
-    ET.ElementTree(robot).write(out)
-    return out
 
 
 @contextmanager

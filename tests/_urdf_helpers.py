@@ -18,17 +18,16 @@ import dqgravity as dqg
 _BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-def _load_chain_writer() -> Any:
-    spec = importlib.util.spec_from_file_location(
-        "make_chain_urdf", _BENCHMARKS / "make_chain_urdf.py"
-    )
+def load_benchmark_module(name: str) -> Any:
+    """``benchmarks/<name>.py``, which the tests share with the benchmarks, loaded by path."""
+    spec = importlib.util.spec_from_file_location(name, _BENCHMARKS / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.write_chain_urdf
+    return module
 
 
-write_chain_urdf = _load_chain_writer()
+write_chain_urdf = load_benchmark_module("make_chain_urdf").write_chain_urdf
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 JOINT_TYPES = (*MOVABLE, "fixed")

@@ -22,7 +22,10 @@ import pytest
 import dqgravity as dqg
 from dqgravity.loaders._mjcf import from_mujoco
 
+from ._urdf_helpers import load_benchmark_module
+
 mujoco = pytest.importorskip("mujoco")
+peer_urdf_tree = load_benchmark_module("peer_urdf").peer_urdf_tree
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
 URDFS = sorted(ROBOTS.rglob("*.urdf"))
@@ -88,29 +91,11 @@ def check_against_mujoco(path: Path, seed: int, poses: int = 3) -> dqg.Model:
 def mjcf_from_urdf(urdf: Path, out: Path) -> Path:
     """Let MuJoCo compile a copy of ``urdf`` and write it back as MJCF (``mj_saveLastXML``).
 
-    The copy has no visuals or collisions (MuJoCo would open their meshes) and a valid
-    diagonal inertia everywhere (some files have none MuJoCo accepts; gravity does not
-    depend on it); ``boundmass`` gives massless moving links the tiny mass MuJoCo needs.
+    The copy is the benchmarks' ``peer_urdf_tree``: no visuals or collisions (MuJoCo would
+    open their meshes), a valid diagonal inertia everywhere (gravity does not depend on it),
+    and ``boundmass`` for the tiny mass MuJoCo needs on massless moving links.
     """
-    robot = ET.parse(urdf).getroot()
-    for link in robot.iter("link"):
-        for tag in ("visual", "collision"):
-            for element in link.findall(tag):
-                link.remove(element)
-    for inertia in robot.iter("inertia"):
-        inertia.attrib.update(ixx="1e-3", iyy="1e-3", izz="1e-3", ixy="0", ixz="0", iyz="0")
-    for element in list(robot):
-        if element.tag in ("gazebo", "transmission", "mujoco"):
-            robot.remove(element)
-    extension = ET.SubElement(robot, "mujoco")
-    ET.SubElement(
-        extension,
-        "compiler",
-        discardvisual="true",
-        fusestatic="false",
-        boundmass="1e-9",
-        boundinertia="1e-12",
-    )
+    robot = peer_urdf_tree(urdf)
     compiled = mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
     mujoco.mj_saveLastXML(str(out), compiled)
     return out
