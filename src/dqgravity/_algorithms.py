@@ -41,6 +41,7 @@ __all__ = [
     "reference_centroids",
     "reference_gravity_torques",
     "reference_local_gravity",
+    "reference_passes",
 ]
 
 Array = NDArray[np.float64]
@@ -121,6 +122,25 @@ def prepare(
     return qa, checked_base_gravity(gravity, base_orientation), payload_bodies(model, payload)
 
 
+def reference_passes(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    payload: Any = None,
+) -> tuple[Array, Array, Array]:
+    """Efforts (..., n), accumulated centroids (..., n, 4) and local gravity (..., n, 3).
+
+    Both passes once, in NumPy: the oracle of the compiled kernel.
+    """
+    qa, g0, body = prepare(model, q, gravity, base_orientation, payload)
+    b = joint_transforms(model, qa)
+    a = accumulate_centroids(model, b, body)
+    g = propagate_gravity(model, b, g0)
+    return efforts_from(model, a, g), a, g
+
+
 def reference_gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -129,12 +149,10 @@ def reference_gravity_torques(
     base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
     payload: Any = None,
 ) -> Array:
-    """Gravity efforts (..., n) in NumPy; the oracle of the compiled kernel."""
-    qa, g0, body = prepare(model, q, gravity, base_orientation, payload)
-    b = joint_transforms(model, qa)
-    return efforts_from(
-        model, accumulate_centroids(model, b, body), propagate_gravity(model, b, g0)
-    )
+    """Gravity efforts (..., n) in NumPy; see :func:`reference_passes`."""
+    return reference_passes(
+        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )[0]
 
 
 def reference_centroids(
@@ -145,9 +163,10 @@ def reference_centroids(
     base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
     payload: Any = None,
 ) -> Array:
-    """Accumulated centroids (..., n, 4) in NumPy."""
-    qa, _, body = prepare(model, q, gravity, base_orientation, payload)
-    return accumulate_centroids(model, joint_transforms(model, qa), body)
+    """Accumulated centroids (..., n, 4) in NumPy; see :func:`reference_passes`."""
+    return reference_passes(
+        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )[1]
 
 
 def reference_local_gravity(
@@ -158,6 +177,7 @@ def reference_local_gravity(
     base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
     payload: Any = None,
 ) -> Array:
-    """Local gravity (..., n, 3) in NumPy."""
-    qa, g0, _ = prepare(model, q, gravity, base_orientation, payload)
-    return propagate_gravity(model, joint_transforms(model, qa), g0)
+    """Local gravity (..., n, 3) in NumPy; see :func:`reference_passes`."""
+    return reference_passes(
+        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )[2]

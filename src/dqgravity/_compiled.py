@@ -25,7 +25,7 @@ from ._model import Model
 from ._quaternion import qrotate_inverse
 from ._validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
-__all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity"]
+__all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity", "passes"]
 
 Array = NDArray[np.float64]
 
@@ -171,9 +171,10 @@ def gravity_torques(
     return out.reshape(batch + (model.n,))
 
 
-def _centroids_and_gravity(
+def passes(
     model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
-) -> tuple[Array, Array, tuple[int, ...]]:
+) -> tuple[Array, Array, Array]:
+    """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3), in one run."""
     g0 = _base_gravity(gravity, base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
@@ -183,21 +184,21 @@ def _centroids_and_gravity(
     g = np.empty(qa.shape + (3,))
     if _kernels().centroids_gravity_batch(plan, g0, qa, out, a, g):
         check_q(model, qa)
-    return a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3)), batch
+    return out.reshape(batch + (n,)), a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3))
 
 
 def centroids(
     model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
 ) -> Array:
     """Accumulated centroids (..., n, 4) through the compiled kernel."""
-    return _centroids_and_gravity(model, q, gravity, base_orientation, payload)[0]
+    return passes(model, q, gravity, base_orientation, payload)[1]
 
 
 def local_gravity(
     model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
 ) -> Array:
     """Local gravity (..., n, 3) through the compiled kernel."""
-    return _centroids_and_gravity(model, q, gravity, base_orientation, payload)[1]
+    return passes(model, q, gravity, base_orientation, payload)[2]
 
 
 class CompiledGravity:

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from .. import _algorithms
+from .. import _algorithms, _compiled
 from .._loading import load
 from .._model import JOINT_PRISMATIC
 from ._common import add_pose_options, pose_kwargs
@@ -17,7 +17,7 @@ __all__ = ["register"]
 #: Up to this many joints the command evaluates its one configuration with the NumPy
 #: reference (:mod:`dqgravity._algorithms`), which agrees with the compiled kernel to
 #: 1e-12: starting numba and loading the cached kernels (about 0.8 s) costs more than the
-#: reference's Python loops over joints (about 1 ms a joint for the three results).
+#: reference's Python loops over joints (about 0.4 ms a joint for both passes).
 REFERENCE_MAX_JOINTS = 200
 
 
@@ -44,13 +44,10 @@ def run(args: argparse.Namespace) -> int:
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     if robot.n <= REFERENCE_MAX_JOINTS:
-        tau = _algorithms.reference_gravity_torques(robot, q, **kwargs) + 0.0
-        a = _algorithms.reference_centroids(robot, q, **kwargs) + 0.0
-        g = _algorithms.reference_local_gravity(robot, q, **kwargs) + 0.0
+        tau, a, g = _algorithms.reference_passes(robot, q, **kwargs)
     else:
-        tau = robot.gravity_torques(q, **kwargs) + 0.0
-        a = robot.centroids(q, **kwargs) + 0.0
-        g = robot.local_gravity(q, **kwargs) + 0.0
+        tau, a, g = _compiled.passes(robot, q, **kwargs)
+    tau, a, g = tau + 0.0, a + 0.0, g + 0.0
     units = ["N" if t == JOINT_PRISMATIC else "N m" for t in robot.joint_type]
     if args.json:
         doc = {
