@@ -25,6 +25,10 @@ import numpy as np
 
 import dqgravity as dqg
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import cpu_name
+
 CC = shutil.which("cc") or "cc"
 POSES = 1000
 CALLS = 1_000_000
@@ -145,7 +149,7 @@ def main(paths: list[str]) -> None:
     for r in rows:
         print("  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=True)))
     cc = subprocess.run([CC, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    print(f"\nmachine: {platform.machine()}, {_cpu()}; compiler: {cc}")
+    print(f"\nmachine: {platform.machine()}, {cpu_name()}; compiler: {cc}")
 
 
 def _text_size(obj: Path) -> str:
@@ -159,16 +163,6 @@ def _text_size(obj: Path) -> str:
         if parts and parts[0] == ".text":
             return f"{int(parts[1]):,}"
     return "-"
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 if __name__ == "__main__":

@@ -70,6 +70,7 @@ import dqgravity as dqg
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from machine import cpu_name
 from make_chain_urdf import write_chain_urdf
 from peer_urdf import stripped_urdf
 
@@ -998,16 +999,6 @@ def cold_start(s: Settings) -> tuple[dict[str, float], list[Cells]]:
 # -- machine ---------------------------------------------------------------------------
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def _version(dist: str) -> str:
     try:
         return importlib.metadata.version(dist)
@@ -1019,7 +1010,7 @@ def machine() -> None:
     import numba
 
     print(
-        f"platform: {platform.platform()}; CPU: {_cpu()}; cores: {os.cpu_count()} "
+        f"platform: {platform.platform()}; CPU: {cpu_name()}; cores: {os.cpu_count()} "
         f"(numba threads: {numba.config.NUMBA_NUM_THREADS})"
     )
     dists = (
