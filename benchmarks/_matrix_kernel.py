@@ -21,8 +21,8 @@ from numba import njit
 from numpy.typing import NDArray
 
 import dqgravity as dqg
-from dqgravity._kernels import _passes as dq_passes
-from dqgravity._kernels import sincos
+from dqgravity.fast.kernels import _passes as dq_passes
+from dqgravity.fast.kernels import sincos
 
 __all__ = ["dq_batch_one_lane", "matrix_batch", "matrix_one", "matrix_plan"]
 

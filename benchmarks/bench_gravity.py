@@ -743,7 +743,7 @@ def _markdown(cells: Sequence[Sequence[str]], right: Sequence[int] = ()) -> None
 def ablation(specs: Sequence[Spec], s: Settings) -> list[tuple[str, float, float, float]]:
     """Rows (label, dq s/config, matrix s/config, max |diff|); prints the table."""
     from _matrix_kernel import dq_batch_one_lane, matrix_batch, matrix_one, matrix_plan
-    from dqgravity import _kernels
+    from dqgravity.fast import kernels as _kernels
 
     cells = [
         (

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 import dqgravity as dqg
-from dqgravity._algorithms import (
+from dqgravity.reference.gravity import (
     reference_centroids,
     reference_gravity_torques,
     reference_local_gravity,

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity._builtin import UR5_LENGTHS, UR5_LINKS
+from dqgravity.model.builtin import UR5_LENGTHS, UR5_LINKS
 
 # -- homogeneous matrices, written from the formulas (complex entries allowed) ----------
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity import _kernels
-from dqgravity._algorithms import reference_gravity_torques
+from dqgravity.fast import kernels as _kernels
+from dqgravity.reference.gravity import reference_gravity_torques
 
 from ._fastpath import assert_agree, assert_fast_equals_reference, random_pose, random_q
 from ._robots import ROBOTS, URDFS
@@ -254,7 +254,7 @@ def test_kernels_report_bad_shapes_instead_of_reading_past_the_end(ur5: dqg.Mode
 
 _CACHE_PROBE = """
 import json, numpy as np, dqgravity as dqg
-from dqgravity import _kernels
+from dqgravity.fast import kernels as _kernels
 robot = dqg.load("ur5")
 robot.gravity_torques(np.zeros(6))
 robot.compile()(np.zeros(6), np.empty(6))
@@ -279,7 +279,7 @@ def test_second_process_loads_the_kernels_from_the_disk_cache() -> None:
     second = probe()
     for name, (hits, misses, path) in second.items():
         assert int(str(hits)) >= 1 and misses == 0, (name, hits, misses)
-        assert list(Path(str(path)).glob("_kernels.*.nbi")), path
+        assert list(Path(str(path)).glob("kernels.*.nbi")), path
 
 
 def test_sincos_matches_the_c_library() -> None:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity.loaders._mjcf import from_mujoco
+from dqgravity.io.mjcf import from_mujoco
 
 from ._urdf_helpers import load_benchmark_module
 

@@ -77,7 +77,9 @@ def test_torques_agree_with_the_pinocchio_values_in_the_notes(ur5: dqg.Model) ->
 
 
 def test_first_accumulated_centroid_is_the_whole_moving_robot(ur5: dqg.Model) -> None:
-    masses = [m for m, _ in dqg._builtin.UR5_LINKS]
+    from dqgravity.model.builtin import UR5_LINKS
+
+    masses = [m for m, _ in UR5_LINKS]
     assert ur5.centroids(Q)[0, 0] == pytest.approx(sum(masses), rel=1e-15)
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity._builtin import UR5_LENGTHS, UR5_LINKS, ur5_neutral_transforms
+from dqgravity.model.builtin import UR5_LENGTHS, UR5_LINKS, ur5_neutral_transforms
 
 pin = pytest.importorskip("pinocchio")
 
@@ -76,7 +76,7 @@ def test_ur5_centroid_of_whole_robot_matches_pinocchio_com() -> None:
     robot = dqg.load("ur5")
     model = pinocchio_ur5({})
     data = model.createData()
-    from dqgravity._algorithms import joint_transforms
+    from dqgravity.reference.gravity import joint_transforms
 
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, size=6)

@@ -5,8 +5,8 @@
 >>> tau = robot.gravity_torques([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
 """
 
-from ._builder import JOINT_KINDS, Builder
-from ._centroid import (
+from ._errors import DQGravityError, InputError, ModelError, ParseError, UnknownModelError
+from .algebra.centroid import (
     Centroid,
     centroid_compact,
     centroid_dq,
@@ -14,9 +14,7 @@ from ._centroid import (
     centroid_mass,
     centroid_transform,
 )
-from ._codegen import generate_c
-from ._compiled import CompiledGravity
-from ._dual_quaternion import (
+from .algebra.dual_quaternion import (
     DQ_IDENTITY,
     dqconj,
     dqconj_neg_dual,
@@ -26,7 +24,17 @@ from ._dual_quaternion import (
     dqtransform_point,
     dqtranslation,
 )
-from ._envelope import (
+from .algebra.quaternion import (
+    qconj,
+    qfrom_axis_angle,
+    qfrom_matrix,
+    qfrom_rpy,
+    qmul,
+    qrotate,
+    qrotate_inverse,
+    qto_matrix,
+)
+from .analysis.envelope import (
     TorqueEnvelope,
     TorqueSweep,
     plot_envelope,
@@ -34,8 +42,9 @@ from ._envelope import (
     torque_envelope,
     torque_sweep,
 )
-from ._errors import DQGravityError, InputError, ModelError, ParseError, UnknownModelError
-from ._identification import (
+from .fast.codegen import generate_c
+from .fast.compiled import CompiledGravity
+from .identification.identification import (
     IdentificationError,
     PayloadEstimate,
     RobotIdentification,
@@ -46,19 +55,10 @@ from ._identification import (
     suggest_poses,
     tool_wrench,
 )
-from ._loading import load
-from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
-from ._quaternion import (
-    qconj,
-    qfrom_axis_angle,
-    qfrom_matrix,
-    qfrom_rpy,
-    qmul,
-    qrotate,
-    qrotate_inverse,
-    qto_matrix,
-)
+from .io.load import load
 from .loaders import from_dh, load_urdf
+from .model.builder import JOINT_KINDS, Builder
+from .model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 
 __version__ = "0.1.0"
 

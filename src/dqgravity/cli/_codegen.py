@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .._codegen import generate_c
-from .._loading import load
+from ..fast.codegen import generate_c
+from ..io.load import load
 
 __all__ = ["register"]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .._centroid import Centroid
 from .._errors import InputError
+from ..algebra.centroid import Centroid
 
 __all__ = ["add_pose_options", "payload_from", "pose_kwargs"]
 

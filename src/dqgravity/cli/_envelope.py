@@ -9,10 +9,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._envelope import plot_envelope, plot_sweep, torque_envelope, torque_sweep
 from .._errors import InputError
-from .._loading import load
-from .._model import Model
+from ..analysis.envelope import plot_envelope, plot_sweep, torque_envelope, torque_sweep
+from ..io.load import load
+from ..model.model import Model
 from ._common import add_pose_options, pose_kwargs
 
 __all__ = ["register"]

@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import ParseError
-from .._identification import identify_payload, suggest_poses
-from .._loading import load
-from .._model import JOINT_PRISMATIC, Model
+from ..identification.identification import identify_payload, suggest_poses
+from ..io.load import load
+from ..model.model import JOINT_PRISMATIC, Model
 from ._common import add_pose_options
 
 __all__ = ["read_samples", "register"]

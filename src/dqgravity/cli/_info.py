@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from .._dual_quaternion import dqtransform_point, dqtranslation
-from .._kinematics import base_from_link
-from .._loading import load
-from .._model import JOINT_PRISMATIC, Model
+from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
+from ..io.load import load
+from ..model.model import JOINT_PRISMATIC, Model
+from ..reference.kinematics import base_from_link
 
 __all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
 

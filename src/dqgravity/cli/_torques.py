@@ -7,9 +7,10 @@ import json
 
 import numpy as np
 
-from .. import _algorithms, _compiled
-from .._loading import load
-from .._model import JOINT_PRISMATIC
+from ..fast import compiled as _compiled
+from ..io.load import load
+from ..model.model import JOINT_PRISMATIC
+from ..reference import gravity as _algorithms
 from ._common import add_pose_options, pose_kwargs
 
 __all__ = ["register"]

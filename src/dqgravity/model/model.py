@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
-    from ._centroid import Centroid
-    from ._compiled import CompiledGravity
+    from ..algebra.centroid import Centroid
+    from ..fast.compiled import CompiledGravity
 
 __all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
 
@@ -124,7 +124,7 @@ class Model:
         set_(self, "link_centroid", _frozen(self.link_centroid, float).reshape(n_links, 4))
         if np.any(self.joint_parent >= np.arange(n)):
             raise AssertionError("joints are not in topological order")
-        from ._centroid import centroid_transform
+        from ..algebra.centroid import centroid_transform
 
         # C_i = sum over the links of body i of joint_from_link C_link joint_from_link^{-*}
         moved = centroid_transform(self.link_placement, self.link_centroid)
@@ -151,7 +151,7 @@ class Model:
         try:
             return self._link_index[name]
         except KeyError:
-            from ._errors import InputError
+            from .._errors import InputError
 
             raise InputError(
                 f"unknown link {name!r} in model {self.name!r}; links: "
@@ -163,7 +163,7 @@ class Model:
         try:
             return self._joint_index[name]
         except KeyError:
-            from ._errors import InputError
+            from .._errors import InputError
 
             raise InputError(
                 f"unknown joint {name!r} in model {self.name!r}; movable joints: "
@@ -248,7 +248,7 @@ class Model:
         ``kernel.set(...)``) change the pose arguments without compiling again; they are
         validated when set, and the call itself skips validation to stay fast.
         """
-        from ._compiled import CompiledGravity
+        from ..fast.compiled import CompiledGravity
 
         return CompiledGravity(
             self, gravity=gravity, base_orientation=base_orientation, payload=payload
@@ -273,7 +273,7 @@ class Model:
         :mod:`dqgravity._regressor`; ``gravity`` and ``base_orientation`` as in
         :meth:`gravity_torques`.
         """
-        from ._regressor import gravity_regressor
+        from ..reference.regressor import gravity_regressor
 
         return gravity_regressor(self, q, gravity=gravity, base_orientation=base_orientation)
 
@@ -300,7 +300,7 @@ class Model:
         finite differences (see :mod:`dqgravity._derivatives`); equals Pinocchio's
         ``computeGeneralizedGravityDerivatives``. Arguments as for :meth:`gravity_torques`.
         """
-        from ._derivatives import gravity_jacobian
+        from ..reference.derivatives import gravity_jacobian
 
         return gravity_jacobian(
             self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
@@ -321,7 +321,7 @@ class Model:
         the base origin. ``gravity_torques == dV/dq`` (paper eq. 1). Equals Pinocchio's
         ``computePotentialEnergy`` (which omits bodies fixed to the base).
         """
-        from ._energy import potential_energy
+        from ..reference.energy import potential_energy
 
         return potential_energy(
             self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
@@ -342,7 +342,7 @@ class Model:
         the base origin for a massless robot. ``gravity`` and ``base_orientation`` do not
         change it. Equals Pinocchio's ``centerOfMass``.
         """
-        from ._energy import center_of_mass
+        from ..reference.energy import center_of_mass
 
         return center_of_mass(
             self, q, gravity=gravity, base_orientation=base_orientation, payload=payload
@@ -367,7 +367,7 @@ class Model:
         sample. ``joint_limits`` ((n, 2) or ``{joint: (lower, upper)}``) overrides the
         model's limits; see :func:`dqgravity.torque_envelope` for unlimited joints.
         """
-        from ._envelope import torque_envelope
+        from ..analysis.envelope import torque_envelope
 
         return torque_envelope(
             self,
@@ -394,7 +394,7 @@ class Model:
 
         Returns a :class:`dqgravity.TorqueSweep`; see :func:`dqgravity.torque_sweep`.
         """
-        from ._envelope import torque_sweep
+        from ..analysis.envelope import torque_sweep
 
         return torque_sweep(
             self,
@@ -414,4 +414,4 @@ def _short_list(names: tuple[str, ...], limit: int = 12) -> str:
 
 
 # The fast path needs Model, so it is imported once Model exists.
-from . import _compiled  # noqa: E402
+from ..fast import compiled as _compiled  # noqa: E402

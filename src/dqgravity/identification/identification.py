@@ -36,15 +36,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import base_gravity, checked_base_gravity, joint_transforms
-from ._centroid import Centroid
-from ._dual_quaternion import dqtranslation
-from ._errors import DQGravityError, InputError
-from ._kinematics import base_from_joint, base_from_link
-from ._model import Model
-from ._quaternion import qrotate_inverse, qto_matrix
-from ._regressor import carried_links, link_columns
-from ._validate import UNIT_TOLERANCE, check_base_orientation, check_gravity, check_q
+from .._errors import DQGravityError, InputError
+from ..algebra.centroid import Centroid
+from ..algebra.dual_quaternion import dqtranslation
+from ..algebra.quaternion import qrotate_inverse, qto_matrix
+from ..model.model import Model
+from ..model.validate import UNIT_TOLERANCE, check_base_orientation, check_gravity, check_q
+from ..reference.gravity import base_gravity, checked_base_gravity, joint_transforms
+from ..reference.kinematics import base_from_joint, base_from_link
+from ..reference.regressor import carried_links, link_columns
 
 __all__ = [
     "MAX_CONDITION",

@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from .._builder import Builder
 from .._errors import ParseError
-from .._model import Model
-from .._quaternion import qmul, qrotate
+from ..algebra.quaternion import qmul, qrotate
+from ..model.builder import Builder
+from ..model.model import Model
 
 __all__ = ["from_mujoco", "load_mjcf"]
 

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import accumulate_centroids, checked_base_gravity, joint_transforms
-from ._centroid import centroid_location, centroid_transform
-from ._model import Model
-from ._validate import check_base_orientation, check_gravity, check_q, payload_centroids
+from ..algebra.centroid import centroid_location, centroid_transform
+from ..model.model import Model
+from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
+from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms
 
 __all__ = ["center_of_mass", "potential_energy", "robot_centroid"]
 

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._errors import ModelError
-from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from .._errors import ModelError
+from .model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 
 __all__ = ["JOINT_KINDS", "Builder"]
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._quaternion import qconj, qmul
+from .quaternion import qconj, qmul
 
 __all__ = [
     "DQ_IDENTITY",

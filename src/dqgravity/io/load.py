@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import os
 
-from ._builtin import BUILTIN_MODELS
-from ._errors import UnknownModelError
-from ._model import Model
+from .._errors import UnknownModelError
+from ..model.builtin import BUILTIN_MODELS
+from ..model.model import Model
 
 __all__ = ["load"]
 
@@ -24,11 +24,11 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
     if key in BUILTIN_MODELS:
         return BUILTIN_MODELS[key]()
     if key.lower().endswith((".xml", ".mjcf")):
-        from .loaders._mjcf import load_mjcf  # mujoco is imported only when needed
+        from .mjcf import load_mjcf  # mujoco is imported only when needed
 
         return load_mjcf(key)
     if key.lower().endswith(".urdf"):
-        from .loaders._urdf import load_urdf
+        from .urdf.reader import load_urdf
 
         return load_urdf(key)
     suffix = os.path.splitext(key)[1]

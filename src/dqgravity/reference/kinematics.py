@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ._dual_quaternion import dqmul
-from ._model import Model
+from ..algebra.dual_quaternion import dqmul
+from ..model.model import Model
 
 __all__ = ["base_from_joint", "base_from_link"]
 

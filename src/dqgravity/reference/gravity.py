@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._centroid import centroid_transform
-from ._dual_quaternion import dqfrom_rt, dqmul
-from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
-from ._quaternion import qfrom_axis_angle, qrotate_inverse
-from ._validate import check_base_orientation, check_gravity, check_q, payload_bodies
+from ..algebra.centroid import centroid_transform
+from ..algebra.dual_quaternion import dqfrom_rt, dqmul
+from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
+from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
 __all__ = [
     "accumulate_centroids",

@@ -43,9 +43,9 @@ import os
 from typing import Any, NoReturn
 from xml.parsers import expat
 
-from .._builder import Builder
-from .._errors import ModelError, ParseError
-from .._model import Model
+from ..._errors import ModelError, ParseError
+from ...model.builder import Builder
+from ...model.model import Model
 
 __all__ = ["URDF_JOINT_TYPES", "load_urdf"]
 

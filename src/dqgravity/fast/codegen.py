@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._dual_quaternion import dqtranslation
-from ._model import JOINT_PRISMATIC, JOINT_REVOLUTE, Model
-from ._quaternion import qto_matrix
+from ..algebra.dual_quaternion import dqtranslation
+from ..algebra.quaternion import qto_matrix
+from ..model.model import JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 
 __all__ = ["generate_c"]
 
@@ -197,7 +197,7 @@ def generate_c(model: Model, *, float32: bool = False, prefix: str = "") -> str:
     needs only ``<math.h>``.
     """
     if prefix and not (prefix.replace("_", "a").isalnum() and not prefix[0].isdigit()):
-        from ._errors import InputError
+        from .._errors import InputError
 
         raise InputError(f"prefix {prefix!r} is not a C identifier prefix")
     real = "float" if float32 else "double"

@@ -91,8 +91,8 @@ def make_plan(
 
     Row ``n`` holds ``g0`` (gravity in the base frame) in columns 0:3, for :func:`hot`.
     """
-    from ._dual_quaternion import dqtranslation
-    from ._quaternion import qmul, qrotate
+    from ..algebra.dual_quaternion import dqtranslation
+    from ..algebra.quaternion import qmul, qrotate
 
     n = parent.shape[0]
     r = neutral[:, :4]

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._dual_quaternion import dqconj_neg_dual, dqmul
-from ._errors import InputError
+from .._errors import InputError
+from .dual_quaternion import dqconj_neg_dual, dqmul
 
 __all__ = [
     "Centroid",

@@ -37,10 +37,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import accumulate_centroids, joint_transforms, prepare
-from ._kinematics import base_from_joint
-from ._model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
-from ._quaternion import qrotate
+from ..algebra.quaternion import qrotate
+from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from .gravity import accumulate_centroids, joint_transforms, prepare
+from .kinematics import base_from_joint
 
 __all__ = [
     "ancestor_matrix",

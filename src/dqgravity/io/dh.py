@@ -31,9 +31,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .._builder import Builder, transform_from_xyz_quat
 from .._errors import ModelError
-from .._model import Model
+from ..model.builder import Builder, transform_from_xyz_quat
+from ..model.model import Model
 
 __all__ = ["DH_CONVENTIONS", "DH_KEYS", "from_dh"]
 

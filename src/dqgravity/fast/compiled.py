@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._errors import InputError
-from ._model import Model
-from ._quaternion import qrotate_inverse
-from ._validate import check_base_orientation, check_gravity, check_q, payload_bodies
+from .._errors import InputError
+from ..algebra.quaternion import qrotate_inverse
+from ..model.model import Model
+from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
 __all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity", "passes"]
 
@@ -56,7 +56,7 @@ _loaded: list[Any] = []
 def _kernels() -> Any:
     """:mod:`dqgravity._kernels`, imported (with numba) on first use."""
     if not _loaded:
-        from . import _kernels
+        from . import kernels as _kernels
 
         _loaded.append(_kernels)
     return _loaded[0]

@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from ._builder import Builder
-from ._model import Model
+from .builder import Builder
+from .model import Model
 
 __all__ = ["BUILTIN_MODELS", "UR5_LENGTHS", "UR5_LINKS", "ur5"]
 

@@ -27,12 +27,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import checked_base_gravity, joint_transforms
-from ._dual_quaternion import dqmul, dqtranslation
-from ._kinematics import base_from_joint
-from ._model import JOINT_HELICAL, JOINT_REVOLUTE, Model
-from ._quaternion import qrotate, qto_matrix
-from ._validate import check_q
+from ..algebra.dual_quaternion import dqmul, dqtranslation
+from ..algebra.quaternion import qrotate, qto_matrix
+from ..model.model import JOINT_HELICAL, JOINT_REVOLUTE, Model
+from ..model.validate import check_q
+from .gravity import checked_base_gravity, joint_transforms
+from .kinematics import base_from_joint
 
 __all__ = ["carried_links", "gravity_regressor", "link_columns"]
 

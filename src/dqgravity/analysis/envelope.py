@@ -19,17 +19,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._algorithms import (
+from .._errors import InputError
+from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, Model
+from ..model.validate import check_q, payload_bodies
+from ..reference.derivatives import torques_and_jacobian
+from ..reference.gravity import (
     accumulate_centroids,
     checked_base_gravity,
     efforts_from,
     joint_transforms,
     propagate_gravity,
 )
-from ._derivatives import torques_and_jacobian
-from ._errors import InputError
-from ._model import JOINT_HELICAL, JOINT_PRISMATIC, Model
-from ._validate import check_q, payload_bodies
 
 __all__ = [
     "TorqueEnvelope",

@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._centroid import Centroid, centroid_transform
-from ._errors import InputError
-from ._model import Model
+from .._errors import InputError
+from ..algebra.centroid import Centroid, centroid_transform
+from .model import Model
 
 __all__ = [
     "UNIT_TOLERANCE",
