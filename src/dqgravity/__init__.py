@@ -58,7 +58,8 @@ from .identification.identification import (
 from .io.load import load
 from .loaders import from_dh, load_urdf
 from .model.builder import JOINT_KINDS, Builder
-from .model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from .model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
+from .model.model import Model
 
 __version__ = "0.1.0"
 

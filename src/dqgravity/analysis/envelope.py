@@ -14,13 +14,14 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
-from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC
 from ..model.validate import check_q, payload_bodies
 from ..reference.derivatives import torques_and_jacobian
 from ..reference.gravity import (
@@ -30,6 +31,9 @@ from ..reference.gravity import (
     joint_transforms,
     propagate_gravity,
 )
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = [
     "TorqueEnvelope",
@@ -305,8 +309,8 @@ def torque_envelope(
     joint_limits: Any = None,
     n_samples: int = 2000,
     seed: int | None = None,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
 ) -> TorqueEnvelope:
     """Peak ``|tau_i|`` of every joint over the joint ranges, and where it occurs.
 
@@ -368,8 +372,8 @@ def torque_sweep(
     points: int = 181,
     q: ArrayLike | None = None,
     joint_limits: Any = None,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> TorqueSweep:
     """Efforts of every joint while ``joint`` (name or index) sweeps its search range.

@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 from .._errors import ParseError
 from ..identification.identification import identify_payload, suggest_poses
 from ..io.load import load
-from ..model.model import JOINT_PRISMATIC, Model
+from ..model.joint_types import JOINT_PRISMATIC
+from ..model.model import Model
 from ._common import add_pose_options
 
 __all__ = ["read_samples", "register"]

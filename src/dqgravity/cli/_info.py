@@ -28,7 +28,8 @@ import numpy as np
 
 from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
 from ..io.load import load
-from ..model.model import JOINT_PRISMATIC, Model
+from ..model.joint_types import JOINT_PRISMATIC
+from ..model.model import Model
 from ..reference.kinematics import base_from_link
 
 __all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..fast import compiled as _compiled
 from ..io.load import load
-from ..model.model import JOINT_PRISMATIC
+from ..model.joint_types import JOINT_PRISMATIC
 from ..reference import gravity as _algorithms
 from ._common import add_pose_options, pose_kwargs
 

@@ -19,12 +19,16 @@ of monomials (products of at most two C variables) with constant coefficients.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
-from ..model.model import JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ..model.joint_types import JOINT_PRISMATIC, JOINT_REVOLUTE
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = ["generate_c"]
 

@@ -13,19 +13,35 @@ call does no more than hand ``q`` and ``out`` to the kernel.
 from __future__ import annotations
 
 import threading
-import weakref
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
 from ..algebra.quaternion import qrotate_inverse
-from ..model.model import Model
-from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.validate import (
+    PayloadLike,
+    check_base_orientation,
+    check_gravity,
+    check_q,
+    payload_bodies,
+)
+from .plan import Plan, make_plan
 
-__all__ = ["CompiledGravity", "centroids", "gravity_torques", "local_gravity", "passes"]
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = [
+    "CompiledGravity",
+    "centroids",
+    "compile_gravity",
+    "gravity_torques",
+    "local_gravity",
+    "passes",
+]
 
 Array = NDArray[np.float64]
 
@@ -41,15 +57,6 @@ PARALLEL_MIN_WORK = 6000
 # runs the serial kernel, which with two cores loses nothing.
 _parallel_lock = threading.Lock()
 
-# id(model) -> (weak reference to the model, plan without payload)
-_plans: dict[int, tuple[weakref.ref[Model], Array]] = {}
-
-# (gravity, base_orientation) tuples -> g0; only tuples, which cannot change in place
-_g0_cache: dict[tuple[Any, Any], Array] = {}
-# the last (gravity, base_orientation, g0) seen as tuples: the defaults, in a loop
-_last_pose: list[tuple[Any, Any, Array]] = [((), (), np.zeros(3))]
-
-
 _loaded: list[Any] = []
 
 
@@ -62,61 +69,30 @@ def _kernels() -> Any:
     return _loaded[0]
 
 
-def _plan(model: Model, body: Array | None = None) -> Array:
-    """The kernel's plan of ``model``; ``body`` (n, 4) replaces ``body_centroid``."""
-    if body is None:
-        entry = _plans.get(id(model))
-        if entry is not None and entry[0]() is model:
-            return entry[1]
-    plan: Array = _kernels().make_plan(
-        model.joint_neutral,
-        model.joint_axis,
-        model.joint_pitch,
-        model.joint_parent,
-        model.joint_type,
-        model.body_centroid if body is None else body,
-    )
-    if body is None:
-        key = id(model)
-
-        def forget(_: object) -> None:
-            _plans.pop(key, None)
-
-        _plans[key] = (weakref.ref(model, forget), plan)
-    return plan
-
-
-def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Array:
+def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Plan:
+    """The model's own plan, or a new one with the payload added to the body centroids."""
     if payload is None:
-        return _plan(model)
-    return _plan(model, payload_bodies(model, payload))
+        return model.plan
+    return make_plan(model, payload_bodies(model, payload))
+
+
+#: ``g_0`` for the default gravity and base orientation, which most calls use.
+_DEFAULT_G0 = np.array(DEFAULT_GRAVITY)
+_DEFAULT_G0.setflags(write=False)
 
 
 def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
-    """``g0 = r_base^* g r_base`` (validated), cached for tuple arguments."""
-    last = _last_pose[0]
-    if gravity is last[0] and base_orientation is last[1]:
-        return last[2]
-    key = None
-    if type(gravity) is tuple and type(base_orientation) is tuple:
-        key = (gravity, base_orientation)
-        try:
-            g0 = _g0_cache.get(key)
-        except TypeError:  # unhashable entries: validated below, never cached
-            g0 = key = None
-        if g0 is not None:
-            _last_pose[0] = (gravity, base_orientation, g0)
-            return g0
-    g0 = np.ascontiguousarray(
+    """``g_0 = r_base^* g r_base`` (eq. 34 at the base), validated.
+
+    The defaults are recognised by identity and cost nothing; anything else is validated
+    at every call (a few microseconds: a control loop holds its pose arguments in
+    :class:`CompiledGravity` instead).
+    """
+    if gravity is DEFAULT_GRAVITY and base_orientation is DEFAULT_BASE_ORIENTATION:
+        return _DEFAULT_G0
+    return np.ascontiguousarray(
         qrotate_inverse(check_base_orientation(base_orientation), check_gravity(gravity))
     )
-    if key is not None:
-        if len(_g0_cache) > 256:
-            _g0_cache.clear()
-        _g0_cache[key] = g0
-        # tuples of numbers cannot change, so the same objects mean the same g0
-        _last_pose[0] = (gravity, base_orientation, g0)
-    return g0
 
 
 def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
@@ -145,19 +121,35 @@ def _run_batch(plan: Array, g0: Array, q: Array, out: Array) -> int:
 def gravity_torques(
     model: Model,
     q: ArrayLike,
-    gravity: Any,
-    base_orientation: Any,
-    payload: Mapping[str, Any] | None,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
 ) -> Array:
-    """Efforts (..., n) through the compiled kernels; see :meth:`Model.gravity_torques`.
+    """Joint efforts that hold the robot still against gravity, shape (..., n).
 
-    The common call, one C-contiguous float64 configuration with tuple (default) gravity
-    and base orientation and no payload, costs one dictionary look-up per argument and the
-    kernel: finiteness and length of ``q`` are checked inside the kernel and only a failure
-    goes through :func:`check_q` for its message.
+    ``tau_i = -(dual(A_i) x g_i) . u_i`` for a revolute joint [N m] (eq. 28),
+    ``f_i = -direct(A_i) g_i . u_i`` for a prismatic joint [N] (eq. 29), and
+    ``tau_i + pitch_i f_i`` for a helical joint (:mod:`dqgravity.model.joint_types`). This
+    is ``dV/dq`` for the gravitational potential energy ``V`` and equals Pinocchio's
+    ``computeGeneralizedGravity`` (``rnea(q, 0, 0)``). Runs the compiled kernels; the
+    NumPy reference is :func:`dqgravity.reference.gravity.gravity_torques`.
+
+    Parameters
+    ----------
+    q : array (..., n)
+        Joint positions [rad or m] in the order of ``joint_names``; any batch shape.
+    gravity : array (3,)
+        Gravitational acceleration in the world frame [m/s^2].
+    base_orientation : array (4,)
+        Unit quaternion ``(w, x, y, z)`` of the base frame in the world frame
+        (``world_from_base``); its norm must be within 1e-6 of 1.
+    payload : mapping or None
+        ``{link_name: Centroid}`` (or a list of centroids per link), each com in that
+        link's frame, added to the robot for this call.
     """
     g0 = _base_gravity(gravity, base_orientation)
-    plan = _plan(model) if payload is None else _payload_plan(model, payload)
+    plan = model.plan if payload is None else _payload_plan(model, payload)
     k = _kernels()
     if type(q) is np.ndarray and q.dtype is _F8 and q.ndim == 1 and q.flags.c_contiguous:
         out = np.empty(q.shape[0])
@@ -172,9 +164,17 @@ def gravity_torques(
 
 
 def passes(
-    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
 ) -> tuple[Array, Array, Array]:
-    """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3), in one run."""
+    """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3), in one run.
+
+    Arguments as for :func:`gravity_torques`.
+    """
     g0 = _base_gravity(gravity, base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
@@ -188,17 +188,50 @@ def passes(
 
 
 def centroids(
-    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
 ) -> Array:
-    """Accumulated centroids (..., n, 4) through the compiled kernel."""
-    return passes(model, q, gravity, base_orientation, payload)[1]
+    """Accumulated centroids ``A_i`` (eq. 32-33) in ``O_i``, shape (..., n, 4).
+
+    Each row is ``(m, m cx, m cy, m cz)`` of the subtree moved by joint ``i``, payload
+    included. ``gravity`` and ``base_orientation`` do not change the result; they are
+    accepted so the same keyword arguments work for every call.
+    """
+    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
 
 
 def local_gravity(
-    model: Model, q: ArrayLike, gravity: Any, base_orientation: Any, payload: Any
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
 ) -> Array:
-    """Local gravity (..., n, 3) through the compiled kernel."""
-    return passes(model, q, gravity, base_orientation, payload)[2]
+    """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
+    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]
+
+
+def compile_gravity(
+    model: Model,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> CompiledGravity:
+    """A callable ``kernel(q, out=None)`` for control loops; see :class:`CompiledGravity`.
+
+    ``kernel.gravity``, ``kernel.base_orientation`` and ``kernel.payload`` (or
+    ``kernel.set(...)``) change the pose arguments without compiling again; they are
+    validated when set, and the call itself skips validation to stay fast.
+    """
+    return CompiledGravity(
+        model, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
 
 
 class CompiledGravity:
@@ -239,8 +272,8 @@ class CompiledGravity:
         self,
         model: Model,
         *,
-        gravity: ArrayLike = (0.0, 0.0, -9.81),
-        base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        gravity: ArrayLike = DEFAULT_GRAVITY,
+        base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
         payload: Mapping[str, Any] | None = None,
     ) -> None:
         self.model = model

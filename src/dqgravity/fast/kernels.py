@@ -37,7 +37,6 @@ from typing import Any, TypeVar, cast
 import numpy as np
 from numba import njit, prange
 from numba.extending import overload
-from numpy.typing import NDArray
 
 __all__ = [
     "LANES",
@@ -49,7 +48,6 @@ __all__ = [
     "gravity_batch_parallel",
     "gravity_one",
     "hot",
-    "make_plan",
     "sincos",
 ]
 
@@ -76,39 +74,6 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 def _compile(**options: Any) -> Callable[[_F], _F]:
     """``numba.njit`` with the options above, typed for mypy."""
     return cast(Callable[[_F], _F], njit(**_jit, **options))
-
-
-def make_plan(
-    neutral: NDArray[np.float64],
-    axis: NDArray[np.float64],
-    pitch: NDArray[np.float64],
-    parent: NDArray[np.int64],
-    kind: NDArray[np.int64],
-    body: NDArray[np.float64],
-    g0: NDArray[np.float64] | None = None,
-) -> NDArray[np.float64]:
-    """The plan (n + 1, 24) of a model's flat arrays; ``body`` (n, 4) includes any payload.
-
-    Row ``n`` holds ``g0`` (gravity in the base frame) in columns 0:3, for :func:`hot`.
-    """
-    from ..algebra.dual_quaternion import dqtranslation
-    from ..algebra.quaternion import qmul, qrotate
-
-    n = parent.shape[0]
-    r = neutral[:, :4]
-    plan = np.zeros((n + 1, PLAN_COLUMNS))
-    plan[:n, 0:4] = r
-    plan[:n, 4:8] = qmul(r, np.concatenate([np.zeros((n, 1)), axis], axis=1))
-    plan[:n, 8:11] = dqtranslation(neutral)
-    plan[:n, 11:14] = qrotate(r, axis)
-    plan[:n, 14:17] = axis
-    plan[:n, 17] = pitch
-    plan[:n, 18:22] = body
-    plan[:n, 22] = parent
-    plan[:n, 23] = kind
-    if g0 is not None:
-        plan[n, 0:3] = g0
-    return plan
 
 
 # sin and cos for the kernels: the C library's cost about 25 ns a pair here, as much as

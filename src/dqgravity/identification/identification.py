@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,11 +41,14 @@ from .._errors import DQGravityError, InputError
 from ..algebra.centroid import Centroid
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate_inverse, qto_matrix
-from ..model.model import Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import UNIT_TOLERANCE, check_base_orientation, check_gravity, check_q
 from ..reference.gravity import base_gravity, checked_base_gravity, joint_transforms
 from ..reference.kinematics import base_from_joint, base_from_link
 from ..reference.regressor import carried_links, link_columns
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = [
     "MAX_CONDITION",
@@ -360,8 +364,8 @@ def identify_payload(
     tau: ArrayLike,
     *,
     link: str,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     weights: ArrayLike | None = None,
 ) -> PayloadEstimate:
     """Identify the centroid of a payload on ``link`` from measured joint efforts.
@@ -626,8 +630,8 @@ def identify_robot(
     q: ArrayLike,
     tau: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     weights: ArrayLike | None = None,
 ) -> RobotIdentification:
     """Identify the base parameters of all link centroids from measured joint efforts.
@@ -721,8 +725,8 @@ def suggest_poses(
     link: str | None = None,
     joint_limits: ArrayLike | None = None,
     seed: int | None = None,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     candidates: int | None = None,
 ) -> Array:
     """``k`` poses (k, n) within joint limits that make identification well conditioned.
@@ -856,7 +860,7 @@ def _check_orientations(sensor_orientation: ArrayLike) -> Array:
 def tool_wrench(
     centroid: Centroid | ArrayLike,
     sensor_orientation: ArrayLike,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
 ) -> Array:
     """The gravity wrench of a tool in the frame of the sensor it hangs on, shape (..., 6).
 
@@ -948,7 +952,7 @@ def identify_tool(
     wrenches: ArrayLike,
     sensor_orientations: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
     weights: ArrayLike | None = None,
 ) -> ToolEstimate:
     """Identify a tool's centroid and the sensor's bias from wrenches at several orientations.

@@ -6,17 +6,17 @@ Kernels and the reference algorithm trust what these functions return.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
 from ..algebra.centroid import Centroid, centroid_transform
-from .model import Model
 
 __all__ = [
     "UNIT_TOLERANCE",
+    "PayloadLike",
     "check_base_orientation",
     "check_gravity",
     "check_q",
@@ -24,7 +24,13 @@ __all__ = [
     "payload_centroids",
 ]
 
+if TYPE_CHECKING:
+    from .model import Model
+
 Array = NDArray[np.float64]
+
+#: A payload argument: ``{link_name: Centroid}`` or a list of centroids per link, or None.
+PayloadLike: TypeAlias = "Mapping[str, Centroid | list[Centroid] | tuple[Centroid, ...]] | None"
 
 #: How far from 1 the norm of a base orientation quaternion may be (it is then normalised).
 UNIT_TOLERANCE = 1e-6

@@ -32,15 +32,19 @@ its effort. This is Pinocchio's ``computeGeneralizedGravityDerivatives``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.quaternion import qrotate
-from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
 from .gravity import accumulate_centroids, joint_transforms, prepare
 from .kinematics import base_from_joint
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = [
     "ancestor_matrix",
@@ -128,8 +132,8 @@ def gravity_jacobian(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """``d tau / d q`` (..., n, n); see :meth:`dqgravity.Model.gravity_jacobian`."""

@@ -14,15 +14,18 @@ efforts are ``dV/dq`` (paper eq. 1).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.centroid import centroid_location, centroid_transform
-from ..model.model import Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
 from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = ["center_of_mass", "potential_energy", "robot_centroid"]
 
@@ -45,8 +48,8 @@ def center_of_mass(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """Centre of mass (..., 3) in ``O_0``; see :meth:`dqgravity.Model.center_of_mass`."""
@@ -59,8 +62,8 @@ def potential_energy(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """Potential energy (...) [J]; see :meth:`dqgravity.Model.potential_energy`."""

@@ -19,7 +19,7 @@ hand and must agree with them to about 1e-12.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,8 +27,12 @@ from numpy.typing import ArrayLike, NDArray
 from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqfrom_rt, dqmul
 from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
-from ..model.model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = [
     "accumulate_centroids",
@@ -126,8 +130,8 @@ def reference_passes(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> tuple[Array, Array, Array]:
     """Efforts (..., n), accumulated centroids (..., n, 4) and local gravity (..., n, 3).
@@ -145,8 +149,8 @@ def reference_gravity_torques(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """Gravity efforts (..., n) in NumPy; see :func:`reference_passes`."""
@@ -159,8 +163,8 @@ def reference_centroids(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """Accumulated centroids (..., n, 4) in NumPy; see :func:`reference_passes`."""
@@ -173,8 +177,8 @@ def reference_local_gravity(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
     """Local gravity (..., n, 3) in NumPy; see :func:`reference_passes`."""

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from ..algebra.dual_quaternion import dqmul
-from ..model.model import Model
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
 
 __all__ = ["base_from_joint", "base_from_link"]
 

@@ -24,15 +24,21 @@ and zero when joint ``i`` does not carry link ``l``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.dual_quaternion import dqmul, dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
-from ..model.model import JOINT_HELICAL, JOINT_REVOLUTE, Model
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.joint_types import JOINT_HELICAL, JOINT_REVOLUTE
 from ..model.validate import check_q
 from .gravity import checked_base_gravity, joint_transforms
 from .kinematics import base_from_joint
+
+if TYPE_CHECKING:
+    from ..model.model import Model
 
 __all__ = ["carried_links", "gravity_regressor", "link_columns"]
 
@@ -101,8 +107,8 @@ def gravity_regressor(
     model: Model,
     q: ArrayLike,
     *,
-    gravity: ArrayLike = (0.0, 0.0, -9.81),
-    base_orientation: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
 ) -> Array:
     """Gravity regressor ``Y`` (..., n, 4 L); see :meth:`dqgravity.Model.gravity_regressor`."""
     qa = check_q(model, q)

@@ -1,0 +1,81 @@
+"""Joint types: the codes stored in ``Model.joint_type`` and the one rule that turns a
+subtree's torque and force into the joint's effort.
+
+Every algorithm takes the rule from here. A joint moves its subtree by ``turn`` radians
+about its axis ``u`` and ``slide`` metres along it per unit of ``q``:
+
+========== ====== ======= =====================================================
+type        turn   slide   effort (eq. 28-29)
+========== ====== ======= =====================================================
+revolute    1      0       torque ``-(dual(A) x g) . u`` [N m]
+prismatic   0      1       force ``-direct(A) g . u`` [N]
+helical     1      pitch   torque + pitch x force [N m]
+========== ====== ======= =====================================================
+
+The effort is the virtual work of that motion, ``turn * torque + slide * force``
+(``dV/dq``), and the joint transform ``J_i`` (eq. 36) rotates by ``turn * q`` and
+translates by ``slide * q``. The compiled kernels and the C code generator expand the same
+table by hand (tested against :func:`joint_rates`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "JOINT_HELICAL",
+    "JOINT_KINDS",
+    "JOINT_PRISMATIC",
+    "JOINT_REVOLUTE",
+    "JOINT_TYPE_NAMES",
+    "TYPE_OF_KIND",
+    "effort_units",
+    "joint_rates",
+    "position_units",
+]
+
+Array = NDArray[np.float64]
+
+#: ``Model.joint_type`` codes.
+JOINT_REVOLUTE = 0
+JOINT_PRISMATIC = 1
+JOINT_HELICAL = 2
+#: Name of each code, indexed by it.
+JOINT_TYPE_NAMES = ("revolute", "prismatic", "helical")
+
+#: Joint kinds accepted by :meth:`dqgravity.Builder.add_joint` (``fixed`` joints fold into
+#: their parent body and get no code).
+JOINT_KINDS = ("revolute", "continuous", "prismatic", "helical", "fixed")
+#: The code of each movable kind; ``continuous`` is a revolute joint without limits.
+TYPE_OF_KIND = {
+    "revolute": JOINT_REVOLUTE,
+    "continuous": JOINT_REVOLUTE,
+    "prismatic": JOINT_PRISMATIC,
+    "helical": JOINT_HELICAL,
+}
+
+
+def joint_rates(joint_type: NDArray[np.int64], joint_pitch: Array) -> tuple[Array, Array]:
+    """``(turn, slide)``, each (n,): rotation [rad] and translation [m] per unit of ``q``.
+
+    The effort of joint ``i`` is ``turn[i] * torque_i + slide[i] * force_i``; see the table
+    in this module's docstring.
+    """
+    turn = np.where(joint_type == JOINT_PRISMATIC, 0.0, 1.0)
+    slide = np.where(
+        joint_type == JOINT_PRISMATIC,
+        1.0,
+        np.where(joint_type == JOINT_HELICAL, joint_pitch, 0.0),
+    )
+    return turn, slide
+
+
+def effort_units(joint_type: NDArray[np.int64]) -> tuple[str, ...]:
+    """``"N"`` for prismatic joints, ``"N m"`` for the others, per joint."""
+    return tuple("N" if t == JOINT_PRISMATIC else "N m" for t in joint_type)
+
+
+def position_units(joint_type: NDArray[np.int64]) -> tuple[str, ...]:
+    """``"m"`` for prismatic joints, ``"rad"`` for the others, per joint."""
+    return tuple("m" if t == JOINT_PRISMATIC else "rad" for t in joint_type)
