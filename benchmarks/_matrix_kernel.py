@@ -1,7 +1,7 @@
 """Ablation: the gravity kernel written with 4x4 homogeneous matrices instead of dual quaternions.
 
 Same passes, same plan-per-joint layout, same numba options and the same care (no row
-views, scratch allocated once per call) as ``dqgravity._kernels``; only the algebra
+views, scratch allocated once per call) as ``dqgravity.fast.kernels``; only the algebra
 differs. A transform ``[[R, t], [0, 1]]`` is kept as its rotation block R (9 numbers)
 and translation t (3), since multiplying by the constant last row is wasted work in
 any implementation:
@@ -52,7 +52,7 @@ def matrix_plan(model: dqg.Model) -> NDArray[np.float64]:
 
 @njit(cache=True, nogil=True)
 def _passes(plan: Any, g0: Any, q: Any, out: Any, j: int, work: Any) -> None:
-    # q and out flat (N n,), configuration j at j n, as in dqgravity._kernels._passes
+    # q and out flat (N n,), configuration j at j n, as in dqgravity.fast.kernels._passes
     n = plan.shape[0]
     base = j * n
     for i in range(n):

@@ -34,7 +34,7 @@ time per call in the same process (below 1: faster than Pinocchio). "max |diff|"
 largest difference in N m (or N) from ``robot.gravity_torques`` over 8 configurations.
 
 Then: an ablation (the same numba kernel written with 4x4 homogeneous matrices,
-``_matrix_kernel.py``, against the dual-quaternion kernel ``dqgravity._kernels``, both
+``_matrix_kernel.py``, against the dual-quaternion kernel ``dqgravity.fast.kernels``, both
 called raw, serial batches); the chains' scaling, each size in a fresh process that also
 reports its peak resident memory (``ru_maxrss`` and ``VmHWM``); and the start-up time of
 ``dqgravity torques ur5`` as a subprocess with a cold and a warm numba cache. PASS/FAIL
@@ -1116,7 +1116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print("## 2. Ablation: the same numba kernel with 4x4 matrices\n", flush=True)
         print(
-            "Raw kernels `dqgravity._kernels.gravity_one` and a one-configuration-at-a-time "
+            "Raw kernels `dqgravity.fast.kernels.gravity_one` and a one-configuration-at-a-time "
             "batch loop over the same passes (`_matrix_kernel.dq_batch_one_lane`; the "
             "library's batch kernel also interleaves configurations) against "
             "`_matrix_kernel.matrix_one`/`matrix_batch`: same plan layout, same sin/cos, "

@@ -1,8 +1,8 @@
 """The compiled fast path against the NumPy reference, for any model a test loads.
 
 ``assert_fast_equals_reference(model, rng)`` compares ``gravity_torques``, ``centroids``,
-``local_gravity`` and a ``compile()``-d kernel with the ``reference_*`` functions of
-``dqgravity._algorithms`` (the dual-quaternion algebra used literally), at random
+``local_gravity`` and a ``compile()``-d kernel with the functions of
+``dqgravity.reference.gravity`` (the dual-quaternion algebra used literally), at random
 configurations, gravity vectors, base orientations and payloads, over the batch shapes
 (), (k,) and (a, b). Agreement is to 1e-12 relative to the largest value compared.
 """
@@ -14,11 +14,7 @@ from typing import Any
 import numpy as np
 
 import dqgravity as dqg
-from dqgravity.reference.gravity import (
-    reference_centroids,
-    reference_gravity_torques,
-    reference_local_gravity,
-)
+from dqgravity.reference import gravity as reference
 
 #: Relative tolerance of the fast path against the reference.
 RTOL = 1e-12
@@ -64,16 +60,16 @@ def assert_fast_equals_reference(
     for shape in shapes:
         q = random_q(rng, model, shape)
         for pose in ({}, random_pose(rng, model)):
-            for name, fast, reference in (
-                ("gravity_torques", model.gravity_torques, reference_gravity_torques),
-                ("centroids", model.centroids, reference_centroids),
-                ("local_gravity", model.local_gravity, reference_local_gravity),
+            for name, fast, oracle in (
+                ("gravity_torques", model.gravity_torques, reference.gravity_torques),
+                ("centroids", model.centroids, reference.centroids),
+                ("local_gravity", model.local_gravity, reference.local_gravity),
             ):
-                assert_agree(fast(q, **pose), reference(model, q, **pose), f"{model.name} {name}")
+                assert_agree(fast(q, **pose), oracle(model, q, **pose), f"{model.name} {name}")
     q = random_q(rng, model, (4,))
     pose = random_pose(rng, model)
     kernel = model.compile(**pose)
-    expected = reference_gravity_torques(model, q, **pose)
+    expected = reference.gravity_torques(model, q, **pose)
     assert_agree(kernel(q), expected, f"{model.name} compiled batch")
     out = np.empty(model.n)
     assert kernel(q[1], out=out) is out

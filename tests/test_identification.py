@@ -355,7 +355,7 @@ def test_suggested_poses_respect_given_limits(ur5: dqg.Model) -> None:
     lim = np.array([[-0.5, 0.5]] * 6)
     poses = dqg.suggest_poses(ur5, 6, link="tool0", joint_limits=lim, seed=3)
     assert np.all(np.abs(poses) <= 0.5)
-    with pytest.raises(dqg.InputError, match=r"joint_limits must have shape \(6, 2\)"):
+    with pytest.raises(dqg.InputError, match=r"joint_limits must have 6 rows .* shape \(6, 2\)"):
         dqg.suggest_poses(ur5, 6, joint_limits=np.zeros((6, 3)))
     with pytest.raises(dqg.InputError, match=r"joint .elbow_joint.*lower <= upper"):
         bad = lim.copy()

@@ -1,6 +1,6 @@
 """The compiled fast path (numba kernels, ``Model.compile``) against the NumPy reference.
 
-The reference (``dqgravity._algorithms.reference_*``) multiplies dual quaternions
+The reference (``dqgravity.reference.gravity``) multiplies dual quaternions
 literally; the kernels expand the products by hand. Every model here, from every loader,
 must agree to 1e-12 (relative), and the compiled kernel must follow its gravity, base
 orientation and payload when they change after compilation.
@@ -19,7 +19,7 @@ import pytest
 
 import dqgravity as dqg
 from dqgravity.fast import kernels as _kernels
-from dqgravity.reference.gravity import reference_gravity_torques
+from dqgravity.reference import gravity as reference
 
 from ._fastpath import assert_agree, assert_fast_equals_reference, random_pose, random_q
 from ._robots import ROBOTS, URDFS
@@ -114,7 +114,7 @@ def test_compiled_follows_changes_after_compile(ur5: dqg.Model) -> None:
     rng = np.random.default_rng(6)
     kernel = ur5.compile()
     q = random_q(rng, ur5, (5,))
-    assert_agree(kernel(q), reference_gravity_torques(ur5, q), "defaults")
+    assert_agree(kernel(q), reference.gravity_torques(ur5, q), "defaults")
     for _ in range(3):
         pose = random_pose(rng, ur5)
         kernel.gravity = pose["gravity"]
@@ -125,9 +125,9 @@ def test_compiled_follows_changes_after_compile(ur5: dqg.Model) -> None:
         assert kernel.payload is pose["payload"]
     pose = random_pose(rng, ur5)
     kernel.set(**pose)
-    assert_agree(kernel(q), reference_gravity_torques(ur5, q, **pose), "set()")
+    assert_agree(kernel(q), reference.gravity_torques(ur5, q, **pose), "set()")
     kernel.set(payload=None)
-    expected = reference_gravity_torques(
+    expected = reference.gravity_torques(
         ur5, q, gravity=pose["gravity"], base_orientation=pose["base_orientation"]
     )
     assert_agree(kernel(q), expected, "payload removed, the rest kept")
@@ -140,7 +140,7 @@ def test_out_is_written_and_returned(ur5: dqg.Model) -> None:
         q = random_q(rng, ur5, shape)
         out = np.full(q.shape, np.nan)
         assert kernel(q, out=out) is out
-        assert_agree(out, reference_gravity_torques(ur5, q, gravity=(0, 9.81, 0)), str(shape))
+        assert_agree(out, reference.gravity_torques(ur5, q, gravity=(0, 9.81, 0)), str(shape))
         assert_agree(kernel(q), out, f"{shape} without out")
 
 
@@ -149,7 +149,7 @@ def test_conversions_on_the_slow_path(ur5: dqg.Model) -> None:
     rng = np.random.default_rng(9)
     kernel = ur5.compile()
     q = random_q(rng, ur5, (4,))
-    expected = reference_gravity_torques(ur5, q)
+    expected = reference.gravity_torques(ur5, q)
     assert_agree(kernel(q.tolist()), expected, "list")
     wide = np.zeros((4, 12))
     wide[:, ::2] = q
@@ -317,7 +317,7 @@ def test_batches_of_every_size_agree_with_one_at_a_time(rows: int) -> None:
     model = random_tree(rng, n_links=12).build("lanes")
     kernel = model.compile()
     q = random_q(rng, model, (rows,))
-    single = np.stack([reference_gravity_torques(model, qi) for qi in q])
+    single = np.stack([reference.gravity_torques(model, qi) for qi in q])
     assert_agree(model.gravity_torques(q), single, f"gravity_torques, {rows} rows")
     assert_agree(kernel(q, np.empty_like(q)), single, f"kernel(q, out), {rows} rows")
 

@@ -3,16 +3,14 @@
 The envelope of joint ``i`` is ``max |tau_i(q)|`` over the box of joint ranges. The search
 draws uniform random poses, keeps for each joint the best few, and climbs from each of
 them by bounded gradient ascent on ``|tau_i|`` with the analytic Jacobian
-(:mod:`dqgravity._derivatives`). A step is taken only when it raises ``|tau_i|``, so the
+(:mod:`dqgravity.reference.derivatives`). A step is taken only when it raises ``|tau_i|``, so the
 result is never below the best sample. Plots use matplotlib (the optional extra
 ``plot``), imported only when a plot is drawn.
 """
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -21,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
-from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC
+from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, effort_units
 from ..model.validate import check_q, payload_bodies
 from ..reference.derivatives import torques_and_jacobian
 from ..reference.gravity import (
@@ -31,6 +29,7 @@ from ..reference.gravity import (
     joint_transforms,
     propagate_gravity,
 )
+from .limits import search_limits
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -40,7 +39,6 @@ __all__ = [
     "TorqueSweep",
     "plot_envelope",
     "plot_sweep",
-    "search_limits",
     "torque_envelope",
     "torque_sweep",
 ]
@@ -58,7 +56,7 @@ MEMORY = 8
 
 
 def _units(model: Model) -> tuple[str, ...]:
-    return tuple("N" if t == JOINT_PRISMATIC else "N m" for t in model.joint_type)
+    return effort_units(model.joint_type)
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,70 +105,6 @@ class TorqueSweep:
     values: Array
     q: Array
     torques: Array
-
-
-def _limit(value: Any, what: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if math.isnan(x):
-        raise InputError(f"{what} must be a number, got nan")
-    return x
-
-
-def search_limits(model: Model, joint_limits: Any = None) -> tuple[Array, Array]:
-    """The ranges to search, ``(lower, upper)`` each (n,), finite.
-
-    ``joint_limits`` is ``None`` (the model's limits), an array (n, 2) of
-    ``(lower, upper)``, or a mapping ``{joint_name: (lower, upper)}`` overriding some.
-    An unlimited revolute or helical joint gets one turn: ``[-pi, pi]``, or ``2 pi`` from
-    its one finite limit; efforts of revolute joints repeat every turn. A prismatic joint
-    without a limit has no finite peak: :class:`InputError` asks for one.
-    """
-    lower = np.array(model.joint_lower, dtype=float)
-    upper = np.array(model.joint_upper, dtype=float)
-    pairs: list[tuple[int, Any]] = []
-    if isinstance(joint_limits, Mapping):
-        pairs = [(model.joint_index(str(name)), v) for name, v in joint_limits.items()]
-    elif joint_limits is not None:
-        rows = list(joint_limits)
-        if len(rows) != model.n:
-            raise InputError(
-                f"joint_limits must have {model.n} rows (lower, upper), one per joint of "
-                f"{model.name!r}, got {len(rows)}"
-            )
-        pairs = list(enumerate(rows))
-    for i, value in pairs:
-        name = model.joint_names[i]
-        try:
-            lo, hi = value
-        except (TypeError, ValueError):
-            raise InputError(
-                f"joint_limits for joint {name!r} must be (lower, upper), got {value!r}"
-            ) from None
-        lower[i] = _limit(lo, f"lower limit of joint {name!r}")
-        upper[i] = _limit(hi, f"upper limit of joint {name!r}")
-        if lower[i] > upper[i]:
-            raise InputError(
-                f"joint {name!r}: lower limit {float(lower[i])!r} > upper limit {float(upper[i])!r}"
-            )
-    for i in range(model.n):
-        lo, hi = lower[i], upper[i]
-        if math.isfinite(lo) and math.isfinite(hi):
-            continue
-        if model.joint_type[i] == JOINT_PRISMATIC:
-            raise InputError(
-                f"prismatic joint {model.joint_names[i]!r} has the range [{lo}, {hi}] m: "
-                "its holding efforts have no finite peak; give joint_limits for it"
-            )
-        if not math.isfinite(lo) and not math.isfinite(hi):
-            lower[i], upper[i] = -math.pi, math.pi
-        elif math.isfinite(hi):
-            lower[i] = hi - 2 * math.pi
-        else:
-            upper[i] = lo + 2 * math.pi
-    return lower, upper
 
 
 def _ascend(

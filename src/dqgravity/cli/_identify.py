@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from .._errors import ParseError
 from ..identification.identification import identify_payload, suggest_poses
 from ..io.load import load
-from ..model.joint_types import JOINT_PRISMATIC
+from ..model.joint_types import effort_units
 from ..model.model import Model
 from ._common import add_pose_options
 
@@ -177,7 +177,7 @@ def run_identify(args: argparse.Namespace) -> int:
         base_orientation=tuple(args.base_quat),
     )
     com = np.asarray(est.centroid.com)
-    units = {"N" if t == JOINT_PRISMATIC else "N m" for t in robot.joint_type}
+    units = set(effort_units(robot.joint_type))
     if args.json:
         doc = {
             "model": robot.name,

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
 from ..io.load import load
-from ..model.joint_types import JOINT_PRISMATIC
+from ..model.joint_types import position_units
 from ..model.model import Model
 from ..reference.kinematics import base_from_link
 
@@ -69,7 +69,7 @@ def describe(model: Model) -> dict[str, Any]:
             "axis": model.joint_axis[i].tolist(),
             "lower": _bound(model.joint_lower[i]),
             "upper": _bound(model.joint_upper[i]),
-            "unit": "m" if model.joint_type[i] == JOINT_PRISMATIC else "rad",
+            "unit": position_units(model.joint_type)[i],
         }
         for i in range(n)
     ]

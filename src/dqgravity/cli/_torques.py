@@ -9,14 +9,14 @@ import numpy as np
 
 from ..fast import compiled as _compiled
 from ..io.load import load
-from ..model.joint_types import JOINT_PRISMATIC
-from ..reference import gravity as _algorithms
+from ..model.joint_types import effort_units
+from ..reference import gravity as _reference
 from ._common import add_pose_options, pose_kwargs
 
 __all__ = ["register"]
 
 #: Up to this many joints the command evaluates its one configuration with the NumPy
-#: reference (:mod:`dqgravity._algorithms`), which agrees with the compiled kernel to
+#: reference (:mod:`dqgravity.reference.gravity`), which agrees with the compiled kernel to
 #: 1e-12: starting numba and loading the cached kernels (about 0.8 s) costs more than the
 #: reference's Python loops over joints (about 0.4 ms a joint for both passes).
 REFERENCE_MAX_JOINTS = 200
@@ -45,11 +45,11 @@ def run(args: argparse.Namespace) -> int:
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     if robot.n <= REFERENCE_MAX_JOINTS:
-        tau, a, g = _algorithms.reference_passes(robot, q, **kwargs)
+        tau, a, g = _reference.passes(robot, q, **kwargs)
     else:
         tau, a, g = _compiled.passes(robot, q, **kwargs)
     tau, a, g = tau + 0.0, a + 0.0, g + 0.0
-    units = ["N" if t == JOINT_PRISMATIC else "N m" for t in robot.joint_type]
+    units = effort_units(robot.joint_type)
     if args.json:
         doc = {
             "model": robot.name,

@@ -1,7 +1,7 @@
 """The compiled fast path: what the public functions call, and :meth:`Model.compile`.
 
 :func:`gravity_torques`, :func:`centroids` and :func:`local_gravity` validate their
-arguments cheaply and run the numba kernels of :mod:`dqgravity._kernels`; numba is
+arguments cheaply and run the numba kernels of :mod:`dqgravity.fast.kernels`; numba is
 imported on the first call, not with the package. Per model, the kernel's plan (the
 model's flat arrays packed one row per joint) is built once and kept while the model lives.
 
@@ -49,7 +49,7 @@ _F8 = np.dtype(np.float64)
 
 #: Batches with at least this many joint evaluations (configurations x joints) run on
 #: every core; below it, starting the threads costs more than it saves. Equal to
-#: ``dqgravity._kernels.PARALLEL_MIN_WORK``, which numba freezes into the kernels.
+#: ``dqgravity.fast.kernels.PARALLEL_MIN_WORK``, which numba freezes into the kernels.
 PARALLEL_MIN_WORK = 6000
 
 # The parallel kernel runs in one thread at a time: numba's fallback threading layer
@@ -61,7 +61,7 @@ _loaded: list[Any] = []
 
 
 def _kernels() -> Any:
-    """:mod:`dqgravity._kernels`, imported (with numba) on first use."""
+    """:mod:`dqgravity.fast.kernels`, imported (with numba) on first use."""
     if not _loaded:
         from . import kernels as _kernels
 

@@ -1,6 +1,6 @@
 """The gravity algorithm compiled with numba: the fast path behind every public call.
 
-The kernels run the same two passes as the NumPy reference (:mod:`dqgravity._algorithms`),
+The kernels run the same two passes as the NumPy reference (:mod:`dqgravity.reference.gravity`),
 one configuration at a time, with every dual-quaternion product written out by hand:
 
 1. root to leaves, ``B_i = N_i J_i`` (eq. 35-36), kept as its rotation

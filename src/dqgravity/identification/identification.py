@@ -41,6 +41,7 @@ from .._errors import DQGravityError, InputError
 from ..algebra.centroid import Centroid
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate_inverse, qto_matrix
+from ..analysis.limits import search_limits
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import UNIT_TOLERANCE, check_base_orientation, check_gravity, check_q
 from ..reference.gravity import base_gravity, checked_base_gravity, joint_transforms
@@ -313,7 +314,7 @@ def _payload_failure(
             f"every joint that gravity acts on){why_idle}; only the moment m c is seen",
             undetermined=("mass", "com"),
         )
-    generic = _random_poses(np.random.default_rng(_STRUCTURE_SEED), _limits(robot, None), 24)
+    generic = _random_poses(np.random.default_rng(_STRUCTURE_SEED), _generic_ranges(robot), 24)
     generic_cols = link_columns(robot, generic, g0, np.array([index], dtype=np.int64))
     generic_fit = _fit(
         generic_cols[:, :, 0, :].reshape(-1, 4),
@@ -468,25 +469,13 @@ def _pivoted_qr(a: Array, tol: float) -> tuple[IntArray, Array]:
     return perm, np.triu(a[:rank, :])
 
 
-def _limits(robot: Model, joint_limits: ArrayLike | None) -> Array:
-    """Joint ranges (n, 2): the given ones, or the model's with infinite ends at +-pi."""
-    if joint_limits is None:
-        lo = np.where(np.isfinite(robot.joint_lower), robot.joint_lower, -math.pi)
-        hi = np.where(np.isfinite(robot.joint_upper), robot.joint_upper, math.pi)
-        return np.stack([lo, hi], axis=-1)
-    try:
-        lim = np.asarray(joint_limits, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"joint_limits must be numbers, got {joint_limits!r}") from None
-    if lim.shape != (robot.n, 2):
-        raise InputError(f"joint_limits must have shape ({robot.n}, 2), got {lim.shape}")
-    for i, (lo, hi) in enumerate(lim):
-        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-            raise InputError(
-                f"joint_limits of joint {robot.joint_names[i]!r} must be finite with "
-                f"lower <= upper, got ({lo!r}, {hi!r})"
-            )
-    return lim
+def _generic_ranges(robot: Model) -> Array:
+    """Ranges (n, 2) for generic poses of the structural rank tests only: the model's
+    limits where finite, else +-pi (any generic values reveal the same structure). Ranges
+    for poses a user sees come from :func:`dqgravity.analysis.limits.search_limits`."""
+    lo = np.where(np.isfinite(robot.joint_lower), robot.joint_lower, -math.pi)
+    hi = np.where(np.isfinite(robot.joint_upper), robot.joint_upper, math.pi)
+    return np.stack([lo, hi], axis=-1)
 
 
 def _random_poses(rng: np.random.Generator, limits: Array, k: int) -> Array:
@@ -512,7 +501,7 @@ def _structure(robot: Model, g0: Array) -> _Structure:
     p = 4 * n_links
     k = max(24, math.ceil(3 * p / max(robot.n, 1)))
     rng = np.random.default_rng(_STRUCTURE_SEED)
-    q = _random_poses(rng, _limits(robot, None), k)
+    q = _random_poses(rng, _generic_ranges(robot), k)
     y = link_columns(robot, q, g0, np.arange(n_links, dtype=np.int64)).reshape(k * robot.n, p)
     norms = np.linalg.norm(y, axis=0)
     live = norms > _ZERO * max(float(norms.max()), 1e-300)
@@ -745,8 +734,11 @@ def suggest_poses(
         Number of poses (>= 1; a payload needs at least 2, as one pose never tilts it).
     link : str, optional
         The payload link; ``None`` for the whole robot.
-    joint_limits : array (n, 2), optional
-        ``(lower, upper)`` per joint; default the model's limits, infinite ends at +-pi.
+    joint_limits : array (n, 2) or mapping, optional
+        ``(lower, upper)`` per joint, or ``{joint: (lower, upper)}`` for some; default the
+        model's limits, with the policy of
+        :func:`dqgravity.analysis.limits.search_limits` (one turn for an unlimited
+        revolute joint; an unlimited prismatic joint needs a range here).
     seed : int, optional
         For a reproducible choice.
     gravity, base_orientation
@@ -757,7 +749,7 @@ def suggest_poses(
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise InputError(f"k must be a positive integer number of poses, got {k!r}")
     k = int(k)
-    limits = _limits(robot, joint_limits)
+    limits = np.stack(search_limits(robot, joint_limits), axis=-1)
     g0 = checked_base_gravity(gravity, base_orientation)
     rng = np.random.default_rng(seed)
     if link is not None:

@@ -16,7 +16,7 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
 
     ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example) or the
     path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`); ``.xml``
-    or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see :mod:`dqgravity.loaders._mjcf`).
+    or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see :mod:`dqgravity.io.mjcf`).
     Raises :class:`UnknownModelError` listing the built-in names
     when it is neither.
     """

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.quaternion import qrotate
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
-from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
+from ..model.joint_types import joint_rates
 from .gravity import accumulate_centroids, joint_transforms, prepare
 from .kinematics import base_from_joint
 
@@ -75,21 +75,6 @@ def _dot(a: Array, b: Array) -> Array:
     return out
 
 
-def _by_kind(model: Model, torque_rows: Array, force_rows: Array) -> Array:
-    """Rows of revolute joints from ``torque_rows``, prismatic from ``force_rows``, helical
-    ``torque + pitch force``, like the efforts themselves."""
-    row_kind = model.joint_type[:, None]
-    return np.where(
-        row_kind == JOINT_REVOLUTE,
-        torque_rows,
-        np.where(
-            row_kind == JOINT_PRISMATIC,
-            force_rows,
-            torque_rows + model.joint_pitch[:, None] * force_rows,
-        ),
-    )
-
-
 def torques_and_jacobian(model: Model, q: Array, g0: Array, body: Array) -> tuple[Array, Array]:
     """Efforts (..., n) and ``d tau / d q`` (..., n, n) of checked inputs, in one pass.
 
@@ -105,11 +90,8 @@ def torques_and_jacobian(model: Model, q: Array, g0: Array, body: Array) -> tupl
     p = np.cross(w, s)
     g = np.cross(w, np.broadcast_to(g0, w.shape))
 
-    kind = model.joint_type
-    turns = kind != JOINT_PRISMATIC  # revolute and helical joints rotate their subtree
-    slide = np.where(
-        kind == JOINT_PRISMATIC, 1.0, np.where(kind == JOINT_HELICAL, model.joint_pitch, 0.0)
-    )
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    turns = turn != 0.0  # revolute and helical joints rotate their subtree
     d = np.where(turns[:, None], p, 0.0) + (slide * m)[..., None] * w
 
     anc = ancestor_matrix(model)
@@ -119,12 +101,9 @@ def torques_and_jacobian(model: Model, q: Array, g0: Array, body: Array) -> tupl
     force_rows = np.where(above, -m[..., :, None] * _dot(g, w), 0.0)
     torque = -np.einsum("...ik,k->...i", p, g0)
     force = -m * np.einsum("...ik,k->...i", w, g0)
-    tau = np.where(
-        kind == JOINT_REVOLUTE,
-        torque,
-        np.where(kind == JOINT_PRISMATIC, force, torque + model.joint_pitch * force),
-    )
-    jac = _by_kind(model, torque_rows, force_rows)
+    # the joint-type rule, for the efforts and row by row for their derivatives
+    tau = turn * torque + slide * force
+    jac = turn[:, None] * torque_rows + slide[:, None] * force_rows
     return tau, jac
 
 
@@ -136,5 +115,11 @@ def gravity_jacobian(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """``d tau / d q`` (..., n, n); see :meth:`dqgravity.Model.gravity_jacobian`."""
+    """``d tau_i / d q_j``, shape (..., n, n), analytically from the recursion.
+
+    Row ``i`` is the gradient of :meth:`gravity_torques` ``[i]``. Derived from the
+    accumulated centroids (eq. 32-33) and gravity (eq. 34) of the same pass, not by
+    finite differences (see :mod:`dqgravity.reference.derivatives`); equals Pinocchio's
+    ``computeGeneralizedGravityDerivatives``. Arguments as for :meth:`gravity_torques`.
+    """
     return torques_and_jacobian(model, *prepare(model, q, gravity, base_orientation, payload))[1]

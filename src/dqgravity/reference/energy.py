@@ -52,7 +52,13 @@ def center_of_mass(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """Centre of mass (..., 3) in ``O_0``; see :meth:`dqgravity.Model.center_of_mass`."""
+    """Centre of mass of the whole robot in the base frame ``O_0`` [m], shape (..., 3).
+
+    The location ``dual(A_0) / direct(A_0)`` (eq. 17) of the robot's centroid
+    ``A_0 = C_0 + sum_roots B_i A_i B_i^{-*}`` (eq. 33 at the base), payload included;
+    the base origin for a massless robot. ``gravity`` and ``base_orientation`` do not
+    change it. Equals Pinocchio's ``centerOfMass``.
+    """
     check_gravity(gravity)
     check_base_orientation(base_orientation)
     return centroid_location(robot_centroid(model, q, payload))
@@ -66,7 +72,13 @@ def potential_energy(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """Potential energy (...) [J]; see :meth:`dqgravity.Model.potential_energy`."""
+    """Gravitational potential energy ``V = -sum m g . c`` [J], shape (...).
+
+    ``c`` is each mass's position in the world frame, which is the base frame turned by
+    ``base_orientation`` with the same origin: ``V = 0`` when the centre of mass is at
+    the base origin. ``gravity_torques == dV/dq`` (paper eq. 1). Equals Pinocchio's
+    ``computePotentialEnergy`` (which omits bodies fixed to the base).
+    """
     g0 = checked_base_gravity(gravity, base_orientation)
     a0 = robot_centroid(model, q, payload)
     energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)

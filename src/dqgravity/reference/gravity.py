@@ -9,11 +9,11 @@ For a batch of configurations ``q`` (..., n) it runs
    (eq. 34), starting from gravity in the base frame ``g_0``;
 4. ``tau_i = -(dual(A_i) x g_i) . u_i`` and ``f_i = -direct(A_i) g_i . u_i`` (eq. 28-29).
 
-Loops run over joints; every step is vectorised over the batch. The ``reference_*``
-functions here use the dual-quaternion algebra of :mod:`dqgravity._dual_quaternion`
-literally; the compiled kernel (:mod:`dqgravity._kernels`), which the public
+Loops run over joints; every step is vectorised over the batch. The
+functions here use the dual-quaternion algebra of :mod:`dqgravity.algebra.dual_quaternion`
+literally; the compiled kernel (:mod:`dqgravity.fast.kernels`), which the public
 ``Model.gravity_torques``, ``centroids`` and ``local_gravity`` run through
-:mod:`dqgravity._compiled`, expands the same products by
+:mod:`dqgravity.fast.compiled`, expands the same products by
 hand and must agree with them to about 1e-12.
 """
 
@@ -28,7 +28,7 @@ from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqfrom_rt, dqmul
 from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
-from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
+from ..model.joint_types import joint_rates
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
 if TYPE_CHECKING:
@@ -37,15 +37,15 @@ if TYPE_CHECKING:
 __all__ = [
     "accumulate_centroids",
     "base_gravity",
+    "centroids",
     "checked_base_gravity",
     "efforts_from",
+    "gravity_torques",
     "joint_transforms",
+    "local_gravity",
+    "passes",
     "prepare",
     "propagate_gravity",
-    "reference_centroids",
-    "reference_gravity_torques",
-    "reference_local_gravity",
-    "reference_passes",
 ]
 
 Array = NDArray[np.float64]
@@ -57,11 +57,9 @@ def joint_transforms(model: Model, q: Array) -> Array:
     ``J_i`` rotates by ``q_i`` about ``u_i`` (revolute, eq. 36), translates by ``q_i u_i``
     (prismatic) or does both with translation ``pitch_i q_i u_i`` (helical).
     """
-    kind = model.joint_type
-    angle = np.where(kind == JOINT_PRISMATIC, 0.0, q)
-    shift = np.where(
-        kind == JOINT_PRISMATIC, q, np.where(kind == JOINT_HELICAL, model.joint_pitch * q, 0.0)
-    )
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    angle = turn * q
+    shift = slide * q
     axis = model.joint_axis
     j = dqfrom_rt(qfrom_axis_angle(axis, angle), shift[..., None] * axis)
     return dqmul(model.joint_neutral, j)
@@ -95,16 +93,13 @@ def propagate_gravity(model: Model, b: Array, g0: Array) -> Array:
 
 
 def efforts_from(model: Model, a: Array, g: Array) -> Array:
-    """Torques and forces (eq. 28-29) projected on each joint's axis, shape (..., n)."""
+    """Efforts (..., n): torque (eq. 28) and force (eq. 29) about and along each axis, combined
+    by the joint-type rule of :func:`dqgravity.model.joint_types.joint_rates`."""
     u = model.joint_axis
     torque = -np.einsum("...i,...i->...", np.cross(a[..., 1:], g), u)
     force = -a[..., 0] * np.einsum("...i,...i->...", g, u)
-    kind = model.joint_type
-    out: Array = np.where(
-        kind == JOINT_REVOLUTE,
-        torque,
-        np.where(kind == JOINT_PRISMATIC, force, torque + model.joint_pitch * force),
-    )
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    out: Array = turn * torque + slide * force
     return out
 
 
@@ -126,7 +121,7 @@ def prepare(
     return qa, checked_base_gravity(gravity, base_orientation), payload_bodies(model, payload)
 
 
-def reference_passes(
+def passes(
     model: Model,
     q: ArrayLike,
     *,
@@ -145,7 +140,7 @@ def reference_passes(
     return efforts_from(model, a, g), a, g
 
 
-def reference_gravity_torques(
+def gravity_torques(
     model: Model,
     q: ArrayLike,
     *,
@@ -153,13 +148,11 @@ def reference_gravity_torques(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """Gravity efforts (..., n) in NumPy; see :func:`reference_passes`."""
-    return reference_passes(
-        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-    )[0]
+    """Gravity efforts (..., n) in NumPy; see :func:`passes`."""
+    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[0]
 
 
-def reference_centroids(
+def centroids(
     model: Model,
     q: ArrayLike,
     *,
@@ -167,13 +160,11 @@ def reference_centroids(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """Accumulated centroids (..., n, 4) in NumPy; see :func:`reference_passes`."""
-    return reference_passes(
-        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-    )[1]
+    """Accumulated centroids (..., n, 4) in NumPy; see :func:`passes`."""
+    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
 
 
-def reference_local_gravity(
+def local_gravity(
     model: Model,
     q: ArrayLike,
     *,
@@ -181,7 +172,5 @@ def reference_local_gravity(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     payload: Any = None,
 ) -> Array:
-    """Local gravity (..., n, 3) in NumPy; see :func:`reference_passes`."""
-    return reference_passes(
-        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-    )[2]
+    """Local gravity (..., n, 3) in NumPy; see :func:`passes`."""
+    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]

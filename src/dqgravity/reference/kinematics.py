@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ..algebra.dual_quaternion import dqmul
+from ..algebra.dual_quaternion import DQ_IDENTITY, dqmul
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -32,9 +32,20 @@ def base_from_joint(model: Model, b: Array) -> Array:
     return x
 
 
-def base_from_link(model: Model, b: Array) -> Array:
-    """Poses ``base_from_link`` (..., L, 8) of every link, fixed links included."""
-    x = base_from_joint(model, b)
-    identity = np.broadcast_to(np.array([1.0, 0, 0, 0, 0, 0, 0, 0]), b.shape[:-2] + (1, 8))
+def base_from_link(
+    model: Model,
+    b: Array,
+    x: Array | None = None,
+    links: NDArray[np.int64] | None = None,
+) -> Array:
+    """Poses ``base_from_link`` (..., L, 8) of every link (or of ``links``), fixed links too.
+
+    ``X_link = X_{link_joint} joint_from_link``; ``x`` (..., n, 8) is
+    :func:`base_from_joint` of ``b`` when the caller has it already.
+    """
+    if x is None:
+        x = base_from_joint(model, b)
+    chosen = slice(None) if links is None else links
+    identity = np.broadcast_to(DQ_IDENTITY, b.shape[:-2] + (1, 8))
     body = np.concatenate([identity, x], axis=-2)  # index 0 is the base
-    return dqmul(body[..., model.link_joint + 1, :], model.link_placement)
+    return dqmul(body[..., model.link_joint[chosen] + 1, :], model.link_placement[chosen])

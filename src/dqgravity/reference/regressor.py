@@ -29,13 +29,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..algebra.dual_quaternion import dqmul, dqtranslation
+from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
-from ..model.joint_types import JOINT_HELICAL, JOINT_REVOLUTE
+from ..model.joint_types import joint_rates
 from ..model.validate import check_q
 from .gravity import checked_base_gravity, joint_transforms
-from .kinematics import base_from_joint
+from .kinematics import base_from_joint, base_from_link
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -72,9 +72,7 @@ def link_columns(model: Model, q: Array, g0: Array, links: NDArray[np.int64]) ->
     """
     b = joint_transforms(model, q)
     x_joint = base_from_joint(model, b)  # base_from_joint, (..., n, 8)
-    identity = np.broadcast_to(np.array([1.0, 0, 0, 0, 0, 0, 0, 0]), b.shape[:-2] + (1, 8))
-    body = np.concatenate([identity, x_joint], axis=-2)  # index 0 is the base
-    x_link = dqmul(body[..., model.link_joint[links] + 1, :], model.link_placement[links])
+    x_link = base_from_link(model, b, x_joint, links)
 
     axis = qrotate(x_joint[..., :4], model.joint_axis)  # U_i in O_0, (..., n, 3)
     w = np.cross(g0, axis)  # W_i = g_0 x U_i: gravity's torque arm direction
@@ -92,13 +90,8 @@ def link_columns(model: Model, q: Array, g0: Array, links: NDArray[np.int64]) ->
     force = np.zeros(shape)
     force[..., 0] = -np.einsum("...ik,k->...i", axis, g0)[..., None]
 
-    kind = model.joint_type[:, None, None]
-    pitch = model.joint_pitch[:, None, None]
-    y = np.where(
-        kind == JOINT_REVOLUTE,
-        torque,
-        np.where(kind == JOINT_HELICAL, torque + pitch * force, force),
-    )
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    y = turn[:, None, None] * torque + slide[:, None, None] * force
     carries = carried_links(model, links)
     return np.where(carries[:, :, None], y, 0.0)
 
@@ -110,7 +103,17 @@ def gravity_regressor(
     gravity: ArrayLike = DEFAULT_GRAVITY,
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
 ) -> Array:
-    """Gravity regressor ``Y`` (..., n, 4 L); see :meth:`dqgravity.Model.gravity_regressor`."""
+    """Gravity regressor ``Y`` (..., n, 4 L): the efforts as a linear map of the centroids.
+
+    ``gravity_torques(q) == gravity_regressor(q) @ centroid_parameters()``.
+
+    The efforts of eq. 28-29 are linear in every link's compact centroid
+    ``(m, m cx, m cy, m cz)`` (in that link's frame): column ``4 l + k`` is the effort
+    per unit of component ``k`` of link ``link_names[l]``. Links fixed to the base give
+    zero columns. Derived from the backward pass (eq. 32-33) in
+    :mod:`dqgravity.reference.regressor`; ``gravity`` and ``base_orientation`` as in
+    :meth:`gravity_torques`.
+    """
     qa = check_q(model, q)
     g0 = checked_base_gravity(gravity, base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)
