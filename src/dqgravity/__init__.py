@@ -34,17 +34,12 @@ from .algebra.quaternion import (
     qrotate_inverse,
     qto_matrix,
 )
-from .analysis.envelope import (
-    TorqueEnvelope,
-    TorqueSweep,
-    plot_envelope,
-    plot_sweep,
-    torque_envelope,
-    torque_sweep,
-)
+from .analysis.envelope import TorqueEnvelope, torque_envelope
+from .analysis.plots import plot_envelope, plot_sweep
+from .analysis.sweep import TorqueSweep, torque_sweep
 from .fast.codegen import generate_c
 from .fast.compiled import CompiledGravity
-from .identification.identification import (
+from .identification import (
     IdentificationError,
     PayloadEstimate,
     RobotIdentification,

@@ -4,13 +4,11 @@ The envelope of joint ``i`` is ``max |tau_i(q)|`` over the box of joint ranges. 
 draws uniform random poses, keeps for each joint the best few, and climbs from each of
 them by bounded gradient ascent on ``|tau_i|`` with the analytic Jacobian
 (:mod:`dqgravity.reference.derivatives`). A step is taken only when it raises ``|tau_i|``, so the
-result is never below the best sample. Plots use matplotlib (the optional extra
-``plot``), imported only when a plot is drawn.
+result is never below the best sample. Sweeps are in :mod:`.sweep`, plots in :mod:`.plots`.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -20,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._errors import InputError
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, effort_units
-from ..model.validate import check_q, payload_bodies
+from ..model.validate import payload_bodies
 from ..reference.derivatives import torques_and_jacobian
 from ..reference.gravity import (
     accumulate_centroids,
@@ -34,14 +32,7 @@ from .limits import search_limits
 if TYPE_CHECKING:
     from ..model.model import Model
 
-__all__ = [
-    "TorqueEnvelope",
-    "TorqueSweep",
-    "plot_envelope",
-    "plot_sweep",
-    "torque_envelope",
-    "torque_sweep",
-]
+__all__ = ["TorqueEnvelope", "torque_envelope"]
 
 Array = NDArray[np.float64]
 
@@ -87,24 +78,6 @@ class TorqueEnvelope:
     lower: Array
     upper: Array
     n_samples: int
-
-
-@dataclass(frozen=True, eq=False)
-class TorqueSweep:
-    """Every joint's effort while one joint sweeps its range (see :func:`torque_sweep`).
-
-    ``joint`` is the swept joint's name and ``index`` its position in ``joint_names``;
-    ``values`` (points,) are its positions, ``q`` (points, n) the poses and ``torques``
-    (points, n) the efforts.
-    """
-
-    joint: str
-    index: int
-    joint_names: tuple[str, ...]
-    units: tuple[str, ...]
-    values: Array
-    q: Array
-    torques: Array
 
 
 def _ascend(
@@ -297,109 +270,3 @@ def torque_envelope(
         upper=upper,
         n_samples=int(n_samples),
     )
-
-
-def torque_sweep(
-    model: Model,
-    joint: str | int,
-    *,
-    points: int = 181,
-    q: ArrayLike | None = None,
-    joint_limits: Any = None,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> TorqueSweep:
-    """Efforts of every joint while ``joint`` (name or index) sweeps its search range.
-
-    The other joints stay at ``q`` (n,) (default: zeros); ``points`` evenly spaced
-    positions cover the range of :func:`search_limits`.
-    """
-    if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
-        if not 0 <= joint < model.n:
-            raise InputError(f"joint index {joint} is out of range for {model.n} joints")
-        index = int(joint)
-    else:
-        index = model.joint_index(str(joint))
-    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
-        raise InputError(f"points must be an integer >= 2, got {points!r}")
-    held = np.zeros(model.n) if q is None else check_q(model, q)
-    if held.ndim != 1:
-        raise InputError(f"q must be one pose of shape ({model.n},), got shape {held.shape}")
-    lower, upper = search_limits(model, joint_limits)
-    values = np.linspace(lower[index], upper[index], int(points))
-    poses = np.repeat(held[None, :], len(values), axis=0)
-    poses[:, index] = values
-    tau = model.gravity_torques(
-        poses, gravity=gravity, base_orientation=base_orientation, payload=payload
-    )
-    return TorqueSweep(
-        joint=model.joint_names[index],
-        index=index,
-        joint_names=model.joint_names,
-        units=_units(model),
-        values=values,
-        q=poses,
-        torques=tau,
-    )
-
-
-def _figure() -> Any:
-    """A matplotlib Figure with the Agg canvas, without pyplot's global state."""
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise ImportError("plotting needs matplotlib: pip install 'dqgravity[plot]'") from None
-    fig = Figure(figsize=(7.0, 4.2), dpi=120, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _unit_label(units: tuple[str, ...]) -> str:
-    kinds = sorted(set(units), key=units.index)
-    return " / ".join(f"[{u}]" for u in kinds)
-
-
-def plot_envelope(
-    envelope: TorqueEnvelope, path: str | os.PathLike[str], *, title: str | None = None
-) -> None:
-    """Bar chart of ``envelope.max_abs`` per joint, saved to ``path`` (PNG, or any format
-    matplotlib infers from the suffix)."""
-    fig = _figure()
-    ax = fig.subplots()
-    x = np.arange(len(envelope.joint_names))
-    bars = ax.bar(x, envelope.max_abs, color="#3b6ea5")
-    for bar, value, unit in zip(bars, envelope.max_abs, envelope.units, strict=True):
-        ax.annotate(
-            f"{value:.3g} {unit}",
-            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-            ha="center",
-            va="bottom",
-            fontsize=8,
-            xytext=(0, 2),
-            textcoords="offset points",
-        )
-    ax.set_xticks(x, envelope.joint_names, rotation=30 if len(x) > 8 else 0)
-    ax.set_ylabel(f"peak holding effort {_unit_label(envelope.units)}")
-    ax.set_title(title or "Peak gravity effort over the joint ranges")
-    ax.margins(y=0.12)
-    ax.grid(axis="y", alpha=0.3)
-    fig.savefig(os.fspath(path))
-
-
-def plot_sweep(
-    sweep: TorqueSweep, path: str | os.PathLike[str], *, title: str | None = None
-) -> None:
-    """Every joint's effort against the swept joint's position, saved to ``path``."""
-    fig = _figure()
-    ax = fig.subplots()
-    for i, name in enumerate(sweep.joint_names):
-        ax.plot(sweep.values, sweep.torques[:, i], label=f"{name} [{sweep.units[i]}]")
-    unit = "m" if sweep.units[sweep.index] == "N" else "rad"
-    ax.set_xlabel(f"{sweep.joint} [{unit}]")
-    ax.set_ylabel(f"holding effort {_unit_label(sweep.units)}")
-    ax.set_title(title or f"Gravity efforts while {sweep.joint} sweeps its range")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncols=2 if len(sweep.joint_names) > 6 else 1)
-    fig.savefig(os.fspath(path))

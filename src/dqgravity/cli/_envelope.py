@@ -10,7 +10,9 @@ from collections.abc import Callable
 import numpy as np
 
 from .._errors import InputError
-from ..analysis.envelope import plot_envelope, plot_sweep, torque_envelope, torque_sweep
+from ..analysis.envelope import torque_envelope
+from ..analysis.plots import plot_envelope, plot_sweep
+from ..analysis.sweep import torque_sweep
 from ..io.load import load
 from ..model.model import Model
 from ._common import add_pose_options, pose_kwargs

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import ParseError
-from ..identification.identification import identify_payload, suggest_poses
+from ..identification import identify_payload, suggest_poses
 from ..io.load import load
 from ..model.joint_types import effort_units
 from ..model.model import Model

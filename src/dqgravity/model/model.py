@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._errors import InputError, ModelError
 from ..algebra.centroid import centroid_transform
 from ..analysis import envelope as _envelope
+from ..analysis import sweep as _sweep
 from ..fast import compiled as _fast
 from ..fast.plan import Plan, make_plan
 from ..reference import derivatives as _derivatives
@@ -258,7 +259,7 @@ class Model:
     potential_energy = _energy.potential_energy
     center_of_mass = _energy.center_of_mass
     torque_envelope = _envelope.torque_envelope
-    torque_sweep = _envelope.torque_sweep
+    torque_sweep = _sweep.torque_sweep
 
 
 def _short_list(names: tuple[str, ...], limit: int = 12) -> str:

@@ -1,0 +1,86 @@
+"""Torque sweeps: every joint's effort while one joint moves through its range."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._errors import InputError
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.validate import check_q
+from .limits import search_limits
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+from .envelope import _units
+
+__all__ = ["TorqueSweep", "torque_sweep"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class TorqueSweep:
+    """Every joint's effort while one joint sweeps its range (see :func:`torque_sweep`).
+
+    ``joint`` is the swept joint's name and ``index`` its position in ``joint_names``;
+    ``values`` (points,) are its positions, ``q`` (points, n) the poses and ``torques``
+    (points, n) the efforts.
+    """
+
+    joint: str
+    index: int
+    joint_names: tuple[str, ...]
+    units: tuple[str, ...]
+    values: Array
+    q: Array
+    torques: Array
+
+
+def torque_sweep(
+    model: Model,
+    joint: str | int,
+    *,
+    points: int = 181,
+    q: ArrayLike | None = None,
+    joint_limits: Any = None,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: Any = None,
+) -> TorqueSweep:
+    """Efforts of every joint while ``joint`` (name or index) sweeps its search range.
+
+    The other joints stay at ``q`` (n,) (default: zeros); ``points`` evenly spaced
+    positions cover the range of :func:`search_limits`.
+    """
+    if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
+        if not 0 <= joint < model.n:
+            raise InputError(f"joint index {joint} is out of range for {model.n} joints")
+        index = int(joint)
+    else:
+        index = model.joint_index(str(joint))
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+        raise InputError(f"points must be an integer >= 2, got {points!r}")
+    held = np.zeros(model.n) if q is None else check_q(model, q)
+    if held.ndim != 1:
+        raise InputError(f"q must be one pose of shape ({model.n},), got shape {held.shape}")
+    lower, upper = search_limits(model, joint_limits)
+    values = np.linspace(lower[index], upper[index], int(points))
+    poses = np.repeat(held[None, :], len(values), axis=0)
+    poses[:, index] = values
+    tau = model.gravity_torques(
+        poses, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
+    return TorqueSweep(
+        joint=model.joint_names[index],
+        index=index,
+        joint_names=model.joint_names,
+        units=_units(model),
+        values=values,
+        q=poses,
+        torques=tau,
+    )

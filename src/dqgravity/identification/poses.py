@@ -1,0 +1,149 @@
+"""Pose design: poses that make payload or whole-robot identification well conditioned."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._errors import InputError
+from ..analysis.limits import search_limits
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..reference.gravity import checked_base_gravity
+from ..reference.regressor import link_columns
+from .leastsq import _ZERO, IdentificationError
+from .payload import _payload_scale
+from .robot import _random_poses, _structure
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+# -- experiment design -------------------------------------------------------------------
+def _condition(stacks: Array) -> Array:
+    """Condition numbers (...) of stacked regressors (..., rows, p); inf when singular."""
+    s = np.linalg.svd(stacks, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        return np.where(s[..., -1] > s[..., 0] * 1e-15, s[..., 0] / s[..., -1], np.inf)
+
+
+def suggest_poses(
+    robot: Model,
+    k: int,
+    *,
+    link: str | None = None,
+    joint_limits: ArrayLike | None = None,
+    seed: int | None = None,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    candidates: int | None = None,
+) -> Array:
+    """``k`` poses (k, n) within joint limits that make identification well conditioned.
+
+    With ``link``, for :func:`identify_payload` on that link (4 unknowns); without, for
+    :func:`identify_robot` (the base parameters). The poses are picked greedily from
+    random candidates for D-optimality (each new pose maximises ``log det`` of the
+    information matrix ``sum Y^T Y`` of the scaled regressor), then improved by local
+    random moves that lower the condition number that :func:`identify_payload` or
+    :func:`identify_robot` reports.
+
+    Parameters
+    ----------
+    robot : Model
+    k : int
+        Number of poses (>= 1; a payload needs at least 2, as one pose never tilts it).
+    link : str, optional
+        The payload link; ``None`` for the whole robot.
+    joint_limits : array (n, 2) or mapping, optional
+        ``(lower, upper)`` per joint, or ``{joint: (lower, upper)}`` for some; default the
+        model's limits, with the policy of
+        :func:`dqgravity.analysis.limits.search_limits` (one turn for an unlimited
+        revolute joint; an unlimited prismatic joint needs a range here).
+    seed : int, optional
+        For a reproducible choice.
+    gravity, base_orientation
+        As in :meth:`Model.gravity_torques`.
+    candidates : int, optional
+        Random candidate poses (default ``max(200, 20 k)``).
+    """
+    if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+        raise InputError(f"k must be a positive integer number of poses, got {k!r}")
+    k = int(k)
+    limits = np.stack(search_limits(robot, joint_limits), axis=-1)
+    g0 = checked_base_gravity(gravity, base_orientation)
+    rng = np.random.default_rng(seed)
+    if link is not None:
+        index = np.array([robot.link_index(link)], dtype=np.int64)
+        scale = _payload_scale(robot, int(index[0]))
+
+        def blocks(qs: Array) -> Array:
+            out: Array = link_columns(robot, qs, g0, index)[..., 0, :] * scale
+            return out
+
+    else:
+        structure = _structure(robot, g0)
+        every = np.arange(len(robot.link_names), dtype=np.int64)
+        if len(structure.columns) == 0:
+            raise IdentificationError("no joint effort depends on any link centroid")
+
+        def blocks(qs: Array) -> Array:
+            y = link_columns(robot, qs, g0, every)
+            y = y.reshape(y.shape[:-2] + (-1,))
+            out: Array = y[..., structure.columns] * structure.scale
+            return out
+
+    n_cand = max(200, 20 * k) if candidates is None else int(candidates)
+    if n_cand < 1:
+        raise InputError(f"candidates must be a positive number of poses, got {candidates!r}")
+    pool = _random_poses(rng, limits, n_cand)
+    pool_blocks = blocks(pool)  # (M, n, p)
+    p = pool_blocks.shape[-1]
+    # scaled blocks are accelerations [m/s^2]; round-off leaves ~1e-16 g where none acts
+    if float(np.abs(pool_blocks).max(initial=0.0)) <= _ZERO * float(np.linalg.norm(g0)):
+        raise IdentificationError(
+            f"no joint effort depends on a payload on link {link!r} in any pose (the link is "
+            "fixed to the base, or carried only by joints that turn about gravity): no poses "
+            "can identify it",
+            undetermined=("mass", "com"),
+        )
+    info = np.eye(p) * 1e-9 * float(np.mean(np.sum(pool_blocks**2, axis=(1, 2))))
+    chosen: list[int] = []
+    available = np.ones(n_cand, dtype=bool)
+    for _ in range(min(k, n_cand)):
+        # log det(F + B^T B) - log det F = log det(I + B F^-1 B^T), an n x n determinant
+        f_inv = np.linalg.inv(info)
+        gain = np.linalg.slogdet(
+            np.eye(robot.n) + pool_blocks @ f_inv @ np.swapaxes(pool_blocks, -1, -2)
+        )[1]
+        gain[~available] = -np.inf
+        best = int(np.argmax(gain))
+        chosen.append(best)
+        available[best] = False
+        info = info + pool_blocks[best].T @ pool_blocks[best]
+    poses = pool[chosen]
+    while len(poses) < k:  # more poses asked for than candidates
+        poses = np.vstack([poses, _random_poses(rng, limits, 1)])
+
+    # Local improvement: move one pose at a time, keep a move that lowers the condition.
+    current = blocks(poses)
+    best_cond = float(_condition(current.reshape(1, -1, p))[0])
+    span = limits[:, 1] - limits[:, 0]
+    trials = 8
+    for step in (0.2, 0.1, 0.05):
+        for j in range(k):
+            moved = poses[j] + rng.normal(0.0, step, (trials, robot.n)) * span
+            moved = np.clip(moved, limits[:, 0], limits[:, 1])
+            trial = np.repeat(current[None], trials, axis=0)
+            trial[:, j] = blocks(moved)
+            conds = _condition(trial.reshape(trials, -1, p))
+            t = int(np.argmin(conds))
+            if conds[t] < best_cond:
+                best_cond = float(conds[t])
+                poses[j] = moved[t]
+                current = trial[t]
+    return poses
