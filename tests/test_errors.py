@@ -196,7 +196,7 @@ def test_builder_rejects_more_than_one_root() -> None:
     b = two_links()
     b.add_link("c")
     b.add_joint("j", "a", "b")
-    with pytest.raises(dqg.ModelError, match=r"more than one root link: a, c"):
+    with pytest.raises(dqg.ModelError, match=r"more than one root link: 'a', 'c'"):
         b.build()
 
 
@@ -207,7 +207,8 @@ def test_builder_rejects_cycles() -> None:
     b.add_joint("j1", "a", "b")
     b.add_joint("j2", "c", "d")
     b.add_joint("j3", "d", "c")
-    with pytest.raises(dqg.ModelError, match=r"cycle: links not reachable from the root 'a': c, d"):
+    cycle = r"form a cycle: 'j3' -> 'j2'; links not reachable from the root 'a': c, d"
+    with pytest.raises(dqg.ModelError, match=cycle):
         b.build()
 
 

@@ -78,13 +78,13 @@ def test_joint_with_unknown_parent_link(tmp_path: Path) -> None:
     path = write(tmp_path, urdf(LINK_A + "\n" + LINK_B + "\n" + _joint("elbow", "nowhere", "b")))
     e = _error(path)
     assert e.line == 5 and e.element == "<joint name='elbow'>"
-    assert "parent link 'nowhere' does not exist" in str(e)
+    assert "parent link 'nowhere', which does not exist" in str(e)
 
 
 def test_joint_with_unknown_child_link(tmp_path: Path) -> None:
     path = write(tmp_path, urdf(LINK_A + "\n" + _joint("elbow", "a", "ghost")))
     e = _error(path)
-    assert e.line == 4 and "child link 'ghost' does not exist" in str(e)
+    assert e.line == 4 and "child link 'ghost', which does not exist" in str(e)
 
 
 def test_duplicate_link_names(tmp_path: Path) -> None:
@@ -125,7 +125,7 @@ def test_link_with_two_parent_joints(tmp_path: Path) -> None:
         ['<link name="c"/>', LINK_A, LINK_B, _joint("j1", "a", "c"), _joint("j2", "b", "c")]
     )
     e = _error(write(tmp_path, urdf(body)))
-    assert e.line == 7 and "already the child of joint 'j1' (line 6)" in str(e)
+    assert e.line == 7 and "the child of two joints, 'j1' (line 6) and 'j2'" in str(e)
 
 
 def test_more_than_one_root(tmp_path: Path) -> None:

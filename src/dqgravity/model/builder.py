@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._errors import ModelError
+from .._errors import ModelError, ParseError
 from .model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
 
 __all__ = ["JOINT_KINDS", "Builder"]
@@ -105,11 +105,16 @@ def transform_from_xyz_quat(
     )
 
 
+#: Where an element was read: ``(file, line)``, reported by the builder's errors.
+Where = tuple[str, int]
+
+
 @dataclass(slots=True)
 class _Link:
     name: str
     mass: float
     com: tuple[float, float, float]
+    where: Where | None = None
 
 
 @dataclass(slots=True)
@@ -123,6 +128,7 @@ class _Joint:
     pitch: float
     lower: float
     upper: float
+    where: Where | None = None
 
 
 class Builder:
@@ -137,21 +143,48 @@ class Builder:
         self._links: dict[str, _Link] = {}
         self._joints: dict[str, _Joint] = {}
 
-    def _error(self, message: str) -> ModelError:
+    def _error(self, message: str, element: _Link | _Joint | None = None) -> ModelError:
+        """The error of ``message``; a :class:`ParseError` at the element's file and line
+        when the element was added with ``where``."""
+        if element is not None and element.where is not None:
+            kind = "link" if isinstance(element, _Link) else "joint"
+            path, line = element.where
+            return ParseError(
+                message, path=path, element=f"<{kind} name={element.name!r}>", line=line
+            )
         return ModelError(f"{self.source}: {message}" if self.source else message)
 
-    def add_link(self, name: str, *, mass: float = 0.0, com: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame."""
+    def _at(self, element: _Link | _Joint) -> str:
+        """`` (line N)`` after a name that was read from a file, else nothing."""
+        return "" if element.where is None else f" (line {element.where[1]})"
+
+    def add_link(
+        self,
+        name: str,
+        *,
+        mass: float = 0.0,
+        com: ArrayLike = (0.0, 0.0, 0.0),
+        where: Where | None = None,
+    ) -> None:
+        """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame.
+
+        ``where`` ``(file, line)`` is where a loader read the link; errors about it, here
+        or in :meth:`build`, are then :class:`ParseError` naming that file and line.
+        """
         if name in self._links:
-            raise self._error(f"duplicate link name {name!r}")
+            raise self._error(
+                f"duplicate link name {name!r}"
+                + self._at(self._links[name]).replace(" (line", " (first defined on line"),
+                _Link(name, 0.0, (0.0, 0.0, 0.0), where),
+            )
         try:
             m = _scalar(mass, f"mass of link {name!r}")
             if not math.isfinite(m) or m < 0:
                 raise ModelError(f"mass of link {name!r} must be finite and >= 0, got {m!r}")
             c = _vector(com, 3, f"centre of mass of link {name!r}")
         except ModelError as exc:
-            raise self._error(str(exc)) from None
-        self._links[name] = _Link(name, m, (c[0], c[1], c[2]))
+            raise self._error(str(exc), _Link(name, 0.0, (0.0, 0.0, 0.0), where)) from None
+        self._links[name] = _Link(name, m, (c[0], c[1], c[2]), where)
 
     def _discard_link(self, name: str) -> None:
         """Forget a link (a loader's world link above a floating base)."""
@@ -172,6 +205,7 @@ class Builder:
         pitch: float = 0.0,
         lower: float = -math.inf,
         upper: float = math.inf,
+        where: Where | None = None,
     ) -> None:
         """Add a joint that moves link ``child`` relative to link ``parent``.
 
@@ -180,14 +214,20 @@ class Builder:
         or ``quat`` (unit ``(w, x, y, z)``), or directly by ``origin``, a unit dual
         quaternion ``parent_from_child`` of shape (8,). ``axis`` (normalised here) is in
         the joint frame; ``pitch`` [m/rad] is for helical joints. ``kind`` is one of
-        ``JOINT_KINDS``; ``continuous`` ignores limits.
+        ``JOINT_KINDS``; ``continuous`` ignores limits. ``where`` as in :meth:`add_link`.
         """
+        here = _Joint(name, parent, child, kind, _IDENTITY, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, where)
         if name in self._joints:
-            raise self._error(f"duplicate joint name {name!r}")
+            raise self._error(
+                f"duplicate joint name {name!r}"
+                + self._at(self._joints[name]).replace(" (line", " (first defined on line"),
+                here,
+            )
         if kind not in JOINT_KINDS:
             raise self._error(
                 f"joint {name!r} has unknown type {kind!r}; "
-                f"expected one of {', '.join(JOINT_KINDS)}"
+                f"expected one of {', '.join(JOINT_KINDS)}",
+                here,
             )
         try:
             if origin is not None:
@@ -237,8 +277,34 @@ class Builder:
             if lo > hi:
                 raise ModelError(f"joint {name!r} has lower limit {lo!r} > upper limit {hi!r}")
         except ModelError as exc:
-            raise self._error(str(exc)) from None
-        self._joints[name] = _Joint(name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi)
+            raise self._error(str(exc), here) from None
+        self._joints[name] = _Joint(
+            name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi, where
+        )
+
+    def _cycle(
+        self, parent_joint_of: dict[str, _Joint], reached: set[str], root: str | None = None
+    ) -> ModelError:
+        """The error for links the root cannot reach: the joints of one cycle among them."""
+        unreached = [name for name in self._links if name not in reached]
+        seen: dict[str, int] = {}
+        walk: list[_Joint] = []
+        link = unreached[0]
+        while link not in seen:  # every unreached link has a parent joint: walk up
+            seen[link] = len(walk)
+            walk.append(parent_joint_of[link])
+            link = walk[-1].parent
+        cycle = walk[seen[link] :]
+        chain = " -> ".join(f"{j.name!r}{self._at(j)}" for j in cycle[:8])
+        beyond = (
+            f"; links not reachable from the root {root!r}: {', '.join(unreached[:10])}"
+            if root is not None
+            else "; the robot has no root link"
+        )
+        return self._error(
+            f"the joints form a cycle: {chain}{' -> ...' if len(cycle) > 8 else ''}{beyond}",
+            cycle[0],
+        )
 
     def build(self) -> Model:
         """Check the tree and return the :class:`Model`.
@@ -256,23 +322,28 @@ class Builder:
             for role, end in (("parent", j.parent), ("child", j.child)):
                 if end not in links:
                     raise self._error(
-                        f"joint {j.name!r} has {role} link {end!r}, which does not exist"
+                        f"joint {j.name!r} has {role} link {end!r}, which does not exist", j
                     )
             if j.child in parent_joint_of:
                 other = parent_joint_of[j.child]
                 raise self._error(
-                    f"link {j.child!r} is the child of two joints, {other.name!r} and {j.name!r} "
-                    "(a kinematic loop is not a tree)"
+                    f"link {j.child!r} is the child of two joints, {other.name!r}"
+                    f"{self._at(other)} and {j.name!r} (a kinematic loop is not a tree)",
+                    j,
                 )
             if j.parent == j.child:
-                raise self._error(f"joint {j.name!r} connects link {j.child!r} to itself (a cycle)")
+                raise self._error(
+                    f"joint {j.name!r} connects link {j.child!r} to itself (a cycle)", j
+                )
             parent_joint_of[j.child] = j
             children[j.parent].append(j)
         roots = [name for name in links if name not in parent_joint_of]
         if len(roots) > 1:
-            raise self._error(f"the robot has more than one root link: {', '.join(roots[:10])}")
+            shown = ", ".join(f"{r!r}{self._at(links[r])}" for r in roots[:8])
+            more = f" and {len(roots) - 8} more" if len(roots) > 8 else ""
+            raise self._error(f"the robot has more than one root link: {shown}{more}")
         if not roots:
-            raise self._error("the robot has no root link: its joints form a cycle")
+            raise self._cycle(parent_joint_of, set())
 
         # Depth-first pre-order keeps each chain contiguous, like Pinocchio's order, and an
         # explicit stack handles chains of any length.
@@ -325,12 +396,7 @@ class Builder:
             for j in reversed(children[name]):
                 stack.append((j.child, j, index))
         if len(link_names) != len(links):
-            reached = set(link_names)
-            unreached = [name for name in links if name not in reached]
-            raise self._error(
-                "the joints form a cycle: links not reachable from the root "
-                f"{roots[0]!r}: {', '.join(unreached[:10])}"
-            )
+            raise self._cycle(parent_joint_of, set(link_names), roots[0])
         n = len(joint_names)
         return Model(
             name=self.name,

@@ -296,7 +296,9 @@ class _Reader:
 
     def _link_end(self) -> None:
         mass = 0.0 if self.l_mass is None else self.l_mass
-        self.builder.add_link(self.l_name, mass=mass, com=self.l_com)
+        self.builder.add_link(
+            self.l_name, mass=mass, com=self.l_com, where=(self.path, self.l_line)
+        )
 
     def _joint_start(self, attrs: dict[str, str]) -> None:
         line = self.parser.CurrentLineNumber
@@ -389,8 +391,11 @@ class _Reader:
                 axis=self.j_axis,
                 lower=lo,
                 upper=hi,
+                where=(self.path, self.j_line),
             )
-        except ModelError as exc:  # a check of the builder's that the reader does not repeat
+        except ParseError:
+            raise
+        except ModelError as exc:  # pragma: no cover - the builder reports where
             self._fail(where, str(exc), self.j_line)
 
     # -- the whole file -------------------------------------------------------------
@@ -425,108 +430,38 @@ class _Reader:
                 setattr(parser, handler, None)
             self._joint_children.clear()
 
-    def check_tree(self) -> None:
-        """Tree checks that can name lines: unknown links, two parents, roots, floating."""
+    def check_floating(self) -> None:
+        """A ``floating`` joint (not given to the builder) is allowed once, at the root: its
+        child becomes the base. The tree itself is checked by :meth:`Builder.build`."""
+        if not self.floating:
+            return
         path, line_of = self.path, self.joint_line
-        parent_joint: dict[str, str] = {}
-        for joint, parent, child in self.edges:
-            for role, link in (("parent", parent), ("child", child)):
-                if link not in self.link_line:
-                    raise ParseError(
-                        f"{role} link {link!r} does not exist (no <link name={link!r}>)",
-                        path=path,
-                        element=f"<joint name={joint!r}>",
-                        line=line_of[joint],
-                    )
-            if child in parent_joint:
-                other = parent_joint[child]
-                raise ParseError(
-                    f"link {child!r} is already the child of joint {other!r} (line "
-                    f"{line_of[other]}); a link has one parent joint in a tree",
-                    path=path,
-                    element=f"<joint name={joint!r}>",
-                    line=line_of[joint],
-                )
-            if parent == child:
-                raise ParseError(
-                    f"joins link {child!r} to itself: a cycle",
-                    path=path,
-                    element=f"<joint name={joint!r}>",
-                    line=line_of[joint],
-                )
-            parent_joint[child] = joint
-        self.parent_joint = parent_joint
-        roots = [link for link in self.link_line if link not in parent_joint]
-        if len(roots) > 1:
-            shown = ", ".join(f"{r!r} (line {self.link_line[r]})" for r in roots[:8])
-            more = f" and {len(roots) - 8} more" if len(roots) > 8 else ""
-            raise ParseError(
-                f"more than one root link: {shown}{more} have no parent joint; a URDF is one tree",
-                path=path,
-            )
-        if not roots and self.link_line:
-            self.diagnose_cycle()
         if len(self.floating) > 1:
             shown = ", ".join(f"{j!r} (line {line_of[j]})" for j in self.floating)
             raise ParseError(f"more than one floating joint: {shown}", path=path)
-        if self.floating:
-            joint = self.floating[0]
-            _, parent, child = next(e for e in self.edges if e[0] == joint)
-            if parent not in roots:
-                raise ParseError(
-                    f"a floating joint is supported only at the root, but its parent link "
-                    f"{parent!r} is the child of joint {parent_joint[parent]!r}",
-                    path=path,
-                    element=f"<joint name={joint!r}>",
-                    line=line_of[joint],
-                )
-            others = [e[0] for e in self.edges if e[1] == parent and e[0] != joint]
-            if others:
-                raise ParseError(
-                    f"the root link {parent!r} above floating joint {joint!r} also carries "
-                    f"joint {others[0]!r} (line {line_of[others[0]]}); with a floating base "
-                    "the robot is the subtree of the floating joint's child",
-                    path=path,
-                    element=f"<joint name={joint!r}>",
-                    line=line_of[joint],
-                )
+        joint = self.floating[0]
+        parent_joint = {child: name for name, _, child in self.edges}
+        _, parent, _ = next(e for e in self.edges if e[0] == joint)
+        if parent in parent_joint:
+            raise ParseError(
+                f"a floating joint is supported only at the root, but its parent link "
+                f"{parent!r} is the child of joint {parent_joint[parent]!r}",
+                path=path,
+                element=f"<joint name={joint!r}>",
+                line=line_of[joint],
+            )
+        others = [e[0] for e in self.edges if e[1] == parent and e[0] != joint]
+        if others:
+            raise ParseError(
+                f"the root link {parent!r} above floating joint {joint!r} also carries "
+                f"joint {others[0]!r} (line {line_of[others[0]]}); with a floating base "
+                "the robot is the subtree of the floating joint's child",
+                path=path,
+                element=f"<joint name={joint!r}>",
+                line=line_of[joint],
+            )
+        if parent in self.link_line:
             self.builder._discard_link(parent)
-
-    def diagnose_cycle(self) -> None:
-        """Raise naming the joints of a cycle among the links the root cannot reach, if any."""
-        edge_of = {child: (joint, parent) for joint, parent, child in self.edges}
-        roots = [link for link in self.link_line if link not in edge_of]
-        reached = set(roots)
-        children: dict[str, list[str]] = {}
-        for _, parent, child in self.edges:
-            children.setdefault(parent, []).append(child)
-        stack = list(roots)
-        while stack:
-            for c in children.get(stack.pop(), ()):
-                if c not in reached:
-                    reached.add(c)
-                    stack.append(c)
-        start = next((link for link in self.link_line if link not in reached), None)
-        if start is None:
-            return
-        seen: dict[str, int] = {}
-        walk: list[str] = []
-        link = start
-        while link not in seen:
-            seen[link] = len(walk)
-            joint, parent = edge_of[link]
-            walk.append(joint)
-            link = parent
-        cycle = walk[seen[link] :]
-        first = cycle[0]
-        chain = " -> ".join(f"{j!r} (line {self.joint_line[j]})" for j in cycle[:8])
-        raise ParseError(
-            f"the joints form a cycle: {chain}{' -> ...' if len(cycle) > 8 else ''}; "
-            "a URDF is a tree",
-            path=self.path,
-            element=f"<joint name={first!r}>",
-            line=self.joint_line[first],
-        )
 
 
 def load_urdf(path: str | os.PathLike[str]) -> Model:
@@ -572,9 +507,10 @@ def _load(path: str) -> Model:
         reader._fail("<robot>", "the file ends before </robot>: it is truncated")
     if not reader.link_line:
         raise ParseError("the robot has no <link>", path=path, element="<robot>")
-    reader.check_tree()
+    reader.check_floating()
     try:
         return reader.builder.build()
-    except ModelError as exc:
-        reader.diagnose_cycle()
+    except ParseError:
+        raise
+    except ModelError as exc:  # a check of the whole tree: the file, no single line
         raise ParseError(str(exc), path=path) from None
