@@ -1,10 +1,20 @@
 """Motor sizing: the peak holding effort of each joint over its range, and sweeps.
 
 The envelope of joint ``i`` is ``max |tau_i(q)|`` over the box of joint ranges. The search
-draws uniform random poses, keeps for each joint the best few, and climbs from each of
-them by bounded gradient ascent on ``|tau_i|`` with the analytic Jacobian
-(:mod:`dqgravity.reference.derivatives`). A step is taken only when it raises ``|tau_i|``, so the
-result is never below the best sample. Sweeps are in :mod:`.sweep`, plots in :mod:`.plots`.
+has three phases:
+
+1. *samples*: uniform random poses in the ranges of :func:`.limits.search_limits`, in one
+   batch; for each joint the ``STARTS_PER_JOINT`` best are kept;
+2. *ascent* (``_ascend``): bounded gradient ascent on ``|tau_i|`` from each start with the
+   analytic Jacobian (:mod:`dqgravity.reference.derivatives`), a non-monotone line search
+   remembering ``MEMORY`` values;
+3. *jumps* (``_jump``, up to ``JUMPS`` rounds): along each single joint an effort is a
+   sinusoid (revolute) or linear (prismatic), so the best pose along every joint is found
+   in closed form; where that beats the current peak, the search hops there and ascends
+   again.
+
+A pose replaces the best one only when it raises ``|tau_i|``, so the result is never below
+the best sample. Sweeps are in :mod:`.sweep`, plots in :mod:`.plots`.
 """
 
 from __future__ import annotations
@@ -219,13 +229,20 @@ def torque_envelope(
     gravity: ArrayLike = DEFAULT_GRAVITY,
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
 ) -> TorqueEnvelope:
-    """Peak ``|tau_i|`` of every joint over the joint ranges, and where it occurs.
+    """Peak holding effort of every joint over the joint ranges, for motor sizing.
 
+    Returns a :class:`TorqueEnvelope` with ``max_abs`` (n,), the largest ``|tau_i|``
+    found, and ``argmax_q`` (n, n), row ``i`` the pose where joint ``i``'s peak occurs.
     ``n_samples`` uniform random poses (``seed`` for a repeatable draw) are evaluated in
     one batch; from the ``STARTS_PER_JOINT`` best of them for each joint, bounded
-    gradient ascent with the analytic Jacobian climbs to a local peak. Ranges come from
-    :func:`search_limits`. Arguments ``payload``, ``gravity``, ``base_orientation`` as
-    for :meth:`dqgravity.Model.gravity_torques`.
+    gradient ascent with the analytic Jacobian climbs to a local peak, and up to
+    ``JUMPS`` rounds of closed-form one-joint hops (``_jump``) move to a higher peak
+    where one exists, each followed by another ascent (see the module docstring). Never
+    below the best sample. ``joint_limits`` ((n, 2) or ``{joint: (lower, upper)}``)
+    overrides the model's limits; ranges follow :func:`.limits.search_limits` (one turn
+    for an unlimited revolute joint; an unlimited prismatic joint needs ``joint_limits``).
+    Arguments ``payload``, ``gravity``, ``base_orientation`` as for
+    :func:`dqgravity.Model.gravity_torques`.
     """
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
         raise InputError(f"n_samples must be an integer, got {n_samples!r}")

@@ -1,7 +1,8 @@
 """The gravity Jacobian ``d tau / d q``, analytically from the centroid recursion.
 
-Everything is written in the base frame ``O_0``. With ``X_i = B_1 ... B_i`` (eq. 12) the
-pose of ``O_i``, ``R_i`` its rotation, let
+Everything is written in the base frame ``O_0``. With ``X_i = X_{parent(i)} B_i`` (eq. 12
+along the path from the base to joint ``i`` in the tree, ``X = 1`` at the base) the pose of
+``O_i`` and ``R_i`` its rotation, let
 
 - ``w_i = R_i u_i``: joint ``i``'s axis,
 - ``S_i = R_i dual(A_i)``: the first moment of the subtree moved by joint ``i`` about the
@@ -12,19 +13,21 @@ Rotations do not change dot or triple products, so eq. (28)-(29) read
 ``tau_i = -(S_i x g_0) . w_i = -P_i . g_0`` with ``P_i = w_i x S_i``, and
 ``f_i = -M_i g_0 . w_i``. Moving joint ``j`` moves its subtree only:
 
-- a strict ancestor ``j`` of ``i`` (revolute or helical) turns ``S_i`` and ``w_i``
-  together about ``w_j`` (its translation moves neither), which is the same as turning
-  gravity the other way: ``d g_i / d q_j = -(u_j in O_i) x g_i``. With
-  ``G_j = w_j x g_0``: ``d tau_i / d q_j = P_i . G_j`` and
+- a strict ancestor ``j`` of ``i`` (on the path from the base to ``i``; revolute or
+  helical) turns ``S_i`` and ``w_i`` together about ``w_j`` (its translation moves
+  neither), which is the same as turning gravity the other way:
+  ``d g_i / d q_j = -(u_j in O_i) x g_i``. With ``G_j = w_j x g_0``:
+  ``d tau_i / d q_j = P_i . G_j`` and
   ``d f_i / d q_j = -M_i G_i . w_j``;
 - ``j = i`` (revolute or helical) turns ``S_i`` about ``w_i`` and leaves ``w_i``:
   ``d tau_i / d q_i = P_i . G_i``; a prismatic or helical joint slides ``O_i`` with its
   subtree, so ``S_i`` does not change through the translation;
-- a strict descendant ``j`` of ``i`` moves the subtree's centroid, and ``O_i`` stays:
+- a strict descendant ``j`` of ``i`` (in the subtree of ``i``) moves the subtree's
+  centroid, and ``O_i`` stays:
   ``d S_i / d q_j = D_j`` with ``D_j = w_j x S_j`` (revolute), ``M_j w_j`` (prismatic),
   ``w_j x S_j + pitch_j M_j w_j`` (helical), so ``d tau_i / d q_j = G_i . D_j`` and
   ``d f_i / d q_j = 0`` (the subtree's mass does not change);
-- any other joint is on another branch: zero.
+- any other joint is on another branch of the tree: zero.
 
 The row of a helical joint is the torque row plus ``pitch_i`` times the force row, like
 its effort. This is Pinocchio's ``computeGeneralizedGravityDerivatives``.
