@@ -72,6 +72,15 @@ def random_tree(
     return spec
 
 
+def movable_tree(rng: np.random.Generator, n_links: int) -> tuple[TreeSpec, dqg.Model]:
+    """A random tree (spec, model) with at least two movable joints."""
+    while True:
+        spec = random_tree(rng, n_links=n_links)
+        robot = spec.build()
+        if robot.n >= 2:
+            return spec, robot
+
+
 def rot_rpy(rpy: np.ndarray) -> np.ndarray:
     r, p, y = rpy
     rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])

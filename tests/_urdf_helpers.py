@@ -1,4 +1,5 @@
-"""Shared by the URDF tests: random URDF trees, Pinocchio as the oracle, the chain writer."""
+"""Shared by the URDF tests: random URDF trees, URDF snippets, Pinocchio as the oracle, the
+chain writer, and a record of the files a call opens."""
 
 from __future__ import annotations
 
@@ -101,15 +102,6 @@ def random_tree_urdf(rng: np.random.Generator, n_links: int, *, floating: bool =
     return "\n".join(out) + "\n"
 
 
-def random_q(rng: np.random.Generator, robot: dqg.Model, batch: int) -> np.ndarray:
-    return rng.uniform(-2.5, 2.5, size=(batch, robot.n))
-
-
-def random_unit_quaternion(rng: np.random.Generator) -> np.ndarray:
-    r = rng.normal(size=4)
-    return r / np.linalg.norm(r)
-
-
 def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.asarray(dqg.qto_matrix(quat_wxyz))
 
@@ -166,13 +158,6 @@ def pinocchio_gravity(
     return out
 
 
-def assert_close(ours: np.ndarray, theirs: np.ndarray, rel: float = 1e-9) -> None:
-    """``|a - b| <= rel * max(1, |b|_inf)`` elementwise."""
-    scale = max(1.0, float(np.max(np.abs(theirs), initial=0.0)))
-    err = float(np.max(np.abs(ours - theirs), initial=0.0))
-    assert err <= rel * scale, f"max error {err:.3e} > {rel:g} * {scale:.3g}"
-
-
 # -- which files a call opens ---------------------------------------------------------
 _OPENED: list[str] | None = None
 
@@ -205,3 +190,25 @@ def write(tmp_path: Path, text: str, name: str = "robot.urdf") -> Path:
 def urdf(body: str, name: str = "r") -> str:
     """A URDF document around ``body``; the ``<robot>`` tag is on line 2."""
     return f'<?xml version="1.0"?>\n<robot name="{name}">\n{body}\n</robot>\n'
+
+
+#: A valid diagonal inertia for the links of ``urdf_link``.
+INERTIA = '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>'
+
+
+def urdf_link(name: str, mass: float | None = None, xyz: str = "0 0 0", rpy: str = "0 0 0") -> str:
+    """A ``<link>``, massless (no ``<inertial>``) unless ``mass`` is given."""
+    if mass is None:
+        return f'<link name="{name}"/>'
+    return (
+        f'<link name="{name}"><inertial><origin xyz="{xyz}" rpy="{rpy}"/>'
+        f'<mass value="{mass}"/>{INERTIA}</inertial></link>'
+    )
+
+
+def urdf_joint(name: str, parent: str, child: str, kind: str = "revolute", extra: str = "") -> str:
+    """A ``<joint>`` from ``parent`` to ``child``; ``extra`` goes inside, after ``<child>``."""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+        f'<child link="{child}"/>{extra}</joint>'
+    )

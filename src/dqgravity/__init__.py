@@ -39,6 +39,7 @@ from .analysis.plots import plot_envelope, plot_sweep
 from .analysis.sweep import TorqueSweep, torque_sweep
 from .fast.codegen import generate_c
 from .fast.compiled import CompiledGravity
+from .fast.core import FastPathWarning, fast_path_available
 from .identification import (
     IdentificationError,
     PayloadEstimate,
@@ -50,67 +51,76 @@ from .identification import (
     suggest_poses,
     tool_wrench,
 )
+from .io.dh import from_dh
 from .io.load import load
-from .loaders import from_dh, load_urdf
-from .model.builder import JOINT_KINDS, Builder
-from .model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE
+from .io.urdf.reader import load_urdf
+from .model.builder import Builder
+from .model.joint_types import JOINT_HELICAL, JOINT_KINDS, JOINT_PRISMATIC, JOINT_REVOLUTE
 from .model.model import Model
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DQ_IDENTITY",
-    "JOINT_HELICAL",
-    "JOINT_KINDS",
-    "JOINT_PRISMATIC",
-    "JOINT_REVOLUTE",
-    "Builder",
-    "Centroid",
-    "CompiledGravity",
-    "DQGravityError",
-    "IdentificationError",
-    "InputError",
+__all__ = [  # noqa: RUF022 - grouped by topic, not sorted
+    # the robot model and where it comes from
     "Model",
-    "ModelError",
-    "ParseError",
-    "PayloadEstimate",
-    "RobotIdentification",
-    "ToolEstimate",
+    "Builder",
+    "load",
+    "load_urdf",
+    "from_dh",
+    "JOINT_KINDS",
+    "JOINT_REVOLUTE",
+    "JOINT_PRISMATIC",
+    "JOINT_HELICAL",
+    # the fast path
+    "CompiledGravity",
+    "fast_path_available",
+    "FastPathWarning",
+    "generate_c",
+    # engineering tools
+    "torque_envelope",
     "TorqueEnvelope",
+    "torque_sweep",
     "TorqueSweep",
-    "UnknownModelError",
-    "__version__",
-    "centroid_compact",
+    "plot_envelope",
+    "plot_sweep",
+    # identification
+    "identify_payload",
+    "PayloadEstimate",
+    "identify_robot",
+    "RobotIdentification",
+    "suggest_poses",
+    "tool_wrench",
+    "identify_tool",
+    "ToolEstimate",
+    "IdentificationError",
+    # the paper's algebra: centroids, dual quaternions, quaternions (w, x, y, z)
+    "Centroid",
     "centroid_dq",
-    "centroid_location",
+    "centroid_compact",
     "centroid_mass",
+    "centroid_location",
     "centroid_transform",
+    "DQ_IDENTITY",
+    "dqmul",
     "dqconj",
     "dqconj_neg_dual",
     "dqfrom_rt",
-    "dqmul",
     "dqrotation",
-    "dqtransform_point",
     "dqtranslation",
-    "from_dh",
-    "generate_c",
-    "identify_payload",
-    "identify_robot",
-    "identify_tool",
-    "load",
-    "load_urdf",
-    "plot_envelope",
-    "plot_sweep",
-    "qconj",
-    "qfrom_axis_angle",
-    "qfrom_matrix",
-    "qfrom_rpy",
+    "dqtransform_point",
     "qmul",
+    "qconj",
     "qrotate",
     "qrotate_inverse",
+    "qfrom_axis_angle",
+    "qfrom_rpy",
+    "qfrom_matrix",
     "qto_matrix",
-    "suggest_poses",
-    "tool_wrench",
-    "torque_envelope",
-    "torque_sweep",
+    # errors: every one a ValueError
+    "DQGravityError",
+    "InputError",
+    "ModelError",
+    "ParseError",
+    "UnknownModelError",
+    "__version__",
 ]

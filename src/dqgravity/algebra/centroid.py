@@ -16,9 +16,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._typing import Array
 from .dual_quaternion import dqconj_neg_dual, dqmul
 
 __all__ = [
@@ -29,8 +30,6 @@ __all__ = [
     "centroid_mass",
     "centroid_transform",
 ]
-
-Array = NDArray[np.float64]
 
 
 def centroid_dq(mass: ArrayLike, com: ArrayLike) -> Array:

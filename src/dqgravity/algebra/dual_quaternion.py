@@ -10,8 +10,9 @@ their frames: ``parent_from_child`` maps coordinates in the child frame to the p
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array
 from .quaternion import qconj, qmul
 
 __all__ = [
@@ -25,7 +26,6 @@ __all__ = [
     "dqtranslation",
 ]
 
-Array = NDArray[np.float64]
 
 #: The identity transformation ``1 + eps 0``.
 DQ_IDENTITY: Array = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])

@@ -8,7 +8,9 @@ broadcasts over the leading batch dimensions.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from .._typing import Array
 
 __all__ = [
     "qconj",
@@ -20,8 +22,6 @@ __all__ = [
     "qrotate_inverse",
     "qto_matrix",
 ]
-
-Array = NDArray[np.float64]
 
 
 def qmul(a: ArrayLike, b: ArrayLike) -> Array:

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
+from .._typing import Array
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, effort_units
 from ..model.validate import payload_bodies
@@ -44,7 +45,6 @@ if TYPE_CHECKING:
 
 __all__ = ["TorqueEnvelope", "torque_envelope"]
 
-Array = NDArray[np.float64]
 
 #: Starting poses per joint for the local search: the best samples for that joint.
 STARTS_PER_JOINT = 6
@@ -90,15 +90,19 @@ class TorqueEnvelope:
     n_samples: int
 
 
-def _ascend(
-    model: Model,
-    q: Array,
-    rows: NDArray[np.int64],
-    lower: Array,
-    upper: Array,
-    g0: Array,
-    body: Array,
-) -> tuple[Array, Array, Array]:
+@dataclass(frozen=True)
+class _Box:
+    """What every phase of the search shares: the model, the ranges (n,) each, gravity in
+    the base frame (3,) and the body centroids with the payload (n, 4)."""
+
+    model: Model
+    lower: Array
+    upper: Array
+    g0: Array
+    body: Array
+
+
+def _ascend(box: _Box, q: Array, rows: NDArray[np.int64]) -> tuple[Array, Array, Array]:
     """Bounded ascent on ``|tau_rows|`` from the poses ``q`` (k, n), all starts at once.
 
     The spectral projected gradient method (Birgin, Martinez and Raydan) in coordinates
@@ -116,6 +120,7 @@ def _ascend(
 
     Returns the best poses, their objectives and signed efforts.
     """
+    model, lower, upper, g0, body = box.model, box.lower, box.upper, box.g0, box.body
     span = upper - lower
     k = np.arange(len(rows))
 
@@ -171,15 +176,7 @@ def _efforts(model: Model, q: Array, g0: Array, body: Array) -> Array:
     )
 
 
-def _jump(
-    model: Model,
-    q: Array,
-    rows: NDArray[np.int64],
-    lower: Array,
-    upper: Array,
-    g0: Array,
-    body: Array,
-) -> tuple[Array, Array]:
+def _jump(box: _Box, q: Array, rows: NDArray[np.int64]) -> tuple[Array, Array]:
     """The best move of one joint for each start: poses (k, n) and their ``|tau_rows|``.
 
     Along one revolute joint ``j`` an effort is exactly a sinusoid,
@@ -189,6 +186,7 @@ def _jump(
     the other peaks a local ascent cannot see (a limit beyond a trough, say), one
     evaluation per joint. Helical joints (sinusoid plus slope) are left to the ascent.
     """
+    model, lower, upper, g0, body = box.model, box.lower, box.upper, box.g0, box.body
     k, n = q.shape
     i = np.arange(k)
     tau, jac = torques_and_jacobian(model, q, g0, body)
@@ -255,18 +253,19 @@ def torque_envelope(
     rng = np.random.default_rng(seed)
     samples = lower + rng.random((int(n_samples), n)) * (upper - lower)
     tau = _efforts(model, samples, g0, body)
+    box = _Box(model, lower, upper, g0, body)
 
     starts = min(STARTS_PER_JOINT, len(samples))
     best = np.argsort(-np.abs(tau), axis=0)[:starts]  # (starts, n): best samples per joint
     rows = np.repeat(np.arange(n), starts)
-    q, value, signed = _ascend(model, samples[best.T.reshape(-1)], rows, lower, upper, g0, body)
+    q, value, signed = _ascend(box, samples[best.T.reshape(-1)], rows)
     # hop to a better peak along one joint where there is one, and climb again from there
     for _ in range(JUMPS):
-        hop_q, predicted = _jump(model, q, rows, lower, upper, g0, body)
+        hop_q, predicted = _jump(box, q, rows)
         hop = np.flatnonzero(predicted > value * (1 + 1e-6) + 1e-12)
         if len(hop) == 0:
             break
-        new_q, new_value, new_signed = _ascend(model, hop_q[hop], rows[hop], lower, upper, g0, body)
+        new_q, new_value, new_signed = _ascend(box, hop_q[hop], rows[hop])
         gain = new_value > value[hop]
         keep = hop[gain]
         q[keep], value[keep], signed[keep] = new_q[gain], new_value[gain], new_signed[gain]

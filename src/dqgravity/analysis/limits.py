@@ -11,27 +11,16 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._errors import InputError
+from .._typing import Array
 from ..model.joint_types import JOINT_PRISMATIC
+from ..model.validate import as_number
 
 if TYPE_CHECKING:
     from ..model.model import Model
 
 __all__ = ["search_limits"]
-
-Array = NDArray[np.float64]
-
-
-def _limit(value: Any, what: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if math.isnan(x):
-        raise InputError(f"{what} must be a number, got nan")
-    return x
 
 
 def search_limits(
@@ -72,8 +61,8 @@ def search_limits(
             raise InputError(
                 f"{argument} for joint {name!r} must be (lower, upper), got {value!r}"
             ) from None
-        lower[i] = _limit(lo, f"lower limit of joint {name!r}")
-        upper[i] = _limit(hi, f"upper limit of joint {name!r}")
+        lower[i] = as_number(lo, f"lower limit of joint {name!r}")
+        upper[i] = as_number(hi, f"upper limit of joint {name!r}")
         if lower[i] > upper[i]:
             raise InputError(
                 f"joint {name!r}: lower limit {float(lower[i])!r} > upper limit "

@@ -7,7 +7,6 @@ import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     pass
@@ -16,8 +15,6 @@ from .envelope import TorqueEnvelope
 from .sweep import TorqueSweep
 
 __all__ = ["plot_envelope", "plot_sweep"]
-
-Array = NDArray[np.float64]
 
 
 def _figure() -> Any:

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._typing import Array
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import check_q
 from .limits import search_limits
@@ -19,8 +20,6 @@ if TYPE_CHECKING:
 from .envelope import _units
 
 __all__ = ["TorqueSweep", "torque_sweep"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

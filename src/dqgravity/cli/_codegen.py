@@ -7,20 +7,22 @@ import sys
 
 from ..fast.codegen import generate_c
 from ..io.load import load
+from ._common import model_command
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
+    p = model_command(
+        sub,
         "codegen",
-        help="write one C99 file computing the model's gravity torques (needs only <math.h>)",
-        description="Write a C99 file exposing void gravity_torques(const double *q, const "
-        "double *gravity, double *tau): the gravity algorithm unrolled for MODEL with its "
-        "constant transforms folded in. gravity is in the base frame; q and tau follow the "
-        "model's joint order, listed in the file's header comment.",
+        """write one C99 file computing the model's gravity torques (needs only <math.h>)
+
+        Write a C99 file exposing void gravity_torques(const double *q, const double
+        *gravity, double *tau): the gravity algorithm unrolled for MODEL with its constant
+        transforms folded in. gravity is in the base frame; q and tau follow the model's
+        joint order, listed in the file's header comment.""",
     )
-    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     p.add_argument(
         "-o", "--output", metavar="FILE", help="the C file to write (default: standard output)"
     )

@@ -8,7 +8,31 @@ from typing import Any
 from .._errors import InputError
 from ..algebra.centroid import Centroid
 
-__all__ = ["add_pose_options", "payload_from", "pose_kwargs"]
+__all__ = ["add_json_option", "add_pose_options", "model_command", "payload_from", "pose_kwargs"]
+
+
+def model_command(
+    sub: argparse._SubParsersAction,  # type: ignore[type-arg]
+    name: str,
+    text: str,
+) -> argparse.ArgumentParser:
+    """A sub-command whose first argument is MODEL: a built-in name or a robot file.
+
+    ``text`` is the one-line help (its first line) and, after a blank line, the
+    description shown by ``dqgravity NAME --help``.
+    """
+    help_line, _, rest = text.partition("\n")
+    description = " ".join(rest.split())
+    parser: argparse.ArgumentParser = sub.add_parser(
+        name, help=help_line.strip(), description=description
+    )
+    parser.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    return parser
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    """``--json``: one JSON object on standard output instead of the text."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
 def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -> None:

@@ -15,7 +15,7 @@ from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
 from ..io.load import load
 from ..model.model import Model
-from ._common import add_pose_options, pose_kwargs
+from ._common import add_json_option, add_pose_options, model_command, pose_kwargs
 
 __all__ = ["register"]
 
@@ -32,14 +32,15 @@ def _add_limits_option(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
+    p = model_command(
+        sub,
         "envelope",
-        help="peak holding torque or force of every joint over its range (motor sizing)",
-        description="For each joint, the largest torque [N m] or force [N] needed to hold the "
-        "robot still against gravity anywhere in the joint ranges, and the pose where it "
-        "occurs: random poses, then gradient ascent with the analytic gravity Jacobian.",
+        """peak holding torque or force of every joint over its range (motor sizing)
+
+        For each joint, the largest torque [N m] or force [N] needed to hold the robot still
+        against gravity anywhere in the joint ranges, and the pose where it occurs: random
+        poses, then gradient ascent with the analytic gravity Jacobian.""",
     )
-    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     add_pose_options(p)
     _add_limits_option(p)
     p.add_argument(
@@ -47,16 +48,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed")
     p.add_argument("--plot", metavar="PNG", help="save a bar chart of the peaks to this file")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    add_json_option(p)
     p.set_defaults(handler=run_envelope)
 
-    s = sub.add_parser(
+    s = model_command(
+        sub,
         "sweep",
-        help="every joint's holding effort while one joint sweeps its range",
-        description="Sweep joint J over its range (unlimited revolute joints: [-pi, pi]) with "
-        "the other joints at 0 or at --q, and plot every joint's torque or force.",
+        """every joint's holding effort while one joint sweeps its range
+
+        Sweep joint J over its range (unlimited revolute joints: [-pi, pi]) with the other
+        joints at 0 or at --q, and plot every joint's torque or force.""",
     )
-    s.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     s.add_argument(
         "--joint", required=True, metavar="J", help="the joint to sweep: a name, or its index in q"
     )

@@ -21,46 +21,46 @@ import math
 import os
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._errors import ParseError
+from .._typing import Array
 from ..identification import identify_payload, suggest_poses
 from ..io.load import load
 from ..model.joint_types import effort_units
 from ..model.model import Model
-from ._common import add_pose_options
+from ._common import add_json_option, add_pose_options, model_command
 
 __all__ = ["read_samples", "register"]
 
-Array = NDArray[np.float64]
-
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
+    p = model_command(
+        sub,
         "identify-payload",
-        help="identify a payload's mass and centre of mass from measured joint efforts",
-        description="Fit the centroid (mass and centre of mass in LINK's frame) of a payload "
-        "to joint efforts measured at several poses, after subtracting the model's own "
-        "efforts. DATA is a CSV file: a header row naming the columns q_<joint> and "
-        "tau_<joint> for every movable joint, or no header and 2n numbers a row (q in the "
-        "model's joint order, then tau); lines starting with # are comments.",
+        """identify a payload's mass and centre of mass from measured joint efforts
+
+        Fit the centroid (mass and centre of mass in LINK's frame) of a payload to joint
+        efforts measured at several poses, after subtracting the model's own efforts. DATA
+        is a CSV file: a header row naming the columns q_<joint> and tau_<joint> for every
+        movable joint, or no header and 2n numbers a row (q in the model's joint order, then
+        tau); lines starting with # are comments.""",
     )
-    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     p.add_argument("data", metavar="DATA", help="CSV file of poses and measured efforts")
     p.add_argument("--link", required=True, help="the link that carries the payload")
     add_pose_options(p, payload=False)
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    add_json_option(p)
     p.set_defaults(handler=run_identify)
 
-    s = sub.add_parser(
+    s = model_command(
+        sub,
         "suggest-poses",
-        help="poses within joint limits that make identification well conditioned",
-        description="Choose K poses within the model's joint limits (infinite limits "
-        "taken as +-pi) that make the identification of a payload on LINK (or, without "
-        "--link, of all link centroids) well conditioned. Prints CSV: a header row "
-        "q_<joint>,... and one pose a line [rad or m].",
+        """poses within joint limits that make identification well conditioned
+
+        Choose K poses within the model's joint limits (infinite limits taken as +-pi) that
+        make the identification of a payload on LINK (or, without --link, of all link
+        centroids) well conditioned. Prints CSV: a header row q_<joint>,... and one pose a
+        line [rad or m].""",
     )
-    s.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     s.add_argument("-k", type=int, default=20, metavar="K", help="number of poses (default 20)")
     s.add_argument("--link", default=None, help="the payload link (default: whole robot)")
     s.add_argument("--seed", type=int, default=None, help="random seed, for reproducible poses")

@@ -13,8 +13,11 @@ link frame, the joint whose body carries the link), the total mass, and warnings
   are unlimited by definition and not reported), or with ``lower == upper`` (a URDF
   ``<limit>`` without ``lower`` and ``upper`` gives 0 and 0: the joint cannot move).
 
-With ``--json`` it prints one object with keys ``model``, ``joints``, ``links``,
-``total_mass`` and ``warnings``; unlimited bounds are ``null``.
+It also says which path computes the efforts: the compiled C core (with the instruction
+set its batch loop runs and the thread count) or, where the core was not built, the NumPy
+reference. With ``--json`` it prints one object with keys ``model``, ``joints``,
+``links``, ``total_mass``, ``warnings`` and ``fast_path``; unlimited bounds are
+``null``.
 """
 
 from __future__ import annotations
@@ -27,10 +30,12 @@ from typing import Any
 import numpy as np
 
 from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
+from ..fast.core import describe as describe_fast_path
 from ..io.load import load
 from ..model.joint_types import position_units
 from ..model.model import Model
 from ..reference.kinematics import base_from_link
+from ._common import add_json_option, model_command
 
 __all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
 
@@ -40,16 +45,17 @@ FAR_CENTROID_FLOOR = 1.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
+    p = model_command(
+        sub,
         "info",
-        help="list joints, links, masses and centroids, with warnings about suspicious values",
-        description="List the movable joints (type, parent, axis, limits), the links (mass, "
-        "centroid in the link frame, the joint whose body carries the link) and the total "
-        "mass, then warn about massless subtrees, centroids far outside the robot and "
-        "missing or zero joint limits.",
+        """list joints, links, masses and centroids, with warnings about suspicious values
+
+        List the movable joints (type, parent, axis, limits), the links (mass, centroid in
+        the link frame, the joint whose body carries the link) and the total mass, then warn
+        about massless subtrees, centroids far outside the robot and missing or zero joint
+        limits.""",
     )
-    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    add_json_option(p)
     p.set_defaults(handler=run)
 
 
@@ -168,6 +174,7 @@ def _table(rows: list[tuple[str, ...]]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     model = load(args.model)
     doc = describe(model)
+    doc["fast_path"] = describe_fast_path()
     if args.json:
         print(json.dumps(doc))
         return 0
@@ -176,6 +183,11 @@ def run(args: argparse.Namespace) -> int:
         f"model {doc['model']}: {model.n} movable joints, {len(model.link_names)} links, "
         f"total mass {doc['total_mass']:.6g} kg ({base_mass:.6g} kg fixed to the base)"
     )
+    fast = doc["fast_path"]
+    if fast["available"]:
+        print(f"fast path: {fast['path']} ({fast['simd']}, {fast['threads']} threads)")
+    else:
+        print(f"fast path: missing, running the {fast['path']}: {fast['why']}")
     print("\njoints")
     if doc["joints"]:
         rows: list[tuple[str, ...]] = [("name", "type", "parent", "axis", "limits")]

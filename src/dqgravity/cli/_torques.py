@@ -10,32 +10,26 @@ import numpy as np
 from ..fast import compiled as _compiled
 from ..io.load import load
 from ..model.joint_types import effort_units
-from ..reference import gravity as _reference
-from ._common import add_pose_options, pose_kwargs
+from ._common import add_json_option, add_pose_options, model_command, pose_kwargs
 
 __all__ = ["register"]
 
-#: Up to this many joints the command evaluates its one configuration with the NumPy
-#: reference (:mod:`dqgravity.reference.gravity`), which agrees with the compiled kernel to
-#: 1e-12: starting numba and loading the cached kernels (about 0.8 s) costs more than the
-#: reference's Python loops over joints (about 0.4 ms a joint for both passes).
-REFERENCE_MAX_JOINTS = 200
-
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
+    p = model_command(
+        sub,
         "torques",
-        help="gravity compensation torques and forces at one configuration",
-        description="Print, per joint, the accumulated centroid A_i = m + eps m c in the "
-        "joint frame, gravity g_i in that frame, and the torque [N m] or force [N] that "
-        "holds the robot still against gravity.",
+        """gravity compensation torques and forces at one configuration
+
+        Print, per joint, the accumulated centroid A_i = m + eps m c in the joint frame,
+        gravity g_i in that frame, and the torque [N m] or force [N] that holds the robot
+        still against gravity.""",
     )
-    p.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     p.add_argument(
         "--q", nargs="+", type=float, required=True, metavar="Q", help="joint positions [rad, m]"
     )
     add_pose_options(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    add_json_option(p)
     p.set_defaults(handler=run)
 
 
@@ -44,10 +38,7 @@ def run(args: argparse.Namespace) -> int:
     kwargs = pose_kwargs(args)
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
-    if robot.n <= REFERENCE_MAX_JOINTS:
-        tau, a, g = _reference.passes(robot, q, **kwargs)
-    else:
-        tau, a, g = _compiled.passes(robot, q, **kwargs)
+    tau, a, g = _compiled.passes(robot, q, **kwargs)
     tau, a, g = tau + 0.0, a + 0.0, g + 0.0
     units = effort_units(robot.joint_type)
     if args.json:

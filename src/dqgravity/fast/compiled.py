@@ -1,34 +1,39 @@
-"""The compiled fast path: what the public functions call, and :meth:`Model.compile`.
+"""The fast path: what the public gravity calls run, and :meth:`Model.compile`.
 
 :func:`gravity_torques`, :func:`centroids` and :func:`local_gravity` validate their
-arguments cheaply and run the numba kernels of :mod:`dqgravity.fast.kernels`; numba is
-imported on the first call, not with the package. Per model, the kernel's plan (the
-model's flat arrays packed one row per joint) is built once and kept while the model lives.
+arguments at the boundary and hand the model's plan (:attr:`dqgravity.Model.plan`, see
+:mod:`dqgravity.fast.plan`) to the compiled C core (``src/dqgravity/fast/csrc``): the two
+passes of the paper written out in C99, batches split over the CPUs with the GIL released.
+Without the core (no C compiler at install time) the same calls run the NumPy reference
+of :mod:`dqgravity.reference.gravity` and warn once (:mod:`dqgravity.fast.core`).
 
 :class:`CompiledGravity`, returned by :meth:`Model.compile`, is for control loops: gravity,
 base orientation and payload are fixed on the object (and validated when set), so that a
-call does no more than hand ``q`` and ``out`` to the kernel.
+call does no more than hand ``q`` and ``out`` to the C core.
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._typing import Array
 from ..algebra.quaternion import qrotate_inverse
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import (
     PayloadLike,
+    as_float_array,
     check_base_orientation,
     check_gravity,
     check_q,
     payload_bodies,
 )
+from ..reference import gravity as _reference
+from .core import THREADS, core, warn_missing
 from .plan import Plan, make_plan
 
 if TYPE_CHECKING:
@@ -38,35 +43,18 @@ __all__ = [
     "CompiledGravity",
     "centroids",
     "compile_gravity",
+    "default_kernel",
     "gravity_torques",
     "local_gravity",
     "passes",
 ]
 
-Array = NDArray[np.float64]
 
 _F8 = np.dtype(np.float64)
 
-#: Batches with at least this many joint evaluations (configurations x joints) run on
-#: every core; below it, starting the threads costs more than it saves. Equal to
-#: ``dqgravity.fast.kernels.PARALLEL_MIN_WORK``, which numba freezes into the kernels.
-PARALLEL_MIN_WORK = 6000
-
-# The parallel kernel runs in one thread at a time: numba's fallback threading layer
-# ("workqueue") aborts the process on concurrent launches. A caller that finds it busy
-# runs the serial kernel, which with two cores loses nothing.
-_parallel_lock = threading.Lock()
-
-_loaded: list[Any] = []
-
-
-def _kernels() -> Any:
-    """:mod:`dqgravity.fast.kernels`, imported (with numba) on first use."""
-    if not _loaded:
-        from . import kernels as _kernels
-
-        _loaded.append(_kernels)
-    return _loaded[0]
+#: ``g_0`` for the default gravity and base orientation, which most calls use.
+_DEFAULT_G0 = np.array(DEFAULT_GRAVITY)
+_DEFAULT_G0.setflags(write=False)
 
 
 def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Plan:
@@ -76,16 +64,11 @@ def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Plan:
     return make_plan(model, payload_bodies(model, payload))
 
 
-#: ``g_0`` for the default gravity and base orientation, which most calls use.
-_DEFAULT_G0 = np.array(DEFAULT_GRAVITY)
-_DEFAULT_G0.setflags(write=False)
-
-
 def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
     """``g_0 = r_base^* g r_base`` (eq. 34 at the base), validated.
 
     The defaults are recognised by identity and cost nothing; anything else is validated
-    at every call (a few microseconds: a control loop holds its pose arguments in
+    at every call (a few microseconds: a control loop keeps its pose arguments in
     :class:`CompiledGravity` instead).
     """
     if gravity is DEFAULT_GRAVITY and base_orientation is DEFAULT_BASE_ORIENTATION:
@@ -96,26 +79,11 @@ def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
 
 
 def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
-    """``q`` as a C-contiguous float64 (N, n) array, and its batch shape."""
-    if type(q) is not np.ndarray or q.dtype is not _F8 or q.ndim == 0 or q.shape[-1] != model.n:
-        q = check_q(model, q)
+    """``q`` validated, as a C-contiguous float64 (N, n) array, and its batch shape."""
+    q = check_q(model, q)
     batch = q.shape[:-1]
     rows = int(np.prod(batch, dtype=np.int64))  # not reshape(-1, n): n may be 0
     return np.ascontiguousarray(q.reshape(rows, model.n)), batch
-
-
-def _run_batch(plan: Array, g0: Array, q: Array, out: Array) -> int:
-    """The serial or the parallel batch kernel, whichever is faster for ``q`` (N, n)."""
-    k = _kernels()
-    if q.shape[0] > 1 and q.size >= PARALLEL_MIN_WORK and _parallel_lock.acquire(blocking=False):
-        try:
-            from numba import get_num_threads
-
-            blocks = min(q.shape[0], get_num_threads())
-            return int(k.gravity_batch_parallel(plan, g0, q, out, blocks))
-        finally:
-            _parallel_lock.release()
-    return int(k.gravity_batch(plan, g0, q, out))
 
 
 def gravity_torques(
@@ -132,7 +100,7 @@ def gravity_torques(
     ``f_i = -direct(A_i) g_i . u_i`` for a prismatic joint [N] (eq. 29), and
     ``tau_i + pitch_i f_i`` for a helical joint (:mod:`dqgravity.model.joint_types`). This
     is ``dV/dq`` for the gravitational potential energy ``V`` and equals Pinocchio's
-    ``computeGeneralizedGravity`` (``rnea(q, 0, 0)``). Runs the compiled kernels; the
+    ``computeGeneralizedGravity`` (``rnea(q, 0, 0)``). Runs the compiled C core; the
     NumPy reference is :func:`dqgravity.reference.gravity.gravity_torques`.
 
     Parameters
@@ -148,18 +116,27 @@ def gravity_torques(
         ``{link_name: Centroid}`` (or a list of centroids per link), each com in that
         link's frame, added to the robot for this call.
     """
+    if core is None:
+        warn_missing()
+        return _reference.gravity_torques(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+    if (
+        payload is None
+        and gravity is DEFAULT_GRAVITY
+        and base_orientation is DEFAULT_BASE_ORIENTATION
+        and type(q) is np.ndarray
+        and 0 < q.ndim < 3
+    ):
+        # the common call: the model's own kernel, which checks the shape and counts NaN
+        # and infinity in C; anything it does not take goes to its careful path
+        result: Array = model.default_kernel(q)
+        return result
     g0 = _base_gravity(gravity, base_orientation)
-    plan = model.plan if payload is None else _payload_plan(model, payload)
-    k = _kernels()
-    if type(q) is np.ndarray and q.dtype is _F8 and q.ndim == 1 and q.flags.c_contiguous:
-        out = np.empty(q.shape[0])
-        if k.gravity_one(plan, g0, q, out):
-            check_q(model, q)  # raises InputError naming the bad entry or the length
-        return out
+    plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
     out = np.empty(qa.shape)
-    if _run_batch(plan, g0, qa, out):
-        check_q(model, qa)
+    core.gravity(plan, g0, qa, out, THREADS)
     return out.reshape(batch + (model.n,))
 
 
@@ -175,6 +152,11 @@ def passes(
 
     Arguments as for :func:`gravity_torques`.
     """
+    if core is None:
+        warn_missing()
+        return _reference.passes(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
     g0 = _base_gravity(gravity, base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
@@ -182,8 +164,7 @@ def passes(
     out = np.empty(qa.shape)
     a = np.empty(qa.shape + (4,))
     g = np.empty(qa.shape + (3,))
-    if _kernels().centroids_gravity_batch(plan, g0, qa, out, a, g):
-        check_q(model, qa)
+    core.passes(plan, g0, qa, out, a, g)
     return out.reshape(batch + (n,)), a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3))
 
 
@@ -234,7 +215,53 @@ def compile_gravity(
     )
 
 
-class CompiledGravity:
+class _NumPyKernel:
+    """What :class:`CompiledGravity` builds on when the C core is missing: every call takes
+    the careful path, which then runs the NumPy reference."""
+
+    __slots__ = ("_fallback_plan",)
+
+    def _set_plan(self, plan: Plan) -> None:
+        self._fallback_plan = plan
+
+    def _set_threads(self, threads: int) -> None:
+        pass
+
+    def __call__(self, q: Any, out: Any = None) -> Array:
+        result: Array = self._general(q, out)  # type: ignore[attr-defined]
+        return result
+
+
+_KernelBase: Any = _NumPyKernel if core is None else core.Kernel
+
+
+def _setting(slot: str, name: str, doc: str) -> Any:
+    """A property reading ``slot`` whose setter is ``self.set(name=value)`` (validated)."""
+
+    def get(self: Any) -> Array:
+        value: Array = getattr(self, slot)
+        return value
+
+    def put(self: Any, value: ArrayLike) -> None:
+        self.set(**{name: value})
+
+    return property(get, put, doc=doc)
+
+
+def _copy_payload(payload: Any) -> Mapping[str, Any] | None:
+    """A private copy of a payload mapping, so that later changes to the caller's dict
+    cannot make ``kernel.payload`` disagree with what the kernel computes."""
+    if payload is None:
+        return None
+    if not isinstance(payload, Mapping):
+        raise InputError(f"payload must be a mapping or None, got {payload!r:.80}")
+    return {
+        name: (type(value)(value) if isinstance(value, (list, tuple)) else value)
+        for name, value in payload.items()
+    }
+
+
+class CompiledGravity(_KernelBase):  # type: ignore[misc]
     """Gravity efforts of one model for a control loop: ``kernel(q, out=None)``.
 
     Made by :meth:`Model.compile`. Gravity, base orientation and payload are attributes:
@@ -242,18 +269,19 @@ class CompiledGravity:
     Centroid(0.5, (0, 0, 0.05))}``, or several at once with :meth:`set`) validates it and
     takes effect at the next call, without compiling again.
 
-    **The call skips validation**, to cost well under a microsecond on a 6-joint arm:
-
-    - ``q`` should be a C-contiguous float64 array of shape (n,) or (N, n), and ``out``
-      (optional) a writable C-contiguous float64 array of the same shape, overwritten and
-      returned. Such arrays go straight to the kernel; anything else (a list, another
-      dtype, a strided view) takes a slower path that converts and checks it.
-    - Only what is free is checked: a wrong length raises :class:`InputError` instead of
-      reading past the end, and so does a NaN or infinity in ``q``, which the kernel counts.
+    **The call skips validation**: with ``q`` a C-contiguous float64 array of shape (n,) or
+    (N, n) and ``out`` a writable C-contiguous float64 array of the same shape, not
+    overlapping ``q`` (``out is q`` is allowed: each configuration is read before its
+    efforts are written), the call goes from Python straight into the C core (about the
+    cost of one C function call; see the README's Performance section for measured
+    figures). Anything else (``out`` left out, a list, another dtype, a strided view, a
+    NaN or infinity in ``q``) takes a careful path that converts what it may and raises
+    :class:`~dqgravity.InputError` naming what it may not. ``out`` of another dtype is
+    refused rather than cast.
 
     Threads: one object may be called from several threads at once, each passing its own
-    ``out``: the kernel releases the GIL and allocates its scratch per call. A batch large
-    enough runs on every core.
+    ``out``; a large batch releases the GIL and is split over the CPUs
+    (:data:`dqgravity.fast.core.THREADS`).
 
     Attributes
     ----------
@@ -266,7 +294,7 @@ class CompiledGravity:
         ``{link_name: Centroid or list of Centroid}``, each com in that link's frame.
     """
 
-    __slots__ = ("_base", "_body_plan", "_gravity", "_hot", "_n", "_payload", "_plan", "model")
+    __slots__ = ("_base", "_body_plan", "_gravity", "_n", "_payload", "_plan", "model")
 
     def __init__(
         self,
@@ -274,20 +302,17 @@ class CompiledGravity:
         *,
         gravity: ArrayLike = DEFAULT_GRAVITY,
         base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-        payload: Mapping[str, Any] | None = None,
+        payload: PayloadLike = None,
     ) -> None:
         self.model = model
         self._n = model.n
-        self._hot = _kernels().hot()
         self._gravity: Array = check_gravity(gravity).copy()
         self._base: Array = check_base_orientation(base_orientation)
-        self._payload: Mapping[str, Any] | None = None
-        self._body_plan = _payload_plan(model, payload)
-        self._payload = payload
-        self._plan: Array = self._body_plan
+        self._payload = _copy_payload(payload)
+        self._body_plan = _payload_plan(model, self._payload)
+        self._plan: Plan = self._body_plan
+        self._set_threads(THREADS)
         self.set()
-        # load the kernel now, not inside the first control period
-        self(np.zeros(self._n), np.empty(self._n))
 
     def set(
         self,
@@ -306,95 +331,104 @@ class CompiledGravity:
         p, body_plan = self._payload, self._body_plan
         if isinstance(payload, str):
             if payload != "unchanged":
-                raise InputError(f"payload must be a mapping or None, got {payload!r}")
+                raise InputError(f"payload must be a mapping or None, got {payload!r:.80}")
         else:
-            p, body_plan = payload, _payload_plan(self.model, payload)
+            p = _copy_payload(payload)
+            body_plan = _payload_plan(self.model, p)
         plan = body_plan.copy()
-        plan[-1, 0:3] = qrotate_inverse(b, g)  # g0, read by the kernel from the last row
+        plan[-1, 0:3] = qrotate_inverse(b, g)  # g0, read by the core from the last row
+        plan.setflags(write=False)
         g.setflags(write=False)
         b.setflags(write=False)
         self._gravity, self._base, self._payload, self._body_plan = g, b, p, body_plan
-        self._plan = plan  # one assignment: a call sees the old plan or the new one
+        self._plan = plan
+        self._set_plan(plan)  # one swap: a call sees the old plan or the new one
 
-    @property
-    def gravity(self) -> Array:
-        """Gravity in the world frame [m/s^2], shape (3,), read-only."""
-        return self._gravity
-
-    @gravity.setter
-    def gravity(self, value: ArrayLike) -> None:
-        self.set(gravity=value)
-
-    @property
-    def base_orientation(self) -> Array:
-        """``world_from_base`` unit quaternion ``(w, x, y, z)``, read-only."""
-        return self._base
-
-    @base_orientation.setter
-    def base_orientation(self, value: ArrayLike) -> None:
-        self.set(base_orientation=value)
+    gravity = _setting(
+        "_gravity", "gravity", "Gravity in the world frame [m/s^2], shape (3,), read-only."
+    )
+    base_orientation = _setting(
+        "_base",
+        "base_orientation",
+        "``world_from_base`` unit quaternion ``(w, x, y, z)``, shape (4,), read-only.",
+    )
 
     @property
     def payload(self) -> Mapping[str, Any] | None:
-        """The payload mapping, or None."""
-        return self._payload
+        """A copy of the payload mapping set last, or None."""
+        return None if self._payload is None else dict(self._payload)
 
     @payload.setter
     def payload(self, value: Mapping[str, Any] | None) -> None:
         self.set(payload=value)
 
-    def __call__(self, q: Any, out: Any = None) -> Array:
-        """Efforts at ``q`` (n,) or (N, n), written to ``out`` if given; not validated."""
-        if out is not None:
-            try:
-                bad = self._hot(self._plan, q, out)
-            except TypeError:  # not C-contiguous float64 arrays of one or two dimensions
-                return self._general(q, out)
-            if not bad:
-                return out  # type: ignore[no-any-return]
-        # no out, a big batch (-2), a wrong length (-1) or NaN (> 0): the careful path
-        return self._general(q, out)
-
     def _general(self, q: Any, out: Any) -> Array:
+        """The careful path of a call: convert ``q``, check both arrays, run, raise."""
         n = self._n
         plan = self._plan
-        q = np.ascontiguousarray(q, dtype=float)
-        if q.ndim not in (1, 2) or q.shape[-1] != n:
-            raise InputError(f"q has shape {q.shape}, expected ({n},) or (N, {n})")
+        qa = as_float_array(q, "q")
+        if qa.ndim not in (1, 2) or qa.shape[-1] != n:
+            raise InputError(
+                f"q has shape {qa.shape}, expected ({n},) or (N, {n}) for model {self.model.name!r}"
+            )
+        qa = np.ascontiguousarray(check_q(self.model, qa))  # names a NaN or infinity
         if out is None:
-            out = np.empty(q.shape)
-        elif type(out) is not np.ndarray or out.shape != q.shape or not out.flags.writeable:
-            raise InputError(
-                f"out must be a writable array of shape {q.shape} like q, got "
-                f"{type(out).__name__} of shape {np.shape(out)}"
-            )
-        result = out
-        if out.dtype != np.float64 or not out.flags.c_contiguous or not out.flags.writeable:
-            result = np.empty(q.shape)
-        if q.ndim == 2 and q.size >= PARALLEL_MIN_WORK:
-            bad = _run_batch(plan, plan[-1, 0:3].copy(), q, result)
+            out = np.empty(qa.shape)
         else:
-            if not q.flags.writeable:
-                q = q.copy()
-            bad = self._hot(plan, q, result)
-        if bad:
-            self._fail(q, result)
-        if result is not out:
-            out[...] = result
-        return out  # type: ignore[no-any-return]
-
-    def _fail(self, q: Any, out: Any) -> None:
-        q = np.asarray(q)
-        n = self._n
-        if q.shape[-1:] != (n,) or np.shape(out) != q.shape:
-            raise InputError(
-                f"q has shape {q.shape} and out {np.shape(out)}; both must be ({n},) or (N, {n})"
+            _check_out(out, qa, q)
+        if core is None:
+            warn_missing()
+            out[...] = _reference.gravity_torques(
+                self.model,
+                qa,
+                gravity=self._gravity,
+                base_orientation=self._base,
+                payload=self._payload,
             )
-        check_q(self.model, q)  # raises InputError naming the first NaN or infinity
+        elif core.gravity(self.plan, plan[n, 0:3], qa, out, THREADS):
+            check_q(self.model, qa)  # pragma: no cover - checked above
+        return out  # type: ignore[no-any-return]
 
     def __repr__(self) -> str:
         payload = "None" if self._payload is None else sorted(self._payload)
         return (
             f"CompiledGravity({self.model.name!r}, gravity={self._gravity.tolist()}, "
             f"base_orientation={self._base.tolist()}, payload={payload})"
+        )
+
+
+class _DefaultKernel(CompiledGravity):
+    """:attr:`dqgravity.Model.default_kernel`: the default pose arguments, and the errors of
+    :func:`gravity_torques` (any batch shape ``(..., n)`` in its messages)."""
+
+    __slots__ = ()
+
+    def _general(self, q: Any, out: Any) -> Array:
+        check_q(self.model, q)
+        return super()._general(q, out)
+
+
+def default_kernel(model: Model) -> CompiledGravity:
+    """A kernel with the default gravity and base orientation and no payload."""
+    return _DefaultKernel(model)
+
+
+def _check_out(out: Any, qa: Array, q: Any) -> None:
+    """``out`` must be a writable C-contiguous float64 array shaped like ``q``, apart from
+    it in memory (or ``q`` itself)."""
+    if type(out) is not np.ndarray:
+        raise InputError(f"out must be a numpy array of shape {qa.shape}, got {type(out).__name__}")
+    if out.dtype != _F8:
+        raise InputError(
+            f"out has dtype {out.dtype}; it must be float64 (efforts are not cast to {out.dtype})"
+        )
+    if out.shape != qa.shape:
+        raise InputError(f"out has shape {out.shape}; it must be {qa.shape} like q")
+    if not out.flags.writeable:
+        raise InputError("out is read-only; pass a writable array")
+    if not out.flags.c_contiguous:
+        raise InputError("out must be C-contiguous (a strided view cannot be written in place)")
+    if out is not q and np.shares_memory(out, qa):
+        raise InputError(
+            "out overlaps q in memory: pass a separate array, or q itself to overwrite it"
         )

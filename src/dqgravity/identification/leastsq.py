@@ -22,17 +22,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import DQGravityError, InputError
+from .._typing import Array, IntArray
 from ..model.validate import check_q
 
 if TYPE_CHECKING:
     from ..model.model import Model
-
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 #: Largest accepted condition number (ratio of the extreme singular values) of the

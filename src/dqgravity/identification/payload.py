@@ -11,8 +11,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array, IntArray
 from ..algebra.centroid import Centroid
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
@@ -38,10 +39,6 @@ from .robot import _STRUCTURE_SEED, _generic_ranges, _random_poses
 
 if TYPE_CHECKING:
     from ..model.model import Model
-
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)

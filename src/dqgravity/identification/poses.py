@@ -5,9 +5,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._typing import Array
 from ..analysis.limits import search_limits
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..reference.gravity import checked_base_gravity
@@ -18,10 +19,6 @@ from .robot import _random_poses, _structure
 
 if TYPE_CHECKING:
     from ..model.model import Model
-
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 # -- experiment design -------------------------------------------------------------------

@@ -7,8 +7,9 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array, IntArray
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import check_base_orientation, check_gravity, check_q
 from ..reference.gravity import base_gravity, checked_base_gravity
@@ -27,10 +28,6 @@ from .leastsq import (
 
 if TYPE_CHECKING:
     from ..model.model import Model
-
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 # Poses and seed of the structural rank test of identify_robot: generic random poses make

@@ -8,13 +8,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._typing import Array
 from ..algebra.centroid import Centroid
 from ..algebra.quaternion import qrotate_inverse
 from ..model.defaults import DEFAULT_GRAVITY
-from ..model.validate import UNIT_TOLERANCE, check_gravity
+from ..model.validate import UNIT_TOLERANCE, as_float_array, check_gravity
 from .leastsq import (
     IdentificationError,
     _check_weights,
@@ -29,18 +30,9 @@ if TYPE_CHECKING:
     pass
 
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-
-
 # -- force-torque sensors ----------------------------------------------------------------
 def _check_orientations(sensor_orientation: ArrayLike) -> Array:
-    try:
-        r = np.asarray(sensor_orientation, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"sensor_orientation must be quaternions (w, x, y, z), got {sensor_orientation!r}"
-        ) from None
+    r = as_float_array(sensor_orientation, "sensor_orientation (quaternions (w, x, y, z))")
     if r.ndim == 0 or r.shape[-1] != 4:
         raise InputError(f"sensor_orientation must have shape (..., 4), got {r.shape}")
     if not np.all(np.isfinite(r)):
@@ -87,12 +79,7 @@ def tool_wrench(
     if isinstance(centroid, Centroid):
         c = centroid.as_compact()
     else:
-        try:
-            c = np.asarray(centroid, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"centroid must be a Centroid or (m, m cx, m cy, m cz), got {centroid!r}"
-            ) from None
+        c = as_float_array(centroid, "centroid (a Centroid or (m, m cx, m cy, m cz))")
         if c.ndim == 0 or c.shape[-1] != 4 or not np.all(np.isfinite(c)):
             raise InputError(
                 f"centroid must be a Centroid or finite (..., 4) (m, m cx, m cy, m cz), "

@@ -1,6 +1,6 @@
-"""Loaders: robot files and parameter tables turned into :class:`~dqgravity.Model` objects.
+"""The loaders' name of version 0.1, kept so that code importing it keeps working.
 
-Every loader goes through :class:`~dqgravity.Builder`, so every model obeys the same checks.
+The loaders live in :mod:`dqgravity.io` (URDF, MJCF, Denavit-Hartenberg tables, ``load``).
 """
 
 from ..io.dh import from_dh

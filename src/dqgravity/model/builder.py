@@ -25,18 +25,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._errors import ModelError, ParseError
-from .model import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, Model
+from .joint_types import JOINT_KINDS, TYPE_OF_KIND
+from .model import Model
+from .validate import as_number
 
 __all__ = ["JOINT_KINDS", "Builder"]
 
-#: Joint kinds accepted by :meth:`Builder.add_joint`.
-JOINT_KINDS = ("revolute", "continuous", "prismatic", "helical", "fixed")
-_TYPE_OF_KIND = {
-    "revolute": JOINT_REVOLUTE,
-    "continuous": JOINT_REVOLUTE,
-    "prismatic": JOINT_PRISMATIC,
-    "helical": JOINT_HELICAL,
-}
 _IDENTITY: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -63,13 +57,7 @@ def _vector(value: ArrayLike, size: int, what: str) -> tuple[float, ...]:
 
 
 def _scalar(value: float, what: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ModelError(f"{what} must be a number, got {value!r}") from None
-    if math.isnan(x):
-        raise ModelError(f"{what} must be a number, got nan")
-    return x
+    return as_number(value, what, ModelError)
 
 
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -377,7 +365,7 @@ class Builder:
                 body = len(joint_names)
                 joint_names.append(via.name)
                 joint_kinds.append(via.kind)
-                joint_type.append(_TYPE_OF_KIND[via.kind])
+                joint_type.append(TYPE_OF_KIND[via.kind])
                 joint_parent.append(link_joint[parent_link])
                 joint_axis.append(via.axis)
                 joint_pitch.append(via.pitch if via.kind == "helical" else 0.0)

@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .._typing import Array
+
 __all__ = [
     "JOINT_HELICAL",
     "JOINT_KINDS",
@@ -35,7 +37,6 @@ __all__ = [
     "position_units",
 ]
 
-Array = NDArray[np.float64]
 
 #: ``Model.joint_type`` codes.
 JOINT_REVOLUTE = 0

@@ -15,26 +15,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError, ModelError
+from .._typing import Array, IntArray
 from ..algebra.centroid import centroid_transform
 from ..analysis import envelope as _envelope
 from ..analysis import sweep as _sweep
 from ..fast import compiled as _fast
+from ..fast.compiled import CompiledGravity
 from ..fast.plan import Plan, make_plan
 from ..reference import derivatives as _derivatives
 from ..reference import energy as _energy
 from ..reference import regressor as _regressor
 from .joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, JOINT_TYPE_NAMES
+from .validate import quoted
 
 __all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def _frozen(a: ArrayLike, dtype: Any, shape: tuple[int, ...], what: str) -> NDArray[Any]:
@@ -189,7 +189,7 @@ class Model:
         if len(bad):
             i = int(bad[0])
             raise ModelError(
-                f"Model.joint_axis[{i}] has norm {norms[i]!r}; it must be a unit vector"
+                f"Model.joint_axis[{i}] has norm {float(norms[i])!r}; it must be a unit vector"
             )
 
     # -- sizes and look-ups ---------------------------------------------------------
@@ -205,23 +205,13 @@ class Model:
 
     def link_index(self, name: str) -> int:
         """Index of a link in ``link_names``; :class:`InputError` naming it if unknown."""
-        try:
-            return self._link_index[name]
-        except KeyError:
-            raise InputError(
-                f"unknown link {name!r} in model {self.name!r}; links: "
-                + _short_list(self.link_names)
-            ) from None
+        index = self._link_index.get(name)
+        return _unknown(self, "link", name, self.link_names) if index is None else index
 
     def joint_index(self, name: str) -> int:
         """Index of a movable joint in ``joint_names``; :class:`InputError` if unknown."""
-        try:
-            return self._joint_index[name]
-        except KeyError:
-            raise InputError(
-                f"unknown joint {name!r} in model {self.name!r}; movable joints: "
-                + _short_list(self.joint_names)
-            ) from None
+        index = self._joint_index.get(name)
+        return _unknown(self, "joint", name, self.joint_names) if index is None else index
 
     def __repr__(self) -> str:
         return f"Model({self.name!r}, joints={self.n}, links={len(self.link_names)})"
@@ -236,6 +226,12 @@ class Model:
         arrays, so that a call needs no look-up beyond an attribute.
         """
         return make_plan(self)
+
+    @cached_property
+    def default_kernel(self) -> CompiledGravity:
+        """``self.compile()`` with the default gravity and base orientation and no payload,
+        made on first use: what :meth:`gravity_torques` runs for its most common call."""
+        return _fast.default_kernel(self)
 
     # -- algorithms: each method is the free function of the same name, ``f(model, ...)``
     #    (the implementation and its documentation live there, as in MuJoCo's mj_* calls)
@@ -260,6 +256,13 @@ class Model:
     center_of_mass = _energy.center_of_mass
     torque_envelope = _envelope.torque_envelope
     torque_sweep = _sweep.torque_sweep
+
+
+def _unknown(model: Model, kind: str, name: str, names: tuple[str, ...]) -> NoReturn:
+    what = "links" if kind == "link" else "movable joints"
+    raise InputError(
+        f"unknown {kind} {quoted(name)} in model {model.name!r}; {what}: " + _short_list(names)
+    )
 
 
 def _short_list(names: tuple[str, ...], limit: int = 12) -> str:

@@ -5,18 +5,22 @@ Kernels and the reference algorithm trust what these functions return.
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from .._errors import InputError
+from .._errors import DQGravityError, InputError
+from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
 
 __all__ = [
     "UNIT_TOLERANCE",
     "PayloadLike",
+    "as_float_array",
     "check_base_orientation",
     "check_gravity",
     "check_q",
@@ -27,7 +31,6 @@ __all__ = [
 if TYPE_CHECKING:
     from .model import Model
 
-Array = NDArray[np.float64]
 
 #: A payload argument: ``{link_name: Centroid}`` or a list of centroids per link, or None.
 PayloadLike: TypeAlias = "Mapping[str, Centroid | list[Centroid] | tuple[Centroid, ...]] | None"
@@ -36,7 +39,40 @@ PayloadLike: TypeAlias = "Mapping[str, Centroid | list[Centroid] | tuple[Centroi
 UNIT_TOLERANCE = 1e-6
 
 
-def _float_array(value: ArrayLike, what: str) -> Array:
+#: Decimal notation in ASCII: what robot files, CSV files and the command line may use for a
+#: number (``float()`` alone also takes full-width digits, no-break spaces and ``1_000``).
+_ASCII_NUMBER = re.compile(
+    r"[ \t\r\n]*[+-]?"
+    r"(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|inf|infinity|nan)"
+    r"[ \t\r\n]*",
+    re.IGNORECASE,
+)
+
+
+def quoted(value: object, limit: int = 80) -> str:
+    """``repr(value)``, cut to about ``limit`` characters for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
+def as_number(value: Any, what: str, error: type[DQGravityError] = InputError) -> float:
+    """``value`` as a float, NaN refused, or ``error`` naming ``what``.
+
+    Strings must be decimal notation in ASCII (``"1e-3"``, ``" 2.5 "``, ``"inf"``).
+    """
+    if isinstance(value, str) and not _ASCII_NUMBER.fullmatch(value):
+        raise error(f"{what} must be a number in decimal notation, got {quoted(value)}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{what} must be a number, got {quoted(value)}") from None
+    if math.isnan(x):
+        raise error(f"{what} must be a number, got nan")
+    return x
+
+
+def as_float_array(value: ArrayLike, what: str) -> Array:
+    """``value`` as a float64 array, or :class:`InputError` naming ``what``."""
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -52,7 +88,7 @@ def _check_finite(arr: Array, what: str) -> None:
 
 def check_q(model: Model, q: ArrayLike) -> Array:
     """q as a float array of shape (..., n), finite."""
-    arr = _float_array(q, "q")
+    arr = as_float_array(q, "q")
     n = model.n
     if arr.ndim == 0 or arr.shape[-1] != n:
         names = ", ".join(model.joint_names[:8]) + (", ..." if n > 8 else "")
@@ -66,7 +102,7 @@ def check_q(model: Model, q: ArrayLike) -> Array:
 
 def check_gravity(gravity: ArrayLike) -> Array:
     """Gravity as a finite float array of shape (3,)."""
-    arr = _float_array(gravity, "gravity")
+    arr = as_float_array(gravity, "gravity")
     if arr.shape != (3,):
         raise InputError(f"gravity must have shape (3,), got shape {arr.shape}: {gravity!r}")
     _check_finite(arr, "gravity")
@@ -75,7 +111,7 @@ def check_gravity(gravity: ArrayLike) -> Array:
 
 def check_base_orientation(base_orientation: ArrayLike) -> Array:
     """A unit quaternion (w, x, y, z); norms within ``UNIT_TOLERANCE`` of 1 are normalised."""
-    arr = _float_array(base_orientation, "base_orientation")
+    arr = as_float_array(base_orientation, "base_orientation")
     if arr.shape != (4,):
         raise InputError(
             f"base_orientation must be a quaternion (w, x, y, z) of shape (4,), "

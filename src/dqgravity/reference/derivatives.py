@@ -38,8 +38,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array, BoolArray
 from ..algebra.quaternion import qrotate
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.joint_types import joint_rates
@@ -54,9 +55,6 @@ __all__ = [
     "gravity_jacobian",
     "torques_and_jacobian",
 ]
-
-Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 
 def ancestor_matrix(model: Model) -> BoolArray:

@@ -17,8 +17,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array
 from ..algebra.centroid import centroid_location, centroid_transform
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
@@ -28,8 +29,6 @@ if TYPE_CHECKING:
     from ..model.model import Model
 
 __all__ = ["center_of_mass", "potential_energy", "robot_centroid"]
-
-Array = NDArray[np.float64]
 
 
 def robot_centroid(model: Model, q: ArrayLike, payload: Any = None) -> Array:

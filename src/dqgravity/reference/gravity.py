@@ -9,12 +9,11 @@ For a batch of configurations ``q`` (..., n) it runs
    (eq. 34), starting from gravity in the base frame ``g_0``;
 4. ``tau_i = -(dual(A_i) x g_i) . u_i`` and ``f_i = -direct(A_i) g_i . u_i`` (eq. 28-29).
 
-Loops run over joints; every step is vectorised over the batch. The
-functions here use the dual-quaternion algebra of :mod:`dqgravity.algebra.dual_quaternion`
-literally; the compiled kernel (:mod:`dqgravity.fast.kernels`), which the public
-``Model.gravity_torques``, ``centroids`` and ``local_gravity`` run through
-:mod:`dqgravity.fast.compiled`, expands the same products by
-hand and must agree with them to about 1e-12.
+Loops run over joints; every step is vectorised over the batch. The functions here use
+the dual-quaternion algebra of :mod:`dqgravity.algebra.dual_quaternion` literally. The C
+core (``src/dqgravity/fast/csrc/passes.c``), which the public ``Model.gravity_torques``,
+``centroids`` and ``local_gravity`` run through :mod:`dqgravity.fast.compiled`, expands
+the same products by hand and must agree with these functions to about 1e-12.
 """
 
 from __future__ import annotations
@@ -22,8 +21,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._typing import Array
 from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqfrom_rt, dqmul
 from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
@@ -47,8 +47,6 @@ __all__ = [
     "prepare",
     "propagate_gravity",
 ]
-
-Array = NDArray[np.float64]
 
 
 def joint_transforms(model: Model, q: Array) -> Array:
@@ -140,37 +138,16 @@ def passes(
     return efforts_from(model, a, g), a, g
 
 
-def gravity_torques(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
-    """Gravity efforts (..., n) in NumPy; see :func:`passes`."""
-    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[0]
+def gravity_torques(model: Model, q: ArrayLike, **pose: Any) -> Array:
+    """Gravity efforts (..., n) in NumPy; ``pose`` as for :func:`passes`."""
+    return passes(model, q, **pose)[0]
 
 
-def centroids(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
-    """Accumulated centroids (..., n, 4) in NumPy; see :func:`passes`."""
-    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
+def centroids(model: Model, q: ArrayLike, **pose: Any) -> Array:
+    """Accumulated centroids (..., n, 4) in NumPy; ``pose`` as for :func:`passes`."""
+    return passes(model, q, **pose)[1]
 
 
-def local_gravity(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
-    """Local gravity (..., n, 3) in NumPy; see :func:`passes`."""
-    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]
+def local_gravity(model: Model, q: ArrayLike, **pose: Any) -> Array:
+    """Local gravity (..., n, 3) in NumPy; ``pose`` as for :func:`passes`."""
+    return passes(model, q, **pose)[2]

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from .._typing import Array
 from ..algebra.dual_quaternion import DQ_IDENTITY, dqmul
 
 if TYPE_CHECKING:
@@ -14,8 +15,6 @@ if TYPE_CHECKING:
 
 
 __all__ = ["base_from_joint", "base_from_link"]
-
-Array = NDArray[np.float64]
 
 
 def base_from_joint(model: Model, b: Array) -> Array:

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._typing import Array, BoolArray
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
@@ -41,9 +42,6 @@ if TYPE_CHECKING:
     from ..model.model import Model
 
 __all__ = ["carried_links", "gravity_regressor", "link_columns"]
-
-Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 
 def carried_links(model: Model, links: NDArray[np.int64] | None = None) -> BoolArray:

@@ -1,0 +1,934 @@
+/*
+ * dqgravity.fast._core: the compiled gravity passes as a CPython extension module.
+ *
+ * Arrays come in through the buffer protocol: float64 ("d", native byte order),
+ * C-contiguous. The module's functions raise TypeError for an argument of the wrong type,
+ * element type or layout, and ValueError for a wrong shape, a read-only output or an
+ * output that overlaps an input; the Python layer turns these into the library's own
+ * errors. The NumPy C API serves Kernel's call alone: it recognises plain numpy.ndarray
+ * arguments directly (cheaper than the buffer protocol, which stays for every other
+ * buffer) and, without out, allocates the efforts' array itself.
+ *
+ * An output may be its input itself (out is q: same memory, same shape), never a part of
+ * it: every row's q is read before that row's efforts are written, in the single
+ * configuration, the interleaved and the threaded passes alike.
+ *
+ * A plan is either a float64 buffer, whose parents and type codes are checked at every
+ * call, or a Plan: an immutable copy checked once, when it was made, and never again.
+ *
+ * Kernel is the control-loop callable: kernel(q, out) with the right arrays computes into
+ * out and returns it with no more work than checking the two buffers, kernel(q) with the
+ * right ndarray q into a new array; anything else is handed to the Python method
+ * _general(q, out) of its subclass.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+/* Built against NumPy 2's headers, the module also runs with NumPy 1.x: the headers
+ * target an older 1.x API by default (1.23 for NumPy 2.4's, see numpyconfig.h), which
+ * the package's numpy>=1.24 satisfies. No API deprecated since NumPy 1.7 is used. */
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "batch.h"
+#include "passes.h"
+
+/* Below this many joint evaluations (rows x joints, a few microseconds) a call keeps the
+ * GIL: releasing and taking it back costs as much as a few joints, and other threads wait
+ * little. */
+#define RELEASE_GIL_MIN_WORK 256
+
+/* Interned strings, created at module initialisation and never changed after. */
+static PyObject *str_general;
+static PyObject *str_q;
+static PyObject *str_out;
+
+/* ------------------------------------------------------------------------------------ */
+/* Buffers                                                                              */
+/* ------------------------------------------------------------------------------------ */
+
+/* A float64 element type: "d", optionally with a native byte-order prefix. */
+static int is_float64(const Py_buffer *view)
+{
+    const char *f = view->format;
+    if (view->itemsize != 8 || f == NULL)
+        return 0;
+#if PY_LITTLE_ENDIAN
+    if (*f == '@' || *f == '=' || *f == '<')
+        ++f;
+#else
+    if (*f == '@' || *f == '=' || *f == '>' || *f == '!')
+        ++f;
+#endif
+    return f[0] == 'd' && f[1] == '\0';
+}
+
+/* view of obj as a C-contiguous float64 buffer, writable if asked. Raises TypeError for
+ * an object that is not such a buffer, ValueError for a read-only one asked writable. */
+static int get_float64(PyObject *obj, Py_buffer *view, const char *name, int writable)
+{
+    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+    if (!PyObject_CheckBuffer(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 buffer, got %.200s",
+                     name, Py_TYPE(obj)->tp_name);
+        return -1;
+    }
+    if (PyObject_GetBuffer(obj, view, flags | (writable ? PyBUF_WRITABLE : 0)) < 0) {
+        if (!PyErr_ExceptionMatches(PyExc_BufferError) &&
+            !PyErr_ExceptionMatches(PyExc_ValueError) &&
+            !PyErr_ExceptionMatches(PyExc_TypeError))
+            return -1; /* MemoryError and the like: as they are */
+        PyErr_Clear();
+        if (writable && PyObject_GetBuffer(obj, view, flags) == 0) {
+            const int float64 = is_float64(view);
+            PyBuffer_Release(view);
+            if (float64)
+                PyErr_Format(PyExc_ValueError, "%s is read-only", name);
+            else
+                PyErr_Format(PyExc_TypeError, "%s must be float64 (format 'd')", name);
+            return -1;
+        }
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 buffer", name);
+        return -1;
+    }
+    if (!is_float64(view)) {
+        PyErr_Format(PyExc_TypeError,
+                     "%s must be float64 (format 'd'), got format '%s' of %zd-byte items", name,
+                     view->format == NULL ? "B" : view->format, view->itemsize);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+/* Whether two buffers share any byte. Addresses are compared as integers: comparing
+ * pointers into different objects is undefined in C. */
+static int overlap(const Py_buffer *a, const Py_buffer *b)
+{
+    const uintptr_t a0 = (uintptr_t)a->buf;
+    const uintptr_t b0 = (uintptr_t)b->buf;
+    return a->len > 0 && b->len > 0 && a0 < b0 + (uintptr_t)b->len &&
+           b0 < a0 + (uintptr_t)a->len;
+}
+
+/* Whether two buffers are the same memory (the shapes are compared separately). */
+static int same_memory(const Py_buffer *a, const Py_buffer *b)
+{
+    return a->buf == b->buf && a->len == b->len;
+}
+
+static int same_shape(const Py_buffer *a, const Py_buffer *b)
+{
+    int k;
+    if (a->ndim != b->ndim)
+        return 0;
+    for (k = 0; k < a->ndim; ++k)
+        if (a->shape[k] != b->shape[k])
+            return 0;
+    return 1;
+}
+
+/* The joint count of a plan buffer, shape (n + 1, DQG_PLAN_COLUMNS), after checking its
+ * shape (ValueError) and its parents and type codes (ValueError); -1 on error. */
+static Py_ssize_t plan_joints(const Py_buffer *plan)
+{
+    Py_ssize_t n, bad_row;
+    if (plan->ndim != 2 || plan->shape[0] < 1 || plan->shape[1] != DQG_PLAN_COLUMNS) {
+        PyErr_Format(PyExc_ValueError, "plan must have shape (n + 1, %d)", DQG_PLAN_COLUMNS);
+        return -1;
+    }
+    n = plan->shape[0] - 1;
+    bad_row = dqg_plan_check((const double *)plan->buf, n);
+    if (bad_row >= 0) {
+        PyErr_Format(PyExc_ValueError,
+                     "plan row %zd: the parent must be -1 or an earlier row and the type 0, "
+                     "1 or 2",
+                     bad_row);
+        return -1;
+    }
+    return n;
+}
+
+/* Release the first k views of an array. */
+static void release_all(Py_buffer *views, int k)
+{
+    while (k-- > 0)
+        PyBuffer_Release(&views[k]);
+}
+
+/* The count of a pass, or MemoryError: a Python int or NULL. */
+static PyObject *count_result(Py_ssize_t bad)
+{
+    if (bad == DQG_NO_MEMORY)
+        return PyErr_NoMemory();
+    return PyLong_FromSsize_t(bad);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Plan: an immutable, checked copy of a plan                                           */
+/* ------------------------------------------------------------------------------------ */
+
+typedef struct {
+    PyObject_HEAD
+    Py_ssize_t n;          /* joints */
+    Py_ssize_t shape[2];   /* (n + 1, DQG_PLAN_COLUMNS) */
+    Py_ssize_t strides[2]; /* in bytes */
+    double *values;        /* (n + 1) * DQG_PLAN_COLUMNS, row n holding g0 */
+} PlanObject;
+
+static PyTypeObject PlanType;
+
+static void plan_dealloc(PlanObject *self)
+{
+    PyMem_Free(self->values);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+/* Read-only buffer (n + 1, DQG_PLAN_COLUMNS) of float64, for inspection from Python. */
+static int plan_getbuffer(PlanObject *self, Py_buffer *view, int flags)
+{
+    if (flags & PyBUF_WRITABLE) {
+        PyErr_SetString(PyExc_BufferError, "a Plan is read-only");
+        view->obj = NULL;
+        return -1;
+    }
+    if ((flags & PyBUF_F_CONTIGUOUS) == PyBUF_F_CONTIGUOUS && self->shape[0] > 1) {
+        PyErr_SetString(PyExc_BufferError, "a Plan is C-contiguous, not Fortran");
+        view->obj = NULL;
+        return -1;
+    }
+    view->buf = self->values;
+    view->obj = (PyObject *)self;
+    Py_INCREF(self);
+    view->len = self->shape[0] * self->shape[1] * (Py_ssize_t)sizeof(double);
+    view->readonly = 1;
+    view->itemsize = sizeof(double);
+    view->format = (flags & PyBUF_FORMAT) ? "d" : NULL;
+    view->ndim = (flags & PyBUF_ND) == PyBUF_ND ? 2 : 1;
+    view->shape = (flags & PyBUF_ND) == PyBUF_ND ? self->shape : NULL;
+    view->strides = (flags & PyBUF_STRIDES) == PyBUF_STRIDES ? self->strides : NULL;
+    view->suboffsets = NULL;
+    view->internal = NULL;
+    return 0;
+}
+
+/* A checked copy of a plan buffer, or obj itself (a new reference) if it is a Plan
+ * already; NULL with an exception (TypeError or ValueError as for gravity()'s plan). */
+static PlanObject *plan_copy(PyObject *obj)
+{
+    Py_buffer view;
+    PlanObject *plan;
+    Py_ssize_t n;
+    if (Py_IS_TYPE(obj, &PlanType)) {
+        Py_INCREF(obj);
+        return (PlanObject *)obj;
+    }
+    if (get_float64(obj, &view, "plan", 0) < 0)
+        return NULL;
+    n = plan_joints(&view);
+    if (n < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    plan = PyObject_New(PlanObject, &PlanType);
+    if (plan == NULL) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    plan->n = n;
+    plan->shape[0] = n + 1;
+    plan->shape[1] = DQG_PLAN_COLUMNS;
+    plan->strides[0] = DQG_PLAN_COLUMNS * (Py_ssize_t)sizeof(double);
+    plan->strides[1] = sizeof(double);
+    plan->values = (double *)PyMem_Malloc((size_t)view.len);
+    if (plan->values == NULL) {
+        PyBuffer_Release(&view);
+        Py_DECREF(plan);
+        return (PlanObject *)PyErr_NoMemory();
+    }
+    memcpy(plan->values, view.buf, (size_t)view.len);
+    PyBuffer_Release(&view);
+    return plan;
+}
+
+static PyObject *plan_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    (void)type;
+    if (PyTuple_GET_SIZE(args) != 1 || (kwds != NULL && PyDict_GET_SIZE(kwds) > 0)) {
+        PyErr_SetString(PyExc_TypeError, "Plan() takes exactly one positional argument");
+        return NULL;
+    }
+    return (PyObject *)plan_copy(PyTuple_GET_ITEM(args, 0));
+}
+
+static PyObject *plan_get_n(PlanObject *self, void *closure)
+{
+    (void)closure;
+    return PyLong_FromSsize_t(self->n);
+}
+
+static PyGetSetDef plan_getset[] = {
+    {"n", (getter)plan_get_n, NULL, PyDoc_STR("Joints: the plan has n + 1 rows."), NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyBufferProcs plan_as_buffer = {(getbufferproc)plan_getbuffer, NULL};
+
+PyDoc_STRVAR(plan_doc,
+             "Plan(plan)\n\n"
+             "An immutable copy of a plan (n + 1, PLAN_COLUMNS), its parents and type codes\n"
+             "checked once, here (ValueError for a bad row, TypeError for a buffer that is\n"
+             "not C-contiguous float64); Plan(p) of a Plan p is p itself. gravity(),\n"
+             "passes() and Kernel._set_plan take it without checking or copying again. A\n"
+             "read-only float64 buffer: np.asarray(plan) shows the values.");
+
+static PyTypeObject PlanType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "dqgravity.fast._core.Plan",
+    .tp_basicsize = sizeof(PlanObject),
+    .tp_dealloc = (destructor)plan_dealloc,
+    .tp_as_buffer = &plan_as_buffer,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = plan_doc,
+    .tp_getset = plan_getset,
+    .tp_new = plan_new,
+};
+
+/* The joints of a plan argument whose buffer is view: a Plan's own count (checked when it
+ * was made), or plan_joints(view) for any other buffer; -1 on error. */
+static Py_ssize_t plan_arg_joints(PyObject *obj, const Py_buffer *view)
+{
+    if (Py_IS_TYPE(obj, &PlanType))
+        return ((PlanObject *)obj)->n;
+    return plan_joints(view);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Functions                                                                            */
+/* ------------------------------------------------------------------------------------ */
+
+PyDoc_STRVAR(gravity_doc,
+             "gravity(plan, g0, q, out, threads) -> int\n\n"
+             "Efforts at q (n,) or (N, n) into out (same shape; may be q itself) for the plan\n"
+             "(n + 1, PLAN_COLUMNS) and gravity g0 (3,) in the base frame, on up to threads\n"
+             "threads for a batch of at least PARALLEL_MIN_WORK joint evaluations. Returns\n"
+             "how many entries of q are NaN or infinite. The plan is a Plan (checked when\n"
+             "made) or a float64 array, checked at every call, which must not change during\n"
+             "the call.");
+
+static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    enum { PLAN, G0, Q, OUT, VIEWS };
+    static const char *const names[VIEWS] = {"plan", "g0", "q", "out"};
+    Py_buffer v[VIEWS];
+    Py_ssize_t n, rows, bad;
+    long threads;
+    int k, held = 0;
+    (void)module;
+
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "gravity() takes 5 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    threads = PyLong_AsLong(args[4]);
+    if (threads == -1 && PyErr_Occurred())
+        return NULL;
+    if (threads < 1 || threads > DQG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
+                     threads);
+        return NULL;
+    }
+    for (k = 0; k < VIEWS; ++k) {
+        if (get_float64(args[k], &v[k], names[k], k == OUT) < 0)
+            goto fail;
+        held = k + 1;
+    }
+    n = plan_arg_joints(args[PLAN], &v[PLAN]);
+    if (n < 0)
+        goto fail;
+    if (v[G0].ndim != 1 || v[G0].shape[0] != 3) {
+        PyErr_SetString(PyExc_ValueError, "g0 must have shape (3,)");
+        goto fail;
+    }
+    if (!((v[Q].ndim == 1 || v[Q].ndim == 2) && v[Q].shape[v[Q].ndim - 1] == n)) {
+        PyErr_Format(PyExc_ValueError, "q must have shape (%zd,) or (N, %zd)", n, n);
+        goto fail;
+    }
+    if (!same_shape(&v[Q], &v[OUT])) {
+        PyErr_SetString(PyExc_ValueError, "out must have the shape of q");
+        goto fail;
+    }
+    if (overlap(&v[OUT], &v[PLAN]) || overlap(&v[OUT], &v[G0]) ||
+        (overlap(&v[OUT], &v[Q]) && !same_memory(&v[OUT], &v[Q]))) {
+        PyErr_SetString(PyExc_ValueError, "out overlaps an input (only out is q is allowed)");
+        goto fail;
+    }
+    rows = v[Q].ndim == 2 ? v[Q].shape[0] : 1;
+    {
+        const double *plan = (const double *)v[PLAN].buf;
+        const double *g0 = (const double *)v[G0].buf;
+        const double *q = (const double *)v[Q].buf;
+        double *out = (double *)v[OUT].buf;
+        const int one = v[Q].ndim == 1;
+        if (rows * n < RELEASE_GIL_MIN_WORK) {
+            bad = one ? dqg_gravity_one(plan, n, g0, q, out)
+                      : dqg_gravity_rows(plan, n, g0, q, out, rows, (int)threads);
+        } else {
+            Py_BEGIN_ALLOW_THREADS
+            bad = one ? dqg_gravity_one(plan, n, g0, q, out)
+                      : dqg_gravity_rows(plan, n, g0, q, out, rows, (int)threads);
+            Py_END_ALLOW_THREADS
+        }
+    }
+    release_all(v, VIEWS);
+    return count_result(bad);
+
+fail:
+    release_all(v, held);
+    return NULL;
+}
+
+PyDoc_STRVAR(passes_doc,
+             "passes(plan, g0, q, out, centroids, local_gravity) -> int\n\n"
+             "Both passes for q (N, n): efforts into out (N, n) (may be q itself), the\n"
+             "accumulated centroids A_i into centroids (N, n, 4) and g_i into local_gravity\n"
+             "(N, n, 3). Returns how many entries of q are NaN or infinite. The plan is a\n"
+             "Plan or a float64 array, as for gravity().");
+
+static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    enum { PLAN, G0, Q, OUT, CENTROIDS, GRAVITY, VIEWS };
+    static const char *const names[VIEWS] = {"plan", "g0", "q", "out", "centroids",
+                                             "local_gravity"};
+    Py_buffer v[VIEWS];
+    Py_ssize_t n, rows, bad;
+    int k, held = 0;
+    (void)module;
+
+    if (nargs != VIEWS) {
+        PyErr_Format(PyExc_TypeError, "passes() takes %d arguments (%zd given)", VIEWS, nargs);
+        return NULL;
+    }
+    for (k = 0; k < VIEWS; ++k) {
+        if (get_float64(args[k], &v[k], names[k], k >= OUT) < 0)
+            goto fail;
+        held = k + 1;
+    }
+    n = plan_arg_joints(args[PLAN], &v[PLAN]);
+    if (n < 0)
+        goto fail;
+    if (v[G0].ndim != 1 || v[G0].shape[0] != 3) {
+        PyErr_SetString(PyExc_ValueError, "g0 must have shape (3,)");
+        goto fail;
+    }
+    if (v[Q].ndim != 2 || v[Q].shape[1] != n) {
+        PyErr_Format(PyExc_ValueError, "q must have shape (N, %zd)", n);
+        goto fail;
+    }
+    rows = v[Q].shape[0];
+    if (!same_shape(&v[Q], &v[OUT])) {
+        PyErr_SetString(PyExc_ValueError, "out must have the shape of q");
+        goto fail;
+    }
+    if (v[CENTROIDS].ndim != 3 || v[CENTROIDS].shape[0] != rows ||
+        v[CENTROIDS].shape[1] != n || v[CENTROIDS].shape[2] != 4) {
+        PyErr_Format(PyExc_ValueError, "centroids must have shape (%zd, %zd, 4)", rows, n);
+        goto fail;
+    }
+    if (v[GRAVITY].ndim != 3 || v[GRAVITY].shape[0] != rows || v[GRAVITY].shape[1] != n ||
+        v[GRAVITY].shape[2] != 3) {
+        PyErr_Format(PyExc_ValueError, "local_gravity must have shape (%zd, %zd, 3)", rows, n);
+        goto fail;
+    }
+    {
+        /* every output against every other buffer; only out is q is allowed */
+        int a, b;
+        for (a = OUT; a < VIEWS; ++a) {
+            for (b = 0; b < a; ++b) {
+                if (overlap(&v[a], &v[b]) && !(a == OUT && b == Q && same_memory(&v[a], &v[b]))) {
+                    PyErr_Format(PyExc_ValueError, "%s overlaps %s", names[a], names[b]);
+                    goto fail;
+                }
+            }
+        }
+    }
+    {
+        const double *plan = (const double *)v[PLAN].buf;
+        const double *g0 = (const double *)v[G0].buf;
+        const double *q = (const double *)v[Q].buf;
+        double *out = (double *)v[OUT].buf;
+        double *centroids = (double *)v[CENTROIDS].buf;
+        double *gravity = (double *)v[GRAVITY].buf;
+        if (rows * n < RELEASE_GIL_MIN_WORK) {
+            bad = dqg_passes_rows(plan, n, g0, q, out, centroids, gravity, rows);
+        } else {
+            Py_BEGIN_ALLOW_THREADS
+            bad = dqg_passes_rows(plan, n, g0, q, out, centroids, gravity, rows);
+            Py_END_ALLOW_THREADS
+        }
+    }
+    release_all(v, VIEWS);
+    return count_result(bad);
+
+fail:
+    release_all(v, held);
+    return NULL;
+}
+
+PyDoc_STRVAR(sincos_doc, "sincos(x) -> (sin x, cos x), as the passes compute them.");
+
+static PyObject *core_sincos(PyObject *module, PyObject *arg)
+{
+    double x, s, c;
+    (void)module;
+    x = PyFloat_AsDouble(arg);
+    if (x == -1.0 && PyErr_Occurred())
+        return NULL;
+    dqg_sincos(x, &s, &c);
+    return Py_BuildValue("(dd)", s, c);
+}
+
+PyDoc_STRVAR(simd_target_doc,
+             "simd_target() -> str\n\n"
+             "The instruction set of the interleaved passes on this processor: 'avx512f',\n"
+             "'avx2' or 'default' where several versions were compiled, else 'none'.");
+
+static PyObject *core_simd_target(PyObject *module, PyObject *unused)
+{
+    (void)module;
+    (void)unused;
+    return PyUnicode_FromString(dqg_simd_target());
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Kernel                                                                               */
+/* ------------------------------------------------------------------------------------ */
+
+static PyTypeObject KernelType;
+
+typedef struct {
+    PyObject_HEAD
+    vectorcallfunc vectorcall;
+    PlanObject *plan; /* NULL until _set_plan; replaced whole, never changed in place */
+    int threads;
+    PyObject *weakrefs;
+} KernelObject;
+
+/* self._general(q, out), called as Python calls a method: found on the instance's type
+ * (a subclass's definition), bound to the instance. */
+static PyObject *kernel_general(KernelObject *self, PyObject *q, PyObject *out)
+{
+    PyObject *stack[4] = {NULL, (PyObject *)self, q, out};
+    return PyObject_VectorcallMethod(str_general, stack + 1, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET,
+                                     NULL);
+}
+
+/* The efforts of rows configurations q (a single one if one) into out with plan, with the
+ * GIL released for enough work. Returns the NaN/inf count of q, or DQG_NO_MEMORY. The
+ * caller holds plan, q and out (by a reference or a buffer view). */
+static Py_ssize_t kernel_compute(const KernelObject *self, const PlanObject *plan,
+                                 const double *q, double *out, Py_ssize_t rows, int one)
+{
+    const Py_ssize_t n = plan->n;
+    const double *values = plan->values;
+    const double *g0 = values + n * DQG_PLAN_COLUMNS;
+    const int threads = self->threads;
+    Py_ssize_t bad;
+    if (rows * n < RELEASE_GIL_MIN_WORK)
+        return one ? dqg_gravity_one(values, n, g0, q, out)
+                   : dqg_gravity_rows(values, n, g0, q, out, rows, threads);
+    Py_BEGIN_ALLOW_THREADS
+    bad = one ? dqg_gravity_one(values, n, g0, q, out)
+              : dqg_gravity_rows(values, n, g0, q, out, rows, threads);
+    Py_END_ALLOW_THREADS
+    return bad;
+}
+
+/* Whether obj is exactly a numpy.ndarray of native float64, C-contiguous and aligned, of
+ * shape (n,) or (N, n): what the call reads directly, without the buffer protocol (which
+ * costs a few tens of nanoseconds per array, as much as a UR5's joint or two). */
+static int is_direct_array(PyObject *obj, Py_ssize_t n)
+{
+    PyArrayObject *a;
+    int nd;
+    if (!PyArray_CheckExact(obj))
+        return 0;
+    a = (PyArrayObject *)obj;
+    nd = PyArray_NDIM(a);
+    return (nd == 1 || nd == 2) && PyArray_DIMS(a)[nd - 1] == n &&
+           PyArray_TYPE(a) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(a) &&
+           PyArray_CHKFLAGS(a, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED);
+}
+
+/* The result of kernel(q, out) once computed into out with count bad. */
+static PyObject *finish_into(KernelObject *self, PyObject *q, PyObject *out, Py_ssize_t bad)
+{
+    if (bad == DQG_NO_MEMORY)
+        return PyErr_NoMemory();
+    if (bad > 0) {
+        /* NaN or infinity in q, found while computing (a free check): out holds the
+         * meaningless efforts of those rows, and _general raises the library's error */
+        return kernel_general(self, q, out);
+    }
+    Py_INCREF(out);
+    return out;
+}
+
+/* kernel(q, out) with out given: into out if both are the right buffers. Two ndarrays are
+ * checked directly; any other buffers (and ndarrays that fail the direct check) through
+ * the buffer protocol, which decides alone what is accepted. */
+static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyObject *q,
+                                 PyObject *out)
+{
+    enum { FLAGS = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT };
+    const Py_ssize_t n = plan->n;
+    Py_buffer qv, ov;
+    Py_ssize_t bad;
+    int fast;
+
+    if (is_direct_array(q, n) && is_direct_array(out, n)) {
+        PyArrayObject *qa = (PyArrayObject *)q;
+        PyArrayObject *oa = (PyArrayObject *)out;
+        const int nd = PyArray_NDIM(qa);
+        const Py_ssize_t rows = nd == 2 ? PyArray_DIMS(qa)[0] : 1;
+        const uintptr_t q0 = (uintptr_t)PyArray_DATA(qa);
+        const uintptr_t o0 = (uintptr_t)PyArray_DATA(oa);
+        const uintptr_t len = (uintptr_t)rows * (uintptr_t)n * sizeof(double);
+        /* same shape, out writable, and out is q or apart from it (as overlap() and
+         * same_memory() decide for buffers: both arrays are contiguous) */
+        const int apart = len == 0 || q0 + len <= o0 || o0 + len <= q0;
+        if (PyArray_NDIM(oa) == nd && PyArray_DIMS(oa)[0] == PyArray_DIMS(qa)[0] &&
+            PyArray_ISWRITEABLE(oa) && (q0 == o0 || apart)) {
+            bad = kernel_compute(self, plan, (const double *)PyArray_DATA(qa),
+                                 (double *)PyArray_DATA(oa), rows, nd == 1);
+            return finish_into(self, q, out, bad);
+        }
+    }
+    if (!PyObject_CheckBuffer(q) || !PyObject_CheckBuffer(out))
+        return kernel_general(self, q, out);
+    if (PyObject_GetBuffer(q, &qv, FLAGS) < 0) {
+        PyErr_Clear();
+        return kernel_general(self, q, out);
+    }
+    if (PyObject_GetBuffer(out, &ov, FLAGS | PyBUF_WRITABLE) < 0) {
+        PyErr_Clear();
+        PyBuffer_Release(&qv);
+        return kernel_general(self, q, out);
+    }
+    fast = is_float64(&qv) && is_float64(&ov) && (qv.ndim == 1 || qv.ndim == 2) &&
+           qv.shape[qv.ndim - 1] == n && same_shape(&qv, &ov) &&
+           (!overlap(&qv, &ov) || same_memory(&qv, &ov));
+    if (!fast) {
+        PyBuffer_Release(&ov);
+        PyBuffer_Release(&qv);
+        return kernel_general(self, q, out);
+    }
+    bad = kernel_compute(self, plan, (const double *)qv.buf, (double *)ov.buf,
+                         qv.ndim == 2 ? qv.shape[0] : 1, qv.ndim == 1);
+    PyBuffer_Release(&ov);
+    PyBuffer_Release(&qv);
+    return finish_into(self, q, out, bad);
+}
+
+/* kernel(q) without out: for q a direct array (is_direct_array) the efforts go into a new
+ * float64 array of q's shape, which is returned; anything else, or a NaN or infinity in q
+ * (the new array is then dropped), goes to _general(q, None). */
+static PyObject *kernel_run_new(KernelObject *self, const PlanObject *plan, PyObject *q)
+{
+    PyArrayObject *qa, *oa;
+    npy_intp *dims;
+    Py_ssize_t bad;
+    int nd;
+
+    if (!is_direct_array(q, plan->n))
+        return kernel_general(self, q, Py_None);
+    qa = (PyArrayObject *)q;
+    nd = PyArray_NDIM(qa);
+    dims = PyArray_DIMS(qa);
+    oa = (PyArrayObject *)PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
+    if (oa == NULL)
+        return NULL;
+    /* q is held by the caller's reference: numpy refuses to resize an array referenced
+     * elsewhere, as it would with a buffer view of it */
+    bad = kernel_compute(self, plan, (const double *)PyArray_DATA(qa),
+                         (double *)PyArray_DATA(oa), nd == 2 ? dims[0] : 1, nd == 1);
+    if (bad == 0)
+        return (PyObject *)oa;
+    Py_DECREF(oa);
+    if (bad == DQG_NO_MEMORY)
+        return PyErr_NoMemory();
+    /* NaN or infinity in q: _general raises the library's error */
+    return kernel_general(self, q, Py_None);
+}
+
+/* The call: a fast path, or _general for anything the fast paths do not take. */
+static PyObject *kernel_run(KernelObject *self, PyObject *q, PyObject *out)
+{
+    PlanObject *plan = self->plan;
+    PyObject *result;
+    if (plan == NULL)
+        return kernel_general(self, q, out);
+    /* this call's own reference: _set_plan may replace self->plan while the GIL is
+     * released, or from Python code that getting a buffer can run */
+    Py_INCREF(plan);
+    result = out == Py_None ? kernel_run_new(self, plan, q) : kernel_run_into(self, plan, q, out);
+    Py_DECREF(plan);
+    return result;
+}
+
+static int is_name(PyObject *key, PyObject *interned, const char *name)
+{
+    return key == interned || PyUnicode_CompareWithASCIIString(key, name) == 0;
+}
+
+/* kernel(q, out=None): arguments by position or by name. */
+static PyObject *kernel_vectorcall(PyObject *callable, PyObject *const *args, size_t nargsf,
+                                   PyObject *kwnames)
+{
+    const Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    PyObject *q = nargs >= 1 ? args[0] : NULL;
+    PyObject *out = nargs >= 2 ? args[1] : NULL;
+    if (nargs > 2) {
+        PyErr_Format(PyExc_TypeError, "Kernel() takes at most 2 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (kwnames != NULL) {
+        const Py_ssize_t nk = PyTuple_GET_SIZE(kwnames);
+        Py_ssize_t k;
+        for (k = 0; k < nk; ++k) {
+            PyObject *key = PyTuple_GET_ITEM(kwnames, k);
+            PyObject **slot;
+            if (is_name(key, str_q, "q"))
+                slot = &q;
+            else if (is_name(key, str_out, "out"))
+                slot = &out;
+            else {
+                PyErr_Format(PyExc_TypeError, "Kernel() got an unexpected keyword argument '%S'",
+                             key);
+                return NULL;
+            }
+            if (*slot != NULL) {
+                PyErr_Format(PyExc_TypeError, "Kernel() got multiple values for argument '%S'",
+                             key);
+                return NULL;
+            }
+            *slot = args[nargs + k];
+        }
+    }
+    if (q == NULL) {
+        PyErr_SetString(PyExc_TypeError, "Kernel() missing required argument 'q'");
+        return NULL;
+    }
+    return kernel_run((KernelObject *)callable, q, out == NULL ? Py_None : out);
+}
+
+static PyObject *kernel_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    KernelObject *self;
+    /* Kernel itself takes no arguments; a subclass's __init__ takes its own */
+    if (type == &KernelType &&
+        (PyTuple_GET_SIZE(args) > 0 || (kwds != NULL && PyDict_GET_SIZE(kwds) > 0))) {
+        PyErr_SetString(PyExc_TypeError, "Kernel() takes no arguments");
+        return NULL;
+    }
+    self = (KernelObject *)type->tp_alloc(type, 0);
+    if (self == NULL)
+        return NULL;
+    self->vectorcall = kernel_vectorcall;
+    self->plan = NULL;
+    self->threads = 1;
+    self->weakrefs = NULL;
+    return (PyObject *)self;
+}
+
+static void kernel_dealloc(KernelObject *self)
+{
+    if (self->weakrefs != NULL)
+        PyObject_ClearWeakRefs((PyObject *)self);
+    Py_CLEAR(self->plan);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+PyDoc_STRVAR(kernel_set_plan_doc,
+             "_set_plan(plan)\n\n"
+             "Use plan (n + 1, PLAN_COLUMNS), g0 in its row n, columns 0:3, from the next\n"
+             "call on; a call in progress finishes with the plan it started with. A Plan is\n"
+             "used as it is; an array is checked and copied (Plan(plan)): later changes to\n"
+             "it are not seen.");
+
+static PyObject *kernel_set_plan(KernelObject *self, PyObject *arg)
+{
+    PlanObject *plan = plan_copy(arg);
+    PlanObject *old = self->plan;
+    if (plan == NULL)
+        return NULL;
+    self->plan = plan; /* one store, with the GIL held: a call sees the old or the new */
+    Py_XDECREF(old);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(kernel_set_threads_doc,
+             "_set_threads(threads)\n\n"
+             "Threads for a batch of at least PARALLEL_MIN_WORK joint evaluations, from 1.");
+
+static PyObject *kernel_set_threads(KernelObject *self, PyObject *arg)
+{
+    const long threads = PyLong_AsLong(arg);
+    if (threads == -1 && PyErr_Occurred())
+        return NULL;
+    if (threads < 1 || threads > DQG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
+                     threads);
+        return NULL;
+    }
+    self->threads = (int)threads;
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(kernel_general_doc,
+             "_general(q, out)\n\n"
+             "Called for every argument the fast path does not take; a subclass converts\n"
+             "and checks them. Kernel's own raises TypeError.");
+
+static PyObject *kernel_general_default(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    (void)args;
+    (void)nargs;
+    PyErr_SetString(PyExc_TypeError,
+                    "Kernel: q and out must be C-contiguous float64 arrays of one shape, (n,) or "
+                    "(N, n), out writable and not overlapping q, q finite, and a plan set");
+    return NULL;
+}
+
+static PyObject *kernel_get_plan(KernelObject *self, void *closure)
+{
+    (void)closure;
+    if (self->plan == NULL)
+        Py_RETURN_NONE;
+    Py_INCREF(self->plan);
+    return (PyObject *)self->plan;
+}
+
+static PyObject *kernel_get_threads(KernelObject *self, void *closure)
+{
+    (void)closure;
+    return PyLong_FromLong(self->threads);
+}
+
+static PyMethodDef kernel_methods[] = {
+    {"_set_plan", (PyCFunction)kernel_set_plan, METH_O, kernel_set_plan_doc},
+    {"_set_threads", (PyCFunction)kernel_set_threads, METH_O, kernel_set_threads_doc},
+    {"_general", (PyCFunction)(void (*)(void))kernel_general_default, METH_FASTCALL,
+     kernel_general_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef kernel_getset[] = {
+    {"plan", (getter)kernel_get_plan, NULL,
+     PyDoc_STR("The Plan in use (a read-only float64 buffer), or None."), NULL},
+    {"threads", (getter)kernel_get_threads, NULL, PyDoc_STR("Threads for big batches."), NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+PyDoc_STRVAR(kernel_doc,
+             "Kernel()\n\n"
+             "Gravity efforts for a control loop: kernel(q, out=None) -> out.\n\n"
+             "q and out float64, C-contiguous, of one shape (n,) or (N, n), out writable and\n"
+             "either q itself or apart from it, and every q finite: the efforts are computed\n"
+             "into out, which is returned. Without out (or out=None), q a numpy.ndarray\n"
+             "(not a subclass) of native float64, C-contiguous and aligned, (n,) or (N, n),\n"
+             "and finite: into a new float64 array of q's shape. Any other arguments go to\n"
+             "self._general(q, out), which a subclass defines (out is then undefined if q\n"
+             "held NaN or infinity). Set the plan with _set_plan (a Plan, or an array it\n"
+             "copies) and the threads for big batches with _set_threads. Kernels support\n"
+             "weak references: a subclass's __slots__ must not list __weakref__.");
+
+static PyTypeObject KernelType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "dqgravity.fast._core.Kernel",
+    .tp_basicsize = sizeof(KernelObject),
+    .tp_dealloc = (destructor)kernel_dealloc,
+    .tp_vectorcall_offset = offsetof(KernelObject, vectorcall),
+    .tp_call = PyVectorcall_Call,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE | Py_TPFLAGS_HAVE_VECTORCALL,
+    .tp_doc = kernel_doc,
+    .tp_weaklistoffset = offsetof(KernelObject, weakrefs),
+    .tp_methods = kernel_methods,
+    .tp_getset = kernel_getset,
+    .tp_new = kernel_new,
+};
+
+/* ------------------------------------------------------------------------------------ */
+/* Module                                                                               */
+/* ------------------------------------------------------------------------------------ */
+
+static PyMethodDef core_methods[] = {
+    {"gravity", (PyCFunction)(void (*)(void))core_gravity, METH_FASTCALL, gravity_doc},
+    {"passes", (PyCFunction)(void (*)(void))core_passes, METH_FASTCALL, passes_doc},
+    {"sincos", (PyCFunction)core_sincos, METH_O, sincos_doc},
+    {"simd_target", (PyCFunction)core_simd_target, METH_NOARGS, simd_target_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef core_module = {
+    PyModuleDef_HEAD_INIT,
+    "dqgravity.fast._core",
+    PyDoc_STR("The compiled gravity passes of dqgravity (dual-quaternion centroids)."),
+    -1,
+    core_methods,
+    NULL,
+    NULL,
+    NULL,
+    NULL,
+};
+
+PyMODINIT_FUNC PyInit__core(void)
+{
+    PyObject *m;
+    str_general = PyUnicode_InternFromString("_general");
+    str_q = PyUnicode_InternFromString("q");
+    str_out = PyUnicode_InternFromString("out");
+    if (str_general == NULL || str_q == NULL || str_out == NULL)
+        return NULL;
+    import_array(); /* returns NULL with ImportError if numpy cannot be imported */
+    if (PyType_Ready(&PlanType) < 0 || PyType_Ready(&KernelType) < 0)
+        return NULL;
+    m = PyModule_Create(&core_module);
+    if (m == NULL)
+        return NULL;
+    Py_INCREF(&KernelType);
+    if (PyModule_AddObject(m, "Kernel", (PyObject *)&KernelType) < 0) {
+        Py_DECREF(&KernelType);
+        goto fail;
+    }
+    Py_INCREF(&PlanType);
+    if (PyModule_AddObject(m, "Plan", (PyObject *)&PlanType) < 0) {
+        Py_DECREF(&PlanType);
+        goto fail;
+    }
+    if (PyModule_AddIntConstant(m, "PLAN_COLUMNS", DQG_PLAN_COLUMNS) < 0 ||
+        PyModule_AddIntConstant(m, "LANES", DQG_LANES) < 0 ||
+        PyModule_AddIntConstant(m, "LANES_MAX_JOINTS", DQG_LANES_MAX_JOINTS) < 0 ||
+        PyModule_AddIntConstant(m, "PARALLEL_MIN_WORK", DQG_PARALLEL_MIN_WORK) < 0 ||
+        PyModule_AddIntConstant(m, "MAX_THREADS", DQG_MAX_THREADS) < 0 ||
+        PyModule_AddStringConstant(m, "THREADING", dqg_threading()) < 0)
+        goto fail;
+    {
+        PyObject *range = PyFloat_FromDouble(DQG_SINCOS_RANGE);
+        if (range == NULL || PyModule_AddObject(m, "SINCOS_RANGE", range) < 0) {
+            Py_XDECREF(range);
+            goto fail;
+        }
+    }
+    return m;
+
+fail:
+    Py_DECREF(m);
+    return NULL;
+}

@@ -1,0 +1,168 @@
+"""Generated C, compiled with the system compiler, against the library."""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dqgravity as dqg
+from dqgravity.cli import main
+
+from .._trees import KINDS, random_tree
+from ..conftest import example_robot
+
+CC = shutil.which("cc")
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler on PATH")
+
+
+def compile_shared(source: str, directory: Path, stem: str) -> ctypes.CDLL:
+    c_file = directory / f"{stem}.c"
+    c_file.write_text(source)
+    lib = directory / f"lib{stem}.so"
+    subprocess.run(
+        [
+            CC,
+            "-std=c99",
+            "-Wall",
+            "-Werror",
+            "-O2",
+            "-shared",
+            "-fPIC",
+            str(c_file),
+            "-o",
+            str(lib),
+            "-lm",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return ctypes.CDLL(str(lib))
+
+
+def call(
+    lib: ctypes.CDLL, name: str, q: np.ndarray, gravity: np.ndarray, dtype: type
+) -> np.ndarray:
+    fn = getattr(lib, name)
+    fn.restype = None
+    real = ctypes.c_float if dtype is np.float32 else ctypes.c_double
+    fn.argtypes = [ctypes.POINTER(real)] * 3
+    qa = np.ascontiguousarray(q, dtype=dtype)
+    ga = np.ascontiguousarray(gravity, dtype=dtype)
+    tau = np.zeros(len(q), dtype=dtype)
+    fn(
+        qa.ctypes.data_as(ctypes.POINTER(real)),
+        ga.ctypes.data_as(ctypes.POINTER(real)),
+        tau.ctypes.data_as(ctypes.POINTER(real)),
+    )
+    return tau.astype(float)
+
+
+def every_kind_tree() -> dqg.Model:
+    """A random tree with revolute, continuous, prismatic, helical and fixed joints."""
+    rng = np.random.default_rng(11)
+    while True:
+        spec = random_tree(rng, n_links=14)
+        if {j.kind for j in spec.joints} == set(KINDS):
+            return spec.build("every_kind")
+
+
+def urdf_robot() -> dqg.Model:
+    return dqg.load(example_robot("panda_description/urdf/panda.urdf"))
+
+
+@pytest.fixture(scope="module")
+def build_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("codegen")
+
+
+def humanoid() -> dqg.Model:
+    return dqg.load(example_robot("talos_data/robots/talos_full_v2.urdf"))
+
+
+MODELS = {
+    "ur5": lambda: dqg.load("ur5"),
+    "every_kind": every_kind_tree,
+    "panda": urdf_robot,
+    "talos": humanoid,
+}
+
+
+@pytest.mark.parametrize("which", list(MODELS))
+def test_double_matches_the_library(which: str, build_dir: Path) -> None:
+    robot = MODELS[which]()
+    lib = compile_shared(dqg.generate_c(robot, prefix=f"{which}_"), build_dir, which)
+    rng = np.random.default_rng(1)
+    lower = np.where(np.isfinite(robot.joint_lower), robot.joint_lower, -np.pi)
+    upper = np.where(np.isfinite(robot.joint_upper), robot.joint_upper, np.pi)
+    for _ in range(25):
+        q = rng.uniform(lower, upper)
+        gravity = rng.normal(size=3) * 5
+        expected = robot.gravity_torques(q, gravity=gravity)
+        got = call(lib, f"{which}_gravity_torques", q, gravity, np.float64)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def test_float_is_close_and_uses_float_throughout(build_dir: Path) -> None:
+    robot = dqg.load("ur5")
+    source = dqg.generate_c(robot, float32=True)
+    assert "void gravity_torques(const float *q, const float *gravity, float *tau);" in source
+    assert "double" not in source
+    assert re.search(r"\bsin\(|\bcos\(", source) is None
+    assert "cosf(q[0])" in source
+    # every literal is a float literal
+    body = source.split("\n{\n", 1)[1]
+    literals = re.findall(r"(?<![\w\[.])\d+\.\d*(?:e[-+]?\d+)?f?", body)
+    assert literals and all(x.endswith("f") for x in literals)
+    lib = compile_shared(source, build_dir, "ur5_float")
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for q in rng.uniform(-np.pi, np.pi, (200, 6)):
+        expected = robot.gravity_torques(q)
+        got = call(lib, "gravity_torques", q, np.array([0, 0, -9.81]), np.float32)
+        worst = max(worst, float(np.abs(got - expected).max() / np.abs(expected).max()))
+    assert worst < 1e-5
+
+
+def test_source_needs_only_math_h_and_skips_trivial_products() -> None:
+    source = dqg.generate_c(dqg.load("ur5"))
+    assert re.findall(r"#include\s*<[^>]+>", source) == ["#include <math.h>"]
+    assert "void gravity_torques(const double *q, const double *gravity, double *tau);" in source
+    assert re.search(r"(?<![\d.e-])1\.0\*|\*1\.0(?![\d])|(?<![\d.e-])0\.0\*", source) is None
+    # 17 significant digits: l1 = 0.089159 is written so that it reads back exactly
+    assert all(float(x) == float(f"{float(x):.17g}") for x in re.findall(r"\d+\.\d+", source))
+    # joint 6 of the paper's UR5 carries its centroid on its axis: no torque term at all
+    assert "tau[5] = 0.0;" in source
+
+
+def test_prefix_must_be_an_identifier() -> None:
+    robot = dqg.load("ur5")
+    assert "void ur5_gravity_torques(const double *q" in dqg.generate_c(robot, prefix="ur5_")
+    with pytest.raises(dqg.InputError, match="prefix '1x'"):
+        dqg.generate_c(robot, prefix="1x")
+    with pytest.raises(dqg.InputError, match="prefix 'a b'"):
+        dqg.generate_c(robot, prefix="a b")
+
+
+def test_cli_writes_a_file_that_compiles(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "arm.c"
+    assert main(["codegen", "ur5", "-o", str(out), "--float", "--prefix", "arm_"]) == 0
+    text = out.read_text()
+    assert "void arm_gravity_torques(const float *q, const float *gravity, float *tau);" in text
+    obj = tmp_path / "arm.o"
+    subprocess.run(
+        [CC, "-std=c99", "-Wall", "-Werror", "-Os", "-c", str(out), "-o", str(obj)], check=True
+    )
+    assert obj.stat().st_size > 0
+    assert main(["codegen", "ur5"]) == 0
+    assert "void gravity_torques(const double *q" in capsys.readouterr().out
+    assert main(["codegen", "no_such_robot", "-o", str(tmp_path / "x.c")]) == 2
+    assert "unknown model 'no_such_robot'" in capsys.readouterr().err
