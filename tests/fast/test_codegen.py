@@ -166,3 +166,36 @@ def test_cli_writes_a_file_that_compiles(
     assert "void gravity_torques(const double *q" in capsys.readouterr().out
     assert main(["codegen", "no_such_robot", "-o", str(tmp_path / "x.c")]) == 2
     assert "unknown model 'no_such_robot'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("prefix", ["é_", "٣x", "a\nb", "x-", "ｘ", "a$"])
+def test_prefix_is_ascii_identifier_only(prefix: str) -> None:
+    with pytest.raises(dqg.InputError, match=r"\[A-Za-z_\]\[A-Za-z0-9_\]\*"):
+        dqg.generate_c(dqg.load("ur5"), prefix=prefix)
+
+
+HOSTILE = 'x */\n__attribute__((constructor)) static void own(void) { __builtin_trap(); }\n/* "'
+
+
+def test_hostile_names_stay_inside_the_comments(build_dir: Path) -> None:
+    """A joint or robot name with ``*/``, newlines, ``/*`` and control codes cannot end the
+    header comment and inject code: the file compiles with -Werror (no nested comment),
+    the injected function does not exist, and the library's results come out."""
+    b = dqg.Builder(HOSTILE + "robot\x1b[2J")
+    b.add_link("base")
+    b.add_link("arm", mass=2.0, com=(0.3, 0.0, 0.0))
+    b.add_link("fore", mass=1.0, com=(0.2, 0.0, 0.1))
+    b.add_joint(HOSTILE, "base", "arm", "revolute", axis=(0, 1, 0))
+    b.add_joint("j2 /* nested", "arm", "fore", "revolute", xyz=(0.4, 0, 0), axis=(0, 1, 0))
+    robot = b.build()
+    source = dqg.generate_c(robot, prefix="evil_")
+    code = re.sub(r"/\*.*?\*/", "", source, flags=re.DOTALL)  # C's comment rule
+    assert "__attribute__" not in code and "own" not in code and "nested" not in code
+    assert "\x1b" not in source
+    lib = compile_shared(source, build_dir, "hostile")
+    assert not hasattr(lib, "own")
+    q = np.array([0.3, -0.7])
+    g = np.array([0.0, 0.0, -9.81])
+    np.testing.assert_allclose(
+        call(lib, "evil_gravity_torques", q, g, np.float64), robot.gravity_torques(q), atol=1e-12
+    )
