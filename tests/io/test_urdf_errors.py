@@ -10,7 +10,7 @@ import pytest
 import dqgravity as dqg
 from dqgravity.cli import main
 
-from .._urdf_helpers import opened_files, urdf, urdf_joint, write
+from .._urdf_helpers import opened_files, urdf, urdf_joint, urdf_link, write
 
 LINK_A = '<link name="a"/>'
 LINK_B = '<link name="b"/>'
@@ -385,3 +385,63 @@ def test_command_line_reports_one_line(
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err
     assert f"{path}:5: <mass> of link 'a'" in lines[0] and "must be >= 0" in lines[0]
+
+
+# -- hardening: DTDs, sizes, numbers, axes ------------------------------------------------
+def test_internal_dtd_with_attribute_defaults_is_refused(tmp_path: Path) -> None:
+    """An <!ATTLIST> default would move every origin without xyz (Pinocchio ignores it),
+    and thousands of defaults make a small file slow: any internal subset is refused."""
+    decls = "".join(f'<!ATTLIST origin a{k} CDATA "{k}">' for k in range(20_000))
+    body = "".join(
+        f'<link name="l{k}"/><joint name="j{k}" type="fixed"><parent link="l{k}"/>'
+        f'<child link="l{k + 1}"/><origin/></joint>'
+        for k in range(1_000)
+    )
+    text = (
+        f'<?xml version="1.0"?>\n<!DOCTYPE robot [{decls}\n'
+        '<!ATTLIST origin xyz CDATA "0.7 0 0">]>\n'
+        f'<robot name="r">{body}<link name="l1000"/></robot>\n'
+    )
+    e = _hostile(tmp_path, text)
+    assert "internal DTD subset refused" in str(e) and e.element == "<!DOCTYPE 'robot' [...]>"
+
+
+def _arm(joint_extra: str, mass: str = "1.0") -> str:
+    return urdf(
+        urdf_link("base")
+        + f'<link name="arm"><inertial><mass value="{mass}"/></inertial></link>'
+        + urdf_joint("j", "base", "arm", extra=joint_extra)
+    )
+
+
+def test_huge_attribute_is_refused_and_quoted_in_part(tmp_path: Path) -> None:
+    huge = " ".join(["0"] * 3_000_000)
+    path = write(tmp_path, _arm(f'<origin xyz="{huge}"/>'))
+    start = time.perf_counter()
+    e = _error(path)
+    assert time.perf_counter() - start < 5.0
+    assert "more than the 1,048,576" in str(e) and len(str(e)) < 600
+
+
+def test_long_number_list_error_is_short(tmp_path: Path) -> None:
+    path = write(tmp_path, _arm(f'<origin xyz="{" ".join(["1"] * 50_000)}"/>'))
+    e = _error(path)
+    assert "expected 3 numbers, got 50,000" in str(e) and len(str(e)) < 600
+
+
+def test_axis_without_xyz_is_refused(tmp_path: Path) -> None:
+    e = _error(write(tmp_path, _arm("<axis/>")))
+    assert "<axis> without xyz" in str(e) and e.element == "<axis> of joint 'j'"
+
+
+def test_missing_axis_keeps_its_default(tmp_path: Path) -> None:
+    robot = dqg.load(write(tmp_path, _arm("")))
+    assert robot.joint_axis.tolist() == [[1.0, 0.0, 0.0]]
+
+
+@pytest.mark.parametrize(
+    "value", ["５", "1_000", "\u00a01", "١", "1\u2009000", "٣.٥"], ids=lambda v: ascii(v)
+)
+def test_numbers_are_ascii_decimal_only(tmp_path: Path, value: str) -> None:
+    e = _error(write(tmp_path, _arm("", mass=value)))
+    assert "not a number in ASCII decimal notation" in str(e)

@@ -46,6 +46,7 @@ from xml.parsers import expat
 from ..._errors import ModelError, ParseError
 from ...model.builder import Builder
 from ...model.model import Model
+from ...model.validate import quoted
 
 __all__ = ["URDF_JOINT_TYPES", "load_urdf"]
 
@@ -53,6 +54,9 @@ __all__ = ["URDF_JOINT_TYPES", "load_urdf"]
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating")
 _MOVABLE = frozenset(("revolute", "continuous", "prismatic"))
 _CHUNK = 1 << 20
+#: Longest attribute value read [characters]: a number list of a URDF is a few dozen; a
+#: longer value is refused before it is parsed (and quoted in part only).
+MAX_ATTRIBUTE = 1 << 20
 _XML_PARAM_ENTITY_PARSING_NEVER = 0
 
 _HANDLERS = (
@@ -62,6 +66,7 @@ _HANDLERS = (
     "EntityDeclHandler",
     "UnparsedEntityDeclHandler",
     "ExternalEntityRefHandler",
+    "EndDoctypeDeclHandler",
 )
 
 # Context of the element being read, from its depth below <robot>.
@@ -85,12 +90,14 @@ class _Reader:
                 self._entity,
                 self._unparsed_entity,
                 self._external_entity,
+                self._doctype_end,
             ),
             strict=True,
         ):
             setattr(parser, handler, method)
         parser.SetParamEntityParsing(_XML_PARAM_ENTITY_PARSING_NEVER)
         self.depth = 0
+        self.doctype = ("", False)  # (name, has an internal subset)
         self.context = _OUTSIDE
         self.seen_robot = False
         self.robot_closed = False
@@ -133,7 +140,7 @@ class _Reader:
     def _triple(self, tag: str, key: str, text: str) -> tuple[float, float, float]:
         """Three finite numbers from an attribute such as ``xyz="0 0 0.1"``."""
         parts = text.split()
-        if len(parts) == 3 and "_" not in text:
+        if len(parts) == 3 and "_" not in text and text.isascii():
             try:
                 x, y, z = float(parts[0]), float(parts[1]), float(parts[2])
             except ValueError:
@@ -145,7 +152,7 @@ class _Reader:
 
     def _number(self, tag: str, key: str, text: str) -> float:
         """One finite number from an attribute such as ``value="1.5"``."""
-        if "_" not in text:
+        if "_" not in text and text.isascii():
             try:
                 x = float(text)
             except ValueError:
@@ -156,26 +163,61 @@ class _Reader:
         self._bad_numbers(tag, key, text, 1)
 
     def _bad_numbers(self, tag: str, key: str, text: str, count: int) -> NoReturn:
+        if not text.isascii():
+            odd = next(c for c in text if not c.isascii())
+            self._fail(
+                self._here(tag),
+                f"{key}={quoted(text)}: {odd!a} is not a number in ASCII decimal notation",
+            )
         parts = text.split()
         for p in parts:
             try:
                 v = float(p)
             except ValueError:
                 v = math.nan
-            if "_" in p or (v != v and p.lower().lstrip("+-") != "nan"):
-                self._fail(self._here(tag), f"{key}={text!r}: {p!r} is not a number")
+            if "_" in p or not p.isascii() or (v != v and p.lower().lstrip("+-") != "nan"):
+                self._fail(
+                    self._here(tag),
+                    f"{key}={quoted(text)}: {quoted(p)} is not a number in ASCII decimal notation",
+                )
             if not math.isfinite(v):
-                self._fail(self._here(tag), f"{key}={text!r}: {p!r} is not a finite number")
+                self._fail(
+                    self._here(tag), f"{key}={quoted(text)}: {quoted(p)} is not a finite number"
+                )
         noun = "number" if count == 1 else "numbers"
-        self._fail(self._here(tag), f"{key}={text!r}: expected {count} {noun}, got {len(parts)}")
+        self._fail(
+            self._here(tag), f"{key}={quoted(text)}: expected {count} {noun}, got {len(parts):,}"
+        )
 
     # -- security -------------------------------------------------------------------
-    def _doctype(self, name: str, system_id: str | None, public_id: str | None, _: int) -> None:
+    def _check_sizes(self, tag: str, attrs: dict[str, str]) -> None:
+        for key, value in attrs.items():
+            if len(value) > MAX_ATTRIBUTE:
+                self._fail(
+                    self._here(tag),
+                    f"attribute {quoted(key)} holds {len(value):,} characters, more than the "
+                    f"{MAX_ATTRIBUTE:,} a URDF value may have: {quoted(value)}",
+                )
+
+    def _doctype(
+        self, name: str, system_id: str | None, public_id: str | None, internal: int
+    ) -> None:
+        self.doctype = (name, bool(internal))
         if system_id is not None or public_id is not None:
             self._fail(
                 f"<!DOCTYPE {name}>",
                 f"external DTD {system_id or public_id!r} refused: a URDF needs none, and "
                 "reading it would open another file",
+            )
+
+    def _doctype_end(self) -> None:
+        # at the end of the subset, so that an entity declaration in it is named first
+        name, internal = self.doctype
+        if internal:
+            self._fail(
+                f"<!DOCTYPE {quoted(name)} [...]>",
+                "internal DTD subset refused: its <!ATTLIST> defaults would add attributes "
+                "that the file does not show (and cost time without bound); a URDF needs no DTD",
             )
 
     def _entity(self, name: str, is_parameter: int, value: str | None, *rest: Any) -> None:
@@ -217,6 +259,8 @@ class _Reader:
     # <link> or <joint> so that each call tests only what can occur there.
     def _start(self, tag: str, attrs: dict[str, str]) -> None:
         """Elements outside links and joints: <robot>, then <link> or <joint> below it."""
+        if attrs:
+            self._check_sizes(tag, attrs)
         depth = self.depth = self.depth + 1
         if depth == 2:
             if tag == "link":
@@ -234,6 +278,8 @@ class _Reader:
                 self.builder.name = name
 
     def _start_in_link(self, tag: str, attrs: dict[str, str]) -> None:
+        if attrs:
+            self._check_sizes(tag, attrs)
         depth = self.depth = self.depth + 1
         if depth == 3:
             if tag == "inertial" and not self.l_inertial_seen:
@@ -243,6 +289,8 @@ class _Reader:
             self._inertial_child(tag, attrs)
 
     def _start_in_joint(self, tag: str, attrs: dict[str, str]) -> None:
+        if attrs:
+            self._check_sizes(tag, attrs)
         self.depth += 1
         if self.depth == 3:
             read = self._joint_children.get(tag)
@@ -350,7 +398,13 @@ class _Reader:
         if not self.j_axis_seen and self.j_kind in _MOVABLE:
             self.j_axis_seen = True
             xyz = attrs.get("xyz")
-            if xyz is not None:
+            if xyz is None:
+                self._fail(
+                    self._here("axis"),
+                    "<axis> without xyz: the URDF specification requires it (urdfdom reads a "
+                    'zero axis); write xyz="1 0 0", or leave <axis> out for the default',
+                )
+            else:
                 a = self._triple("axis", "xyz", xyz)
                 if a[0] * a[0] + a[1] * a[1] + a[2] * a[2] < 1e-24:
                     self._fail(
