@@ -85,7 +85,7 @@ def test_torques_json(capsys: pytest.CaptureFixture[str]) -> None:
             ["torques", "ur5", "--q", *Q, "--payload", "flange", "x", "0", "0", "0"],
             "must be numbers",
         ),
-        (["torques", "ur5", "--q", "a"], "invalid float value: 'a'"),
+        (["torques", "ur5", "--q", "a"], "'a' is not a number in ASCII decimal notation"),
         (["torques", "ur5"], "the following arguments are required: --q"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
@@ -178,3 +178,14 @@ def test_torques_json_agrees_with_the_library(
     np.testing.assert_allclose(doc["torques"], robot.gravity_torques(q), rtol=0, atol=1e-10)
     np.testing.assert_allclose(doc["centroids"], robot.centroids(q), rtol=0, atol=1e-10)
     np.testing.assert_allclose(doc["gravity"], robot.local_gravity(q), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("value", ["０.3", "1_0", "\u00a00.3", "٠.٣"], ids=ascii)
+def test_numbers_on_the_command_line_are_ascii(
+    value: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["torques", "ur5", "--q", "0.1", "0.2", value, "0.4", "0.5", "0.6"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "not a number in ASCII decimal notation" in err and err.count("\n") == 1

@@ -96,6 +96,8 @@ def test_identify_payload_uses_gravity_and_base_options(
         ("# c\n" + ",".join(["0"] * 12) + "\n\n" + ",".join(["0"] * 11) + "\n", r":4: row has 11"),
         (",".join(["0"] * 11 + ["x1"]) + "\n", r":1: column 12 \(tau_joint6\): 'x1' is not"),
         (",".join(["0"] * 5 + ["nan"] + ["0"] * 6) + "\n", r"column 6 \(q_joint6\): 'nan'"),
+        (",".join(["0"] * 11 + ["５"]) + "\n", r":1: column 12 \(tau_joint6\): '５' is not"),
+        (",".join(["1_0"] + ["0"] * 11) + "\n", r":1: column 1 \(q_joint1\): '1_0' is not"),
         ("q_joint1,speed\n", r"bad\.csv:1: column 2: unknown column 'speed'"),
         ("q_joint1,q_joint1\n", r"column 'q_joint1' appears twice"),
         ("q_joint1,tau_joint1\n1,2\n", r"the header has no column 'q_joint2'"),

@@ -7,8 +7,16 @@ from typing import Any
 
 from .._errors import InputError
 from ..algebra.centroid import Centroid
+from ..model.validate import as_number, quoted
 
-__all__ = ["add_json_option", "add_pose_options", "model_command", "payload_from", "pose_kwargs"]
+__all__ = [
+    "add_json_option",
+    "add_pose_options",
+    "model_command",
+    "number",
+    "payload_from",
+    "pose_kwargs",
+]
 
 
 def model_command(
@@ -35,12 +43,23 @@ def add_json_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
+def number(text: str) -> float:
+    """An argparse ``type``: a number in ASCII decimal notation (``1e-3``, ``-0.5``, ``inf``),
+    not the full-width digits, ``1_000`` or no-break spaces that ``float`` also takes."""
+    try:
+        return as_number(text, "value")
+    except InputError:
+        raise argparse.ArgumentTypeError(
+            f"{quoted(text)} is not a number in ASCII decimal notation"
+        ) from None
+
+
 def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -> None:
     """``--gravity``, ``--base-quat`` and (unless ``payload=False``) ``--payload`` (repeatable)."""
     parser.add_argument(
         "--gravity",
         nargs=3,
-        type=float,
+        type=number,
         metavar=("GX", "GY", "GZ"),
         default=(0.0, 0.0, -9.81),
         help="gravity in the world frame [m/s^2] (default: 0 0 -9.81)",
@@ -48,7 +67,7 @@ def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -
     parser.add_argument(
         "--base-quat",
         nargs=4,
-        type=float,
+        type=number,
         metavar=("W", "X", "Y", "Z"),
         default=(1.0, 0.0, 0.0, 0.0),
         help="unit quaternion of the base frame in the world frame (default: 1 0 0 0); "
@@ -72,8 +91,8 @@ def payload_from(values: list[list[str]] | None) -> dict[str, list[Centroid]] | 
     out: dict[str, list[Centroid]] = {}
     for link, *numbers in values:
         try:
-            mass, cx, cy, cz = (float(x) for x in numbers)
-        except ValueError:
+            mass, cx, cy, cz = (as_number(x, "MASS CX CY CZ") for x in numbers)
+        except InputError:
             raise InputError(
                 f"--payload {link} {' '.join(numbers)}: MASS CX CY CZ must be numbers"
             ) from None

@@ -15,7 +15,8 @@ from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
 from ..io.load import load
 from ..model.model import Model
-from ._common import add_json_option, add_pose_options, model_command, pose_kwargs
+from ..model.validate import as_number
+from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs
 
 __all__ = ["register"]
 
@@ -67,7 +68,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--points", type=int, default=181, metavar="N", help="positions in the sweep (default: 181)"
     )
     s.add_argument(
-        "--q", nargs="+", type=float, metavar="Q", help="positions of the other joints (default: 0)"
+        "--q",
+        nargs="+",
+        type=number,
+        metavar="Q",
+        help="positions of the other joints (default: 0)",
     )
     add_pose_options(s)
     _add_limits_option(s)
@@ -82,8 +87,8 @@ def _limits(robot: Model, values: list[list[str]] | None) -> dict[str, tuple[flo
     for name, lo, hi in values:
         robot.joint_index(name)
         try:
-            out[name] = (float(lo), float(hi))
-        except ValueError:
+            out[name] = (as_number(lo, "LOWER"), as_number(hi, "UPPER"))
+        except InputError:
             raise InputError(f"--limit {name} {lo} {hi}: LOWER and UPPER must be numbers") from None
     return out
 

@@ -22,12 +22,13 @@ import os
 
 import numpy as np
 
-from .._errors import ParseError
+from .._errors import InputError, ParseError
 from .._typing import Array
 from ..identification import identify_payload, suggest_poses
 from ..io.load import load
 from ..model.joint_types import effort_units
 from ..model.model import Model
+from ..model.validate import as_number
 from ._common import add_json_option, add_pose_options, model_command
 
 __all__ = ["read_samples", "register"]
@@ -71,9 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def _is_number(text: str) -> bool:
     try:
-        float(text)
-    except ValueError:
-        return False
+        as_number(text, "field")
+    except InputError:
+        return text.strip().lower() == "nan"
     return True
 
 
@@ -149,8 +150,8 @@ def read_samples(path: str | os.PathLike[str], robot: Model) -> tuple[Array, Arr
         values = []
         for k, field in enumerate(fields, start=1):
             try:
-                value = float(field)
-            except ValueError:
+                value = as_number(field, "field")
+            except InputError:
                 value = math.nan
             if not math.isfinite(value):
                 raise ParseError(

@@ -10,7 +10,7 @@ import numpy as np
 from ..fast import compiled as _compiled
 from ..io.load import load
 from ..model.joint_types import effort_units
-from ._common import add_json_option, add_pose_options, model_command, pose_kwargs
+from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs
 
 __all__ = ["register"]
 
@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         still against gravity.""",
     )
     p.add_argument(
-        "--q", nargs="+", type=float, required=True, metavar="Q", help="joint positions [rad, m]"
+        "--q", nargs="+", type=number, required=True, metavar="Q", help="joint positions [rad, m]"
     )
     add_pose_options(p)
     add_json_option(p)
