@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from .._errors import DQGravityError, InputError
 from .._typing import Array, IntArray
-from ..model.validate import check_q
+from ..model.validate import as_float_array, check_q
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -121,10 +121,7 @@ def _check_samples(robot: Model, q: ArrayLike, tau: ArrayLike) -> tuple[Array, A
     qa = check_q(robot, q)
     if qa.ndim != 2:
         raise InputError(f"q must have shape (K, {robot.n}) (one pose a row), got {qa.shape}")
-    try:
-        ta = np.asarray(tau, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"tau must be an array of numbers, got {tau!r}") from None
+    ta = as_float_array(tau, "tau")
     if ta.shape != qa.shape:
         raise InputError(f"tau has shape {ta.shape}, expected {qa.shape} like q")
     if not np.all(np.isfinite(ta)):

@@ -72,11 +72,31 @@ def as_number(value: Any, what: str, error: type[DQGravityError] = InputError) -
 
 
 def as_float_array(value: ArrayLike, what: str) -> Array:
-    """``value`` as a float64 array, or :class:`InputError` naming ``what``."""
-    try:
+    """``value`` as a float64 array, or :class:`InputError` naming ``what``.
+
+    Real numbers only: complex values (whose imaginary part a cast would drop), masked
+    arrays (whose mask it would drop), strings and bytes are refused, not converted.
+    """
+    if type(value) is np.ndarray and value.dtype.kind in "fiub":
         return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be an array of numbers, got {value!r}") from None
+    if isinstance(value, np.ma.MaskedArray):
+        raise InputError(f"{what} is a masked array: pass the values to use (e.g. .filled())")
+    if isinstance(value, (str, bytes)):
+        raise InputError(f"{what} must be numbers, not the text {quoted(value)}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{what} must be an array of numbers, got {quoted(value)}") from None
+    kind = raw.dtype.kind
+    if kind == "c":
+        raise InputError(f"{what} is complex ({raw.dtype}); it must hold real numbers")
+    if kind in "USV" or (kind == "O" and any(isinstance(x, (str, bytes)) for x in raw.flat)):
+        raise InputError(f"{what} must be numbers, not text: {quoted(value)}")
+    try:
+        out: Array = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{what} must be an array of numbers, got {quoted(value)}") from None
+    return out
 
 
 def _check_finite(arr: Array, what: str) -> None:
