@@ -5,7 +5,14 @@
 >>> tau = robot.gravity_torques([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
 """
 
-from ._errors import DQGravityError, InputError, ModelError, ParseError, UnknownModelError
+from ._errors import (
+    DQGravityError,
+    InputError,
+    ModelError,
+    ParseError,
+    RobotFileNotFoundError,
+    UnknownModelError,
+)
 from .algebra.centroid import (
     Centroid,
     centroid_compact,
@@ -122,5 +129,6 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "ModelError",
     "ParseError",
     "UnknownModelError",
+    "RobotFileNotFoundError",
     "__version__",
 ]

@@ -7,7 +7,14 @@ about the distinction.
 
 from __future__ import annotations
 
-__all__ = ["DQGravityError", "InputError", "ModelError", "ParseError", "UnknownModelError"]
+__all__ = [
+    "DQGravityError",
+    "InputError",
+    "ModelError",
+    "ParseError",
+    "RobotFileNotFoundError",
+    "UnknownModelError",
+]
 
 
 class DQGravityError(ValueError):
@@ -47,3 +54,30 @@ class ParseError(ModelError):
             where.append(element)
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class RobotFileNotFoundError(ParseError, FileNotFoundError):
+    """A robot file does not exist (or is a directory, or cannot be opened).
+
+    Both a :class:`ParseError` (so a :class:`DQGravityError` and a ``ValueError``) and a
+    ``FileNotFoundError``, so that either ``except`` catches it.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message, path=path)
+        self.filename = path
+
+    def __str__(self) -> str:  # the message, not OSError's "[Errno ...]" form
+        return BaseException.__str__(self)
+
+
+def check_robot_file(path: str) -> None:
+    """Raise :class:`RobotFileNotFoundError` unless ``path`` is a file that can be opened."""
+    import os
+
+    if os.path.isdir(path):
+        raise RobotFileNotFoundError("is a directory, not a robot file", path=path)
+    if not os.path.exists(path):
+        raise RobotFileNotFoundError("no such file", path=path)
+    if not os.access(path, os.R_OK):
+        raise RobotFileNotFoundError("cannot be read (permission denied)", path=path)

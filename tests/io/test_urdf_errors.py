@@ -363,9 +363,26 @@ def test_undeclared_entity_is_an_xml_error(tmp_path: Path) -> None:
 
 
 # -- entry points -------------------------------------------------------------------------
-def test_missing_file_is_file_not_found(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError):
-        dqg.load(tmp_path / "absent.urdf")
+@pytest.mark.parametrize("name", ["absent.urdf", "absent.xml", "absent.mjcf"])
+def test_missing_file_is_file_not_found_and_the_librarys_error(tmp_path: Path, name: str) -> None:
+    """One class for every loader: a ParseError (so a DQGravityError, a ValueError) and a
+    FileNotFoundError, naming the file."""
+    path = tmp_path / name
+    with pytest.raises(dqg.RobotFileNotFoundError) as info:
+        dqg.load(path)
+    e = info.value
+    assert isinstance(e, FileNotFoundError) and isinstance(e, dqg.ParseError)
+    assert str(e) == f"{path}: no such file" and e.filename == str(path)
+    with pytest.raises(dqg.RobotFileNotFoundError):
+        dqg.load_urdf(path)
+
+
+def test_a_directory_is_not_a_robot_file(tmp_path: Path) -> None:
+    folder = tmp_path / "robot.urdf"
+    folder.mkdir()
+    for target in (folder, tmp_path):
+        with pytest.raises(dqg.RobotFileNotFoundError, match="is a directory"):
+            dqg.load(target)
 
 
 def test_unknown_file_type(tmp_path: Path) -> None:

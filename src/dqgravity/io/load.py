@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from .._errors import UnknownModelError
+from .._errors import UnknownModelError, check_robot_file
 from ..model.builtin import BUILTIN_MODELS
 from ..model.model import Model
 
@@ -17,8 +17,9 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
     ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example) or the
     path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`); ``.xml``
     or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see :mod:`dqgravity.io.mjcf`).
-    Raises :class:`UnknownModelError` listing the built-in names
-    when it is neither.
+    Raises :class:`UnknownModelError` listing the built-in names when it is neither, and
+    :class:`~dqgravity.RobotFileNotFoundError` (a ``ParseError`` and a
+    ``FileNotFoundError``) for a robot file that does not exist or is a directory.
     """
     key = os.fspath(name_or_path)
     if key in BUILTIN_MODELS:
@@ -32,6 +33,8 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
 
         return load_urdf(key)
     suffix = os.path.splitext(key)[1]
+    if os.path.isdir(key):
+        check_robot_file(key)
     if suffix and os.path.isfile(key):
         raise UnknownModelError(
             f"{key}: unknown robot file type {suffix!r}; dqgravity reads .urdf (URDF), "

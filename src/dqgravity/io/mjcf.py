@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import ParseError
+from .._errors import ParseError, check_robot_file
 from ..algebra.quaternion import qmul, qrotate
 from ..model.builder import Builder
 from ..model.model import Model
@@ -73,8 +73,7 @@ def load_mjcf(path: str | os.PathLike[str]) -> Model:
     """
     source = os.fspath(path)
     mujoco = _import_mujoco()
-    if not os.path.isfile(source):
-        raise ParseError("no such file", path=source)
+    check_robot_file(source)
     try:
         compiled = mujoco.MjModel.from_xml_path(source)
     except ValueError as exc:  # MuJoCo reports XML and compiler errors as ValueError

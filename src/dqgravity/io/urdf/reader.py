@@ -43,7 +43,7 @@ import os
 from typing import Any, NoReturn
 from xml.parsers import expat
 
-from ..._errors import ModelError, ParseError
+from ..._errors import ModelError, ParseError, check_robot_file
 from ...model.builder import Builder
 from ...model.model import Model
 from ...model.validate import quoted
@@ -555,6 +555,7 @@ def load_urdf(path: str | os.PathLike[str]) -> Model:
 
 
 def _load(path: str) -> Model:
+    check_robot_file(path)
     reader = _Reader(path)
     reader.read()
     if not reader.robot_closed:  # pragma: no cover - expat reports this as truncation
