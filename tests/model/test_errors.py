@@ -26,7 +26,7 @@ def test_errors_are_value_errors() -> None:
         (0.5, r"q has shape \(\), expected"),
         ([0.1, 0.2, math.nan, 0.4, 0.5, 0.6], r"q\[2\] is nan; all values must be finite"),
         ([[0.0] * 6, [0, 0, 0, 0, math.inf, 0]], r"q\[1, 4\] is inf"),
-        (["a"] * 6, r"q must be an array of numbers"),
+        (["a"] * 6, r"q must be numbers, not text"),
     ],
 )
 def test_bad_q(ur5: dqg.Model, q: object, pattern: str) -> None:

@@ -90,6 +90,12 @@ class TorqueEnvelope:
     n_samples: int
 
 
+#: Most random poses one envelope draws; they are evaluated ``SAMPLE_CHUNK`` poses at a
+#: time, so that memory stays bounded whatever the count.
+MAX_SAMPLES = 100_000_000
+SAMPLE_CHUNK = 65_536
+
+
 @dataclass(frozen=True)
 class _Box:
     """What every phase of the search shares: the model, the ranges (n,) each, gravity in
@@ -100,6 +106,30 @@ class _Box:
     upper: Array
     g0: Array
     body: Array
+
+
+def _best_samples(
+    box: _Box, rng: np.random.Generator, count: int
+) -> tuple[Array, NDArray[np.int64]]:
+    """``count`` uniform random poses, drawn and evaluated in chunks, and for each joint
+    the indices of the ``STARTS_PER_JOINT`` with the largest ``|tau_i|``: the kept poses
+    (m, n) and the indices (starts, n) into them, best first. The draws are the same as
+    one ``rng.random((count, n))``."""
+    model, lower, upper = box.model, box.lower, box.upper
+    n = model.n
+    kept = np.empty((0, n))
+    kept_abs = np.empty((0, n))
+    for start in range(0, count, SAMPLE_CHUNK):
+        rows = min(SAMPLE_CHUNK, count - start)
+        chunk = lower + rng.random((rows, n)) * (upper - lower)
+        magnitude = np.abs(_efforts(model, chunk, box.g0, box.body))
+        pool = np.concatenate([kept, chunk])
+        pool_abs = np.concatenate([kept_abs, magnitude])
+        top = np.argsort(-pool_abs, axis=0, kind="stable")[: min(STARTS_PER_JOINT, len(pool))]
+        chosen = np.unique(top)  # the poses any joint keeps
+        kept, kept_abs = pool[chosen], pool_abs[chosen]
+    best = np.argsort(-kept_abs, axis=0, kind="stable")[: min(STARTS_PER_JOINT, len(kept))]
+    return kept, best
 
 
 def _ascend(box: _Box, q: Array, rows: NDArray[np.int64]) -> tuple[Array, Array, Array]:
@@ -246,17 +276,21 @@ def torque_envelope(
         raise InputError(f"n_samples must be an integer, got {n_samples!r}")
     if n_samples < 1:
         raise InputError(f"n_samples must be >= 1, got {n_samples}")
+    if n_samples > MAX_SAMPLES:
+        raise InputError(
+            f"n_samples is {n_samples:,}, more than the {MAX_SAMPLES:,} the envelope draws "
+            "(a few thousand find the peaks; the ascent does the rest)"
+        )
+    if model.n == 0:
+        raise InputError(f"model {model.name!r} has no movable joint: it has no envelope")
     g0 = checked_base_gravity(gravity, base_orientation)
     body = payload_bodies(model, payload)
     lower, upper = search_limits(model, joint_limits)
     n = model.n
     rng = np.random.default_rng(seed)
-    samples = lower + rng.random((int(n_samples), n)) * (upper - lower)
-    tau = _efforts(model, samples, g0, body)
     box = _Box(model, lower, upper, g0, body)
-
-    starts = min(STARTS_PER_JOINT, len(samples))
-    best = np.argsort(-np.abs(tau), axis=0)[:starts]  # (starts, n): best samples per joint
+    samples, best = _best_samples(box, rng, int(n_samples))
+    starts = best.shape[0]
     rows = np.repeat(np.arange(n), starts)
     q, value, signed = _ascend(box, samples[best.T.reshape(-1)], rows)
     # hop to a better peak along one joint where there is one, and climb again from there

@@ -19,7 +19,10 @@ if TYPE_CHECKING:
 
 from .envelope import _units
 
-__all__ = ["TorqueSweep", "torque_sweep"]
+__all__ = ["MAX_POINTS", "TorqueSweep", "torque_sweep"]
+
+#: Most positions one sweep evaluates (a plot shows a few hundred).
+MAX_POINTS = 1_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +67,8 @@ def torque_sweep(
         index = model.joint_index(str(joint))
     if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
         raise InputError(f"points must be an integer >= 2, got {points!r}")
+    if points > MAX_POINTS:
+        raise InputError(f"points is {points:,}, more than the {MAX_POINTS:,} a sweep evaluates")
     held = np.zeros(model.n) if q is None else check_q(model, q)
     if held.ndim != 1:
         raise InputError(f"q must be one pose of shape ({model.n},), got shape {held.shape}")

@@ -16,6 +16,7 @@ __all__ = [
     "number",
     "payload_from",
     "pose_kwargs",
+    "seed",
 ]
 
 
@@ -52,6 +53,13 @@ def number(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"{quoted(text)} is not a number in ASCII decimal notation"
         ) from None
+
+
+def seed(text: str) -> int:
+    """An argparse ``type``: a random seed, an integer >= 0 in ASCII digits."""
+    if not (text.isascii() and text.isdigit()):
+        raise argparse.ArgumentTypeError(f"{quoted(text)} is not a seed: an integer >= 0")
+    return int(text)
 
 
 def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -> None:

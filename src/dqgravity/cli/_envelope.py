@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable
 
@@ -15,8 +16,8 @@ from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
 from ..io.load import load
 from ..model.model import Model
-from ..model.validate import as_number
-from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs
+from ..model.validate import as_number, quoted
+from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs, seed
 
 __all__ = ["register"]
 
@@ -47,7 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
     )
-    p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed")
+    p.add_argument(
+        "--seed", type=seed, default=None, metavar="S", help="random seed (an integer >= 0)"
+    )
     p.add_argument("--plot", metavar="PNG", help="save a bar chart of the peaks to this file")
     add_json_option(p)
     p.set_defaults(handler=run_envelope)
@@ -103,17 +106,36 @@ def _plot(draw: Callable[[], None]) -> int:
     return 0
 
 
+#: What ``--plot`` writes, by the file's extension.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
 def _no_matplotlib(args: argparse.Namespace) -> bool:
-    """With ``--plot`` and no matplotlib: say so before any work is done."""
+    """With ``--plot``: refuse before any work is done what would fail after it (no
+    matplotlib, an unknown format, a directory or a folder that does not exist)."""
     if not args.plot:
         return False
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        print(
-            "dqgravity: error: plotting needs matplotlib: pip install 'dqgravity[plot]'",
-            file=sys.stderr,
+    path = str(args.plot)
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    problem = ""
+    if os.path.isdir(path):
+        problem = f"--plot {quoted(path)} is a directory; give a file name such as plot.png"
+    elif suffix not in PLOT_FORMATS:
+        problem = (
+            f"--plot {quoted(path)}: unknown format {quoted(suffix)}; the file name must end "
+            f"in {', '.join('.' + f for f in PLOT_FORMATS)}"
         )
+    elif not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        problem = f"--plot {quoted(path)}: the folder does not exist"
+    elif not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+        problem = f"--plot {quoted(path)}: the folder cannot be written to"
+    else:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            problem = "plotting needs matplotlib: pip install 'dqgravity[plot]'"
+    if problem:
+        print(f"dqgravity: error: {problem}", file=sys.stderr)
         return True
     return False
 

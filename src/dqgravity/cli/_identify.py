@@ -19,6 +19,7 @@ import argparse
 import json
 import math
 import os
+import stat
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from ..io.load import load
 from ..model.joint_types import effort_units
 from ..model.model import Model
 from ..model.validate import as_number
-from ._common import add_json_option, add_pose_options, model_command
+from ._common import add_json_option, add_pose_options, model_command, seed
 
 __all__ = ["read_samples", "register"]
 
@@ -64,7 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     s.add_argument("-k", type=int, default=20, metavar="K", help="number of poses (default 20)")
     s.add_argument("--link", default=None, help="the payload link (default: whole robot)")
-    s.add_argument("--seed", type=int, default=None, help="random seed, for reproducible poses")
+    s.add_argument(
+        "--seed", type=seed, default=None, help="random seed (an integer >= 0), for reproducibility"
+    )
     add_pose_options(s, payload=False)
     s.add_argument("--json", action="store_true", help="print one JSON object instead of CSV")
     s.set_defaults(handler=run_suggest)
@@ -78,6 +81,49 @@ def _is_number(text: str) -> bool:
     return True
 
 
+#: Largest sample file read [bytes] and longest line [characters]: a million poses of a
+#: 50-joint robot fit in both many times over.
+MAX_SAMPLE_FILE = 1 << 30
+MAX_SAMPLE_LINE = 1 << 20
+
+
+def _read_lines(name: str) -> list[str]:
+    """The lines of a UTF-8 sample file, after checks that cost no memory."""
+    try:
+        info = os.stat(name)
+    except OSError as exc:
+        raise ParseError(f"cannot read it: {exc.strerror}", path=name) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ParseError("not a regular file (a device, a pipe or a directory)", path=name)
+    if info.st_size > MAX_SAMPLE_FILE:
+        raise ParseError(
+            f"{info.st_size:,} bytes, more than the {MAX_SAMPLE_FILE:,} a sample file may have",
+            path=name,
+        )
+    lines: list[str] = []
+    try:
+        with open(name, encoding="utf-8", newline="") as f:
+            for number, line in enumerate(iter(lambda: f.readline(MAX_SAMPLE_LINE + 1), ""), 1):
+                if len(line) > MAX_SAMPLE_LINE:
+                    raise ParseError(
+                        f"line longer than {MAX_SAMPLE_LINE:,} characters", path=name, line=number
+                    )
+                lines.append(line.rstrip("\r\n"))
+    except UnicodeDecodeError as exc:
+        raise ParseError(
+            f"not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}): save it "
+            "as UTF-8 (UTF-16 and latin-1 files are not read)",
+            path=name,
+        ) from None
+    if lines and ";" in lines[0] and "," not in lines[0]:
+        raise ParseError(
+            "fields are separated by ';': sample files use ',' (and '.' for decimals)",
+            path=name,
+            line=1,
+        )
+    return lines
+
+
 def read_samples(path: str | os.PathLike[str], robot: Model) -> tuple[Array, Array]:
     """Poses ``q`` and efforts ``tau`` (K, n) from a sample file (format: module docstring).
 
@@ -87,8 +133,7 @@ def read_samples(path: str | os.PathLike[str], robot: Model) -> tuple[Array, Arr
     """
     name = os.fspath(path)
     n = robot.n
-    with open(name, encoding="utf-8") as f:
-        lines = f.read().splitlines()
+    lines = _read_lines(name)
     rows: list[tuple[int, list[str]]] = []
     for number, line in enumerate(lines, start=1):
         text = line.strip()

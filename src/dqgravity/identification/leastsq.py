@@ -124,6 +124,8 @@ def _check_samples(robot: Model, q: ArrayLike, tau: ArrayLike) -> tuple[Array, A
     ta = as_float_array(tau, "tau")
     if ta.shape != qa.shape:
         raise InputError(f"tau has shape {ta.shape}, expected {qa.shape} like q")
+    if qa.shape[0] == 0:
+        raise InputError("no poses: q and tau have no rows; identification needs measurements")
     if not np.all(np.isfinite(ta)):
         k, i = np.argwhere(~np.isfinite(ta))[0]
         raise InputError(

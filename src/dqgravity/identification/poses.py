@@ -22,6 +22,11 @@ if TYPE_CHECKING:
 
 
 # -- experiment design -------------------------------------------------------------------
+#: Most poses ``suggest_poses`` designs, and most random candidates it screens.
+MAX_POSES = 10_000
+MAX_CANDIDATES = 1_000_000
+
+
 def _condition(stacks: Array) -> Array:
     """Condition numbers (...) of stacked regressors (..., rows, p); inf when singular."""
     s = np.linalg.svd(stacks, compute_uv=False)
@@ -70,6 +75,8 @@ def suggest_poses(
     """
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise InputError(f"k must be a positive integer number of poses, got {k!r}")
+    if k > MAX_POSES:
+        raise InputError(f"k is {k:,}, more than the {MAX_POSES:,} poses suggest_poses designs")
     k = int(k)
     limits = np.stack(search_limits(robot, joint_limits), axis=-1)
     g0 = checked_base_gravity(gravity, base_orientation)
@@ -97,6 +104,10 @@ def suggest_poses(
     n_cand = max(200, 20 * k) if candidates is None else int(candidates)
     if n_cand < 1:
         raise InputError(f"candidates must be a positive number of poses, got {candidates!r}")
+    if n_cand > MAX_CANDIDATES:
+        raise InputError(
+            f"candidates is {n_cand:,}, more than the {MAX_CANDIDATES:,} suggest_poses screens"
+        )
     pool = _random_poses(rng, limits, n_cand)
     pool_blocks = blocks(pool)  # (M, n, p)
     p = pool_blocks.shape[-1]

@@ -463,6 +463,12 @@ class _Reader:
                         break
                     parser.Parse(chunk, False)
                 parser.Parse(b"", True)
+        except (LookupError, UnicodeError) as exc:  # the declared encoding
+            self._fail(
+                "<?xml ... encoding=...?>",
+                f"unknown or unsupported text encoding ({quoted(str(exc))}); save the file "
+                "as UTF-8",
+            )
         except expat.ExpatError as exc:
             errors = expat.errors
             code = errors.messages[exc.code]

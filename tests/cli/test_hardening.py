@@ -1,0 +1,120 @@
+"""Every bad input of the command line is one line on stderr with status 2, decided before
+the work starts; nothing reaches the user as a traceback or a foreign exception."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dqgravity as dqg
+from dqgravity.cli import main
+
+
+def _error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        status = int(str(exc.code))
+    out, err = capsys.readouterr()
+    assert status == 2 and out == "", (status, out, err)
+    assert err.count("\n") == 1, err
+    return err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["envelope", "ur5", "--plot", "PLOT.xyz"], "unknown format 'xyz'"),
+        (["envelope", "ur5", "--plot", "DIR"], "is a directory"),
+        (["envelope", "ur5", "--plot", "DIR/missing/p.png"], "the folder does not exist"),
+        (["sweep", "ur5", "--joint", "joint2", "--plot", "DIR"], "is a directory"),
+        (["envelope", "ur5", "--seed", "-1"], "'-1' is not a seed"),
+        (["suggest-poses", "ur5", "--seed", "-1"], "'-1' is not a seed"),
+        (["envelope", "ur5", "--samples", "1000000000000"], "more than the 100,000,000"),
+        (
+            ["sweep", "ur5", "--joint", "joint2", "--points", "1000000000"],
+            "more than the 1,000,000",
+        ),
+        (["suggest-poses", "ur5", "-k", "10000000"], "more than the 10,000 poses"),
+        (["info", "MISSING.urdf"], "no such file"),
+        (["info", "DIR"], "is a directory"),
+    ],
+)
+def test_bad_arguments_are_one_line(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [a.replace("DIR", str(tmp_path)).replace("PLOT", str(tmp_path / "p")) for a in argv]
+    argv = [a.replace("MISSING", str(tmp_path / "absent")) for a in argv]
+    assert message in _error(argv, capsys)
+
+
+def test_bad_plot_path_is_refused_before_the_search(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the envelope was computed before the --plot path was checked")
+
+    monkeypatch.setattr("dqgravity.cli._envelope.torque_envelope", never)
+    _error(["envelope", "ur5", "--plot", str(tmp_path / "p.txt")], capsys)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("utf16", "not UTF-8 text"),
+        ("latin1", "not UTF-8 text"),
+        ("semicolons", "fields are separated by ';'"),
+        ("long", "line longer than"),
+    ],
+)
+def test_sample_files_that_cannot_be_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str, message: str
+) -> None:
+    path = tmp_path / "samples.csv"
+    if content == "utf16":
+        path.write_text("1,2\n", encoding="utf-16")
+    elif content == "latin1":
+        path.write_bytes("q_joint1,tau_joint1\n0,1\n# \xe9\n".encode("latin-1"))
+    elif content == "semicolons":
+        path.write_text("q_joint1;tau_joint1\n0;1\n")
+    else:
+        path.write_text("0," * 600_000 + "0\n")
+    err = _error(["identify-payload", "ur5", str(path), "--link", "flange"], capsys)
+    assert message in err and str(path) in err
+
+
+def test_a_device_is_not_a_sample_file(capsys: pytest.CaptureFixture[str]) -> None:
+    if not Path("/dev/zero").exists():
+        pytest.skip("no /dev/zero here")
+    err = _error(["identify-payload", "ur5", "/dev/zero", "--link", "flange"], capsys)
+    assert "not a regular file" in err
+
+
+def test_unknown_xml_encoding_is_a_parse_error(tmp_path: Path) -> None:
+    path = tmp_path / "r.urdf"
+    path.write_text(
+        '<?xml version="1.0" encoding="klingon"?>\n<robot name="r"><link name="a"/></robot>\n'
+    )
+    with pytest.raises(dqg.ParseError, match="unknown or unsupported text encoding"):
+        dqg.load(path)
+
+
+def test_identification_without_poses_and_envelope_without_joints(ur5: dqg.Model) -> None:
+    with pytest.raises(dqg.InputError, match="no poses"):
+        dqg.identify_payload(ur5, np.zeros((0, 6)), np.zeros((0, 6)), link="flange")
+    b = dqg.Builder("still")
+    b.add_link("base", mass=1.0)
+    with pytest.raises(dqg.InputError, match="no movable joint"):
+        b.build().torque_envelope()
+
+
+def test_envelope_samples_in_chunks_give_the_same_peaks_as_one_batch(
+    ur5: dqg.Model, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    whole = ur5.torque_envelope(n_samples=3000, seed=4)
+    monkeypatch.setattr("dqgravity.analysis.envelope.SAMPLE_CHUNK", 256)
+    chunked = ur5.torque_envelope(n_samples=3000, seed=4)
+    np.testing.assert_array_equal(chunked.max_abs, whole.max_abs)
+    np.testing.assert_array_equal(chunked.argmax_q, whole.argmax_q)
