@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._bounds import MAX_LENGTH, MAX_MASS
 from .._errors import InputError
 from .._typing import Array
 from .dual_quaternion import dqconj_neg_dual, dqmul
@@ -114,10 +115,14 @@ class Centroid:
         m = _finite_float(mass, "centroid mass")
         if m < 0:
             raise InputError(f"centroid mass must be >= 0, got {m!r}")
+        if m > MAX_MASS:
+            raise InputError(f"centroid mass {m!r} kg is beyond {MAX_MASS:g} kg")
         arr = np.asarray(com, dtype=object)
         if arr.shape != (3,):
             raise InputError(f"centroid com must have shape (3,), got shape {arr.shape}: {com!r}")
         c = tuple(_finite_float(v, f"centroid com[{i}]") for i, v in enumerate(arr))
+        if max(abs(x) for x in c) > MAX_LENGTH:
+            raise InputError(f"centroid com {list(c)} is beyond {MAX_LENGTH:g} m")
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "com", c)
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._bounds import MAX_LENGTH, MAX_MASS
 from .._errors import ModelError, ParseError
 from .joint_types import JOINT_KINDS, TYPE_OF_KIND
 from .model import Model
@@ -54,6 +55,13 @@ def _vector(value: ArrayLike, size: int, what: str) -> tuple[float, ...]:
     if not np.all(np.isfinite(arr)):
         raise ModelError(f"{what} must be finite, got {arr.tolist()}")
     return tuple(float(x) for x in arr)
+
+
+def _length(v: tuple[float, ...], what: str) -> tuple[float, ...]:
+    """``v`` [m] unless a coordinate is beyond ``MAX_LENGTH``."""
+    if max(abs(x) for x in v) > MAX_LENGTH:
+        raise ModelError(f"{what} {list(v)} m is beyond {MAX_LENGTH:g} m: a unit or a typo?")
+    return v
 
 
 def _scalar(value: float, what: str) -> float:
@@ -169,7 +177,10 @@ class Builder:
             m = _scalar(mass, f"mass of link {name!r}")
             if not math.isfinite(m) or m < 0:
                 raise ModelError(f"mass of link {name!r} must be finite and >= 0, got {m!r}")
-            c = _vector(com, 3, f"centre of mass of link {name!r}")
+            if m > MAX_MASS:
+                raise ModelError(f"mass of link {name!r} is {m!r} kg, beyond {MAX_MASS:g} kg")
+            what = f"centre of mass of link {name!r}"
+            c = _length(_vector(com, 3, what), what)
         except ModelError as exc:
             raise self._error(str(exc), _Link(name, 0.0, (0.0, 0.0, 0.0), where)) from None
         self._links[name] = _Link(name, m, (c[0], c[1], c[2]), where)
@@ -230,7 +241,8 @@ class Builder:
                     )
                 o = tuple(v / norm for v in o)
             else:
-                t = _vector(xyz, 3, f"origin xyz of joint {name!r}")
+                what = f"origin xyz of joint {name!r}"
+                t = _length(_vector(xyz, 3, what), what)
                 if quat is not None:
                     if rpy is not None:
                         raise ModelError(f"joint {name!r}: give rpy or quat, not both")
@@ -250,7 +262,7 @@ class Builder:
                     r = quat_from_rpy(*e)
                 o = transform_from_xyz_quat(t, r)
             a = _vector(axis, 3, f"axis of joint {name!r}")
-            a_norm = math.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+            a_norm = math.hypot(a[0], a[1], a[2])  # no overflow for huge components
             if kind != "fixed" and a_norm < 1e-12:
                 raise ModelError(f"joint {name!r} has a zero axis {list(a)}")
             if a_norm >= 1e-12:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._bounds import MAX_GRAVITY
 from .._errors import DQGravityError, InputError
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
@@ -126,6 +127,8 @@ def check_gravity(gravity: ArrayLike) -> Array:
     if arr.shape != (3,):
         raise InputError(f"gravity must have shape (3,), got shape {arr.shape}: {gravity!r}")
     _check_finite(arr, "gravity")
+    if np.max(np.abs(arr)) > MAX_GRAVITY:
+        raise InputError(f"gravity {arr.tolist()} is beyond {MAX_GRAVITY:g} m/s^2")
     return arr
 
 
