@@ -46,7 +46,10 @@ def test_a_huge_axis_is_normalised_without_overflow(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("mass", "com", "message"),
-    [(1e308, (0, 0, 0), r"centroid mass 1e\+308 kg is beyond"), (1.0, (0, 0, 1e300), r"beyond 1e\+06 m")],
+    [
+        (1e308, (0, 0, 0), r"centroid mass 1e\+308 kg is beyond"),
+        (1.0, (0, 0, 1e300), r"beyond 1e\+06 m"),
+    ],
 )
 def test_huge_payloads_are_refused(mass: float, com: tuple[float, ...], message: str) -> None:
     with pytest.raises(dqg.InputError, match=message):
