@@ -118,3 +118,27 @@ def test_envelope_samples_in_chunks_give_the_same_peaks_as_one_batch(
     chunked = ur5.torque_envelope(n_samples=3000, seed=4)
     np.testing.assert_array_equal(chunked.max_abs, whole.max_abs)
     np.testing.assert_array_equal(chunked.argmax_q, whole.argmax_q)
+
+
+def test_hostile_names_reach_the_terminal_escaped(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Names with newlines (URDF allows &#10;) and file names with terminal escape codes are
+    printed as escapes: each message stays one line and nothing drives the terminal."""
+    path = tmp_path / "r.urdf"
+    path.write_text(
+        '<?xml version="1.0"?>\n<robot name="r&#10;fake line">'
+        '<link name="a"/><link name="b&#10;x"><inertial><mass value="1"/></inertial></link>'
+        '<joint name="j&#10;injected" type="revolute">'
+        '<parent link="a"/><child link="b&#10;x"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>'
+        '<limit lower="-1" upper="1"/></joint></robot>\n'
+    )
+    for argv in (["info", str(path)], ["torques", str(path), "--q", "0.3"]):
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert "j\\ninjected" in out and "j\ninjected" not in out
+    err = _error(["torques", str(path), "--q", "nan"], capsys)
+    assert "\n" not in err[:-1]
+    bad = tmp_path / "bad\n\x1b[31m.urdf"
+    err = _error(["info", str(bad)], capsys)
+    assert "\x1b" not in err and "\\x1b[31m" in err

@@ -8,13 +8,17 @@ status 2; no traceback reaches the user.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import NoReturn, TextIO
+
+import numpy as np
 
 from .._errors import DQGravityError
 from . import _codegen, _envelope, _identify, _info, _torques
+from ._common import one_line
 
 __all__ = ["main"]
 
@@ -25,7 +29,7 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,14 +49,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Escaped:
+    """Standard output with control characters other than newlines and tabs escaped: names
+    read from a robot file reach the terminal as data, never as escape sequences."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+
+    def write(self, text: str) -> int:
+        if not text.isprintable():
+            text = "".join(
+                c if c.isprintable() or c in "\n\t" else c.encode("unicode_escape").decode()
+                for c in text
+            )
+        return self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.stream, name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        status: int = args.handler(args)
+        # NumPy's floating-point warnings would be extra lines on stderr; results are
+        # checked where it matters, and a bad input is one error line
+        with np.errstate(all="ignore"), contextlib.redirect_stdout(_Escaped(sys.stdout)):
+            status: int = args.handler(args)
     except DQGravityError as exc:
-        print(f"dqgravity: error: {exc}", file=sys.stderr)
+        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # the reader went away (``dqgravity ... | head``): not an error of ours; point
@@ -61,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 0
     except OSError as exc:
-        print(f"dqgravity: error: {exc}", file=sys.stderr)
+        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

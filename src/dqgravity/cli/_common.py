@@ -14,10 +14,17 @@ __all__ = [
     "add_pose_options",
     "model_command",
     "number",
+    "one_line",
     "payload_from",
     "pose_kwargs",
     "seed",
 ]
+
+
+def one_line(text: str) -> str:
+    """``text`` for a terminal: newlines, escape codes and other control characters (which
+    file names and robot names may hold) shown as escapes, so a message is one line."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
 
 
 def model_command(

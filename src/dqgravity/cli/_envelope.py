@@ -17,7 +17,15 @@ from ..analysis.sweep import torque_sweep
 from ..io.load import load
 from ..model.model import Model
 from ..model.validate import as_number, quoted
-from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs, seed
+from ._common import (
+    add_json_option,
+    add_pose_options,
+    model_command,
+    number,
+    one_line,
+    pose_kwargs,
+    seed,
+)
 
 __all__ = ["register"]
 
@@ -101,7 +109,7 @@ def _plot(draw: Callable[[], None]) -> int:
     try:
         draw()
     except ImportError as exc:
-        print(f"dqgravity: error: {exc}", file=sys.stderr)
+        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     return 0
 
@@ -135,7 +143,7 @@ def _no_matplotlib(args: argparse.Namespace) -> bool:
         except ImportError:
             problem = "plotting needs matplotlib: pip install 'dqgravity[plot]'"
     if problem:
-        print(f"dqgravity: error: {problem}", file=sys.stderr)
+        print(f"dqgravity: error: {one_line(problem)}", file=sys.stderr)
         return True
     return False
 
@@ -173,7 +181,7 @@ def run_envelope(args: argparse.Namespace) -> int:
         # a peak at round-off level is a joint gravity cannot load (a vertical axis, a
         # centroid on the axis): any pose is its peak
         floor = 1e-12 * max(1.0, float(env.max_abs.max(initial=0.0)))
-        for i, name in enumerate(env.joint_names):
+        for i, name in enumerate(map(one_line, env.joint_names)):
             if env.max_abs[i] <= floor:
                 rows.append((name, f"0 {env.units[i]}", "any (gravity does not load it)"))
             else:
@@ -218,9 +226,9 @@ def run_sweep(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
     else:
         lo, hi = sweep.values[0], sweep.values[-1]
-        print(f"{sweep.joint} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
+        print(f"{one_line(sweep.joint)} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
         rows = [("joint", "min", "max")]
-        for i, name in enumerate(sweep.joint_names):
+        for i, name in enumerate(map(one_line, sweep.joint_names)):
             t = sweep.torques[:, i] + 0.0
             rows.append(
                 (name, f"{t.min():.6g} {sweep.units[i]}", f"{t.max():.6g} {sweep.units[i]}")

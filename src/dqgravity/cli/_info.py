@@ -35,7 +35,7 @@ from ..io.load import load
 from ..model.joint_types import position_units
 from ..model.model import Model
 from ..reference.kinematics import base_from_link
-from ._common import add_json_option, model_command
+from ._common import add_json_option, model_command, one_line
 
 __all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
 
@@ -165,6 +165,7 @@ def _fmt(values: list[float] | None) -> str:
 
 
 def _table(rows: list[tuple[str, ...]]) -> list[str]:
+    rows = [tuple(one_line(c) for c in r) for r in rows]
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     return [
         "  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows
@@ -180,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     base_mass = float(model.base_centroid[0])
     print(
-        f"model {doc['model']}: {model.n} movable joints, {len(model.link_names)} links, "
+        f"model {one_line(doc['model'])}: {model.n} movable joints, {len(model.link_names)} links, "
         f"total mass {doc['total_mass']:.6g} kg ({base_mass:.6g} kg fixed to the base)"
     )
     fast = doc["fast_path"]

@@ -10,7 +10,7 @@ import numpy as np
 from ..fast import compiled as _compiled
 from ..io.load import load
 from ..model.joint_types import effort_units
-from ._common import add_json_option, add_pose_options, model_command, number, pose_kwargs
+from ._common import add_json_option, add_pose_options, model_command, number, one_line, pose_kwargs
 
 __all__ = ["register"]
 
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         ai, gi = a[i], g[i]
         rows.append(
             (
-                name,
+                one_line(name),
                 f"{ai[0]:.4g} + eps({ai[1]:.3f}, {ai[2]:.3f}, {ai[3]:.3f})",
                 f"({gi[0]:.2f}, {gi[1]:.2f}, {gi[2]:.2f})",
                 f"{tau[i]:.6g} {units[i]}",
