@@ -64,6 +64,7 @@ from .io.urdf.reader import load_urdf
 from .model.builder import Builder
 from .model.joint_types import JOINT_HELICAL, JOINT_KINDS, JOINT_PRISMATIC, JOINT_REVOLUTE
 from .model.model import Model
+from .model.validate import JointLimitWarning
 
 __version__ = "0.1.0"
 
@@ -82,6 +83,7 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "CompiledGravity",
     "fast_path_available",
     "FastPathWarning",
+    "JointLimitWarning",
     "generate_c",
     # engineering tools
     "torque_envelope",

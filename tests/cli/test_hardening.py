@@ -3,6 +3,7 @@ the work starts; nothing reaches the user as a traceback or a foreign exception.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,8 @@ import pytest
 
 import dqgravity as dqg
 from dqgravity.cli import main
+
+from ..conftest import example_robot
 
 
 def _error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
@@ -142,3 +145,41 @@ def test_hostile_names_reach_the_terminal_escaped(
     bad = tmp_path / "bad\n\x1b[31m.urdf"
     err = _error(["info", str(bad)], capsys)
     assert "\x1b" not in err and "\\x1b[31m" in err
+
+
+def test_positions_outside_the_limits_warn_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """Degrees given for radians: one warning line naming the joints, the result still."""
+    panda = example_robot("panda_description/urdf/panda.urdf")
+    argv = ["torques", str(panda), "--q", "0", "0", "0", "-90", "0", "90", "45", "0", "0"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("dqgravity: warning: q outside the joint")
+    assert "'panda_joint4' at -90" in err and "degrees given for radians?" in err
+
+
+def test_python_warns_with_its_own_category_on_the_checked_path() -> None:
+    b = dqg.Builder("arm")
+    b.add_link("base")
+    b.add_link("arm", mass=1.0, com=(0.3, 0, 0))
+    b.add_joint("j", "base", "arm", "revolute", axis=(0, 1, 0), lower=-1.0, upper=1.0)
+    robot = b.build()
+    with pytest.warns(dqg.JointLimitWarning, match=r"'j' at 2 outside \[-1, 1\]"):
+        robot.gravity_torques([2.0])
+    with pytest.warns(dqg.JointLimitWarning, match="degrees given for radians"):
+        robot.gravity_torques([[0.5], [90.0]])
+
+
+def test_a_massless_robot_warns(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "mesh.urdf"
+    path.write_text(
+        '<?xml version="1.0"?>\n<robot name="mesh"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+        '<axis xyz="0 1 0"/><limit lower="-1" upper="1"/></joint></robot>\n'
+    )
+    for argv in (["torques", str(path), "--q", "0.1"], ["codegen", str(path)]):
+        assert main(argv) == 0
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "no link of model 'mesh' has mass" in err
+    assert main(["info", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert any("no link has mass" in w for w in doc["warnings"])

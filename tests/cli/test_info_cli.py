@@ -131,7 +131,7 @@ def test_warnings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     )
     warnings = _info(capsys, str(write(tmp_path, urdf(body))))["warnings"]
     assert len(warnings) == 4, warnings
-    assert "joint 'wrist' moves no mass, nor do the 1 joints below it" in warnings[0]
+    assert "joint 'wrist' moves no mass, nor does the joint below it" in warnings[0]
     assert "link 'mm_link': its centroid lies 120 m from the base origin" in warnings[1]
     assert "beyond max(2 x extent, 1 m) = 2 m" in warnings[1]
     assert "joint 'unlimited' (revolute) has no finite limits [-inf, inf]" in warnings[2]

@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import NoReturn, TextIO
 
@@ -71,6 +72,11 @@ class _Escaped:
         return getattr(self.stream, name)
 
 
+def _one_line_warning(message: Warning | str, *args: object, **kwargs: object) -> None:
+    """The library's warnings on the command line: one line on stderr each."""
+    print(f"dqgravity: warning: {one_line(str(message))}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
@@ -78,7 +84,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # NumPy's floating-point warnings would be extra lines on stderr; results are
         # checked where it matters, and a bad input is one error line
-        with np.errstate(all="ignore"), contextlib.redirect_stdout(_Escaped(sys.stdout)):
+        with (
+            np.errstate(all="ignore"),
+            contextlib.redirect_stdout(_Escaped(sys.stdout)),
+            warnings.catch_warnings(),
+        ):
+            warnings.simplefilter("default")
+            warnings.showwarning = _one_line_warning
             status: int = args.handler(args)
     except DQGravityError as exc:
         print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)

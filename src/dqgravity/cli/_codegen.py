@@ -6,8 +6,7 @@ import argparse
 import sys
 
 from ..fast.codegen import generate_c
-from ..io.load import load
-from ._common import model_command
+from ._common import load_model, model_command
 
 __all__ = ["register"]
 
@@ -42,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(args: argparse.Namespace) -> int:
-    source = generate_c(load(args.model), float32=args.float, prefix=args.prefix)
+    source = generate_c(load_model(args.model), float32=args.float, prefix=args.prefix)
     if args.output is None:
         sys.stdout.write(source)
     else:

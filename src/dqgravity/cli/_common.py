@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import warnings
 from typing import Any
 
 from .._errors import InputError
 from ..algebra.centroid import Centroid
+from ..io.load import load
+from ..model.model import Model
 from ..model.validate import as_number, quoted
 
 __all__ = [
     "add_json_option",
     "add_pose_options",
+    "load_model",
     "model_command",
     "number",
     "one_line",
@@ -25,6 +29,24 @@ def one_line(text: str) -> str:
     """``text`` for a terminal: newlines, escape codes and other control characters (which
     file names and robot names may hold) shown as escapes, so a message is one line."""
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
+
+
+def load_model(name: str) -> Model:
+    """:func:`dqgravity.load`, warning on stderr (one line) when no link has mass: every
+    effort of such a model is 0, which a mesh-only URDF without ``<inertial>`` gives."""
+    robot = load(name)
+    if robot.total_mass == 0.0:
+        warnings.warn(
+            f"no link of model {quoted(robot.name)} has mass: every effort is 0 "
+            "(a URDF without <inertial> elements?)",
+            MasslessModelWarning,
+            stacklevel=2,
+        )
+    return robot
+
+
+class MasslessModelWarning(UserWarning):
+    """The model has no mass at all."""
 
 
 def model_command(

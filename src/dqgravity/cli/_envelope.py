@@ -14,12 +14,12 @@ from .._errors import InputError
 from ..analysis.envelope import torque_envelope
 from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
-from ..io.load import load
 from ..model.model import Model
 from ..model.validate import as_number, quoted
 from ._common import (
     add_json_option,
     add_pose_options,
+    load_model,
     model_command,
     number,
     one_line,
@@ -155,7 +155,7 @@ def _pose(q: np.ndarray) -> str:
 def run_envelope(args: argparse.Namespace) -> int:
     if _no_matplotlib(args):
         return 2
-    robot = load(args.model)
+    robot = load_model(args.model)
     kwargs = pose_kwargs(args)
     env = torque_envelope(
         robot,
@@ -202,7 +202,7 @@ def run_envelope(args: argparse.Namespace) -> int:
 def run_sweep(args: argparse.Namespace) -> int:
     if _no_matplotlib(args):
         return 2
-    robot = load(args.model)
+    robot = load_model(args.model)
     joint: str | int = args.joint
     if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
         joint = int(args.joint)

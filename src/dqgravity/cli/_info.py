@@ -104,6 +104,11 @@ def describe(model: Model) -> dict[str, Any]:
 def warnings(model: Model) -> list[str]:
     """Everything in ``model`` a user should look at, as sentences (see the module doc)."""
     out: list[str] = []
+    if model.total_mass == 0.0:
+        out.append(
+            "no link has mass: every effort is 0 (a URDF without <inertial> elements, "
+            "meshes only?)"
+        )
     n = model.n
     parent = model.joint_parent
     # subtree masses, leaves to root: a subtree is complete before it is added to its parent
@@ -115,7 +120,14 @@ def warnings(model: Model) -> list[str]:
             below[parent[i]] += below[i] + 1
     for i in range(n):
         if subtree[i] == 0.0 and (parent[i] < 0 or subtree[parent[i]] > 0.0):
-            tail = f", nor do the {below[i]} joints below it" if below[i] else ""
+            count = below[i]
+            tail = (
+                ""
+                if not count
+                else ", nor does the joint below it"
+                if count == 1
+                else f", nor do the {count} joints below it"
+            )
             out.append(
                 f"joint {model.joint_names[i]!r} moves no mass{tail}: every link it carries "
                 "is massless, so its effort is always 0 (missing <inertial>?)"

@@ -8,9 +8,16 @@ import json
 import numpy as np
 
 from ..fast import compiled as _compiled
-from ..io.load import load
 from ..model.joint_types import effort_units
-from ._common import add_json_option, add_pose_options, model_command, number, one_line, pose_kwargs
+from ._common import (
+    add_json_option,
+    add_pose_options,
+    load_model,
+    model_command,
+    number,
+    one_line,
+    pose_kwargs,
+)
 
 __all__ = ["register"]
 
@@ -34,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(args: argparse.Namespace) -> int:
-    robot = load(args.model)
+    robot = load_model(args.model)
     kwargs = pose_kwargs(args)
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing

@@ -79,8 +79,9 @@ def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
 
 
 def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
-    """``q`` validated, as a C-contiguous float64 (N, n) array, and its batch shape."""
-    q = check_q(model, q)
+    """``q`` validated (a warning when it leaves the joint limits), as a C-contiguous
+    float64 (N, n) array, and its batch shape."""
+    q = check_q(model, q, limits=True)
     batch = q.shape[:-1]
     rows = int(np.prod(batch, dtype=np.int64))  # not reshape(-1, n): n may be 0
     return np.ascontiguousarray(q.reshape(rows, model.n)), batch

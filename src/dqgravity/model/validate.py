@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, TypeAlias
 
@@ -20,6 +21,7 @@ from ..algebra.centroid import Centroid, centroid_transform
 
 __all__ = [
     "UNIT_TOLERANCE",
+    "JointLimitWarning",
     "PayloadLike",
     "as_float_array",
     "check_base_orientation",
@@ -107,8 +109,9 @@ def _check_finite(arr: Array, what: str) -> None:
         raise InputError(f"{what}{where} is {float(arr[tuple(bad)])!r}; all values must be finite")
 
 
-def check_q(model: Model, q: ArrayLike) -> Array:
-    """q as a float array of shape (..., n), finite."""
+def check_q(model: Model, q: ArrayLike, *, limits: bool = False) -> Array:
+    """q as a float array of shape (..., n), finite; with ``limits``, warn
+    (:class:`JointLimitWarning`) when it leaves the model's joint limits."""
     arr = as_float_array(q, "q")
     n = model.n
     if arr.ndim == 0 or arr.shape[-1] != n:
@@ -118,7 +121,55 @@ def check_q(model: Model, q: ArrayLike) -> Array:
             f"with {n} joints ({names})"
         )
     _check_finite(arr, "q")
+    if limits:
+        warn_outside_limits(model, arr)
     return arr
+
+
+class JointLimitWarning(UserWarning):
+    """Joint positions outside the model's limits (a unit mistake, degrees for radians?)."""
+
+
+def outside_limits(model: Model, q: Array) -> str:
+    """A one-line description of the joints whose positions ``q`` (..., n) leave their
+    limits, or ``""``."""
+    n = model.n
+    if n == 0 or q.size == 0:
+        return ""
+    flat = q.reshape(-1, n)
+    low = flat < model.joint_lower
+    high = flat > model.joint_upper
+    bad = np.flatnonzero(np.any(low | high, axis=0))
+    if len(bad) == 0:
+        return ""
+    parts = []
+    for i in bad[:6]:
+        column = flat[:, i]
+        worst = column[
+            np.argmax(np.maximum(model.joint_lower[i] - column, column - model.joint_upper[i]))
+        ]
+        parts.append(
+            f"{quoted(model.joint_names[i], 40)} at {float(worst):.6g} outside "
+            f"[{float(model.joint_lower[i]):.6g}, {float(model.joint_upper[i]):.6g}]"
+        )
+    more = f" and {len(bad) - 6} more" if len(bad) > 6 else ""
+    degrees = float(np.max(np.abs(flat[:, bad]))) > 2 * math.pi and bool(
+        np.all(model.joint_type[bad] != 1)
+    )
+    hint = "; degrees given for radians?" if degrees else ""
+    return (
+        f"q outside the joint limits of model {quoted(model.name, 40)}: "
+        + "; ".join(parts)
+        + more
+        + hint
+    )
+
+
+def warn_outside_limits(model: Model, q: Array) -> None:
+    """Warn (:class:`JointLimitWarning`) when ``q`` leaves the model's joint limits."""
+    text = outside_limits(model, q)
+    if text:
+        warnings.warn(text, JointLimitWarning, stacklevel=5)
 
 
 def check_gravity(gravity: ArrayLike) -> Array:
