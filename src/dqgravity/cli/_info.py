@@ -106,8 +106,7 @@ def warnings(model: Model) -> list[str]:
     out: list[str] = []
     if model.total_mass == 0.0:
         out.append(
-            "no link has mass: every effort is 0 (a URDF without <inertial> elements, "
-            "meshes only?)"
+            "no link has mass: every effort is 0 (a URDF without <inertial> elements, meshes only?)"
         )
     n = model.n
     parent = model.joint_parent
