@@ -297,3 +297,46 @@ def test_missing_mujoco_says_what_to_install(
     monkeypatch.setitem(sys.modules, "mujoco", None)  # makes ``import mujoco`` fail
     with pytest.raises(dqg.ParseError, match=r"pip install 'dqgravity\[mjcf\]'"):
         dqg.load(path)
+
+
+@pytest.mark.usefixtures("mujoco")
+def test_generated_names_never_clash_with_the_files_own(tmp_path: Path) -> None:
+    """The loader's own names (joint frames, fixed joints, unnamed bodies and joints) step
+    aside for a user's body called ``h1_frame``, a joint called ``plate_fixed``, a body
+    called ``body5`` where an unnamed body 5 would be ``body5``: the model loads and agrees
+    with MuJoCo."""
+    path = tmp_path / "clash.xml"
+    path.write_text(
+        """<mujoco><worldbody>
+  <body name="arm" pos="0 0 0.1">
+    <joint name="h1" type="hinge" axis="0 1 0" pos="0.05 0 0"/>
+    <joint name="h2" type="hinge" axis="1 0 0" pos="0 0.05 0"/>
+    <geom type="sphere" size="0.05" mass="1.0" pos="0.2 0 0"/>
+    <body name="h1_frame" pos="0.3 0 0">
+      <joint name="plate_fixed" type="hinge" axis="0 0 1"/>
+      <geom type="box" size="0.05 0.05 0.05" mass="0.5" pos="0.1 0 0"/>
+      <body name="body5" pos="0.2 0 0"><geom type="sphere" size="0.02" mass="0.2"/></body>
+      <body name="body2" pos="0 0.1 0">
+        <body pos="0 0.1 0"><joint name="s" type="slide" axis="0 0 1"/>
+          <geom type="sphere" size="0.02" mass="0.3" pos="0.05 0 0"/></body>
+      </body>
+    </body>
+  </body>
+</worldbody></mujoco>
+"""
+    )
+    robot = check_against_mujoco(path, seed=5)
+    assert "h1_frame" in robot.link_names and "plate_fixed" in robot.joint_names
+    assert "body5" in robot.link_names and "body5~2" in robot.link_names
+    assert len(set(robot.link_names)) == len(robot.link_names)
+
+
+@pytest.mark.usefixtures("mujoco")
+def test_an_infinite_ref_is_a_parse_error(tmp_path: Path) -> None:
+    path = tmp_path / "ref.xml"
+    path.write_text(
+        '<mujoco><worldbody><body><joint name="h" type="hinge" ref="inf"/>'
+        '<geom type="sphere" size="0.1" mass="1" pos="0.2 0 0"/></body></worldbody></mujoco>'
+    )
+    with pytest.raises(dqg.ParseError, match=r"joint 'h'.*must be finite"):
+        dqg.load(path)

@@ -9,7 +9,9 @@ Mapping to the model:
 
 - Every body is a link with its own name, its centroid ``body_mass`` at ``body_ipos``
   (eq. 15) in the body frame. The world body is the base link ``world``. Unnamed bodies
-  and joints are called ``body{id}`` and ``joint{id}``.
+  and joints are called ``body{id}`` and ``joint{id}``; a name the loader makes up
+  (these, ``{joint}_frame``, ``{body}_fixed``) that the file already uses gets ``~2``,
+  ``~3``, ... so it never clashes with the file's own names.
 - A body without joints is welded to its parent (a fixed joint at ``body_pos``,
   ``body_quat``).
 - ``hinge`` joints are ``revolute`` (``continuous`` when not limited), ``slide`` joints
@@ -89,11 +91,12 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
     where = source if source is not None else f"MuJoCo model {name!r}"
     nbody = int(m.nbody)
     parent = np.asarray(m.body_parentid, dtype=np.int64)
-    body_names = [m.body(b).name or f"body{b}" for b in range(nbody)]
-    body_names[0] = "world"
+    links = _Names(m.body(b).name for b in range(1, nbody))
+    joints = _Names(m.joint(j).name for j in range(int(m.njnt)))
+    body_names = ["world"] + [m.body(b).name or links.fresh(f"body{b}") for b in range(1, nbody)]
     jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
     jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
-    joint_names = [m.joint(j).name or f"joint{j}" for j in range(int(m.njnt))]
+    joint_names = [m.joint(j).name or joints.fresh(f"joint{j}") for j in range(int(m.njnt))]
 
     def error(message: str, element: str) -> ParseError:
         return ParseError(message, path=where, element=element)
@@ -134,13 +137,18 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
         t = np.asarray(m.body_pos[b], dtype=float)
         first, count = int(m.body_jntadr[b]), int(m.body_jntnum[b])
         if count == 0:
-            builder.add_joint(f"{body}_fixed", above, body, "fixed", xyz=t, quat=r)
+            builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=t, quat=r)
             continue
         offset = np.zeros(3)  # jnt_pos of the previous joint: the current frame's origin
         for k, j in enumerate(range(first, first + count)):
             axis = np.asarray(m.jnt_axis[j], dtype=float)
             pos = np.asarray(m.jnt_pos[j], dtype=float)
             ref = float(m.qpos0[m.jnt_qposadr[j]])
+            if not math.isfinite(ref):
+                raise error(
+                    f"ref={ref!r}: a joint's reference position must be finite",
+                    f"joint {joint_names[j]!r}",
+                )
             # the joint frame sits at jnt_pos in the current body frame and is already
             # moved by J(-ref), so that J(qpos) there turns by qpos - ref, as MuJoCo does.
             step = pos - offset
@@ -153,7 +161,7 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
                 kind = "prismatic"
             xyz, quat = (t + qrotate(r, step), qmul(r, turn)) if k == 0 else (step, turn)
             last = k == count - 1
-            child = body if last and not np.any(pos) else f"{joint_names[j]}_frame"
+            child = body if last and not np.any(pos) else links.fresh(f"{joint_names[j]}_frame")
             if child != body:
                 builder.add_link(child)
             lower, upper = (-math.inf, math.inf)
@@ -172,8 +180,24 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
             )
             above, offset = child, pos
         if above != body:
-            builder.add_joint(f"{body}_fixed", above, body, "fixed", xyz=-offset)
+            builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=-offset)
     return builder.build()
+
+
+class _Names:
+    """Names the loader makes up (for unnamed bodies and joints, joint frames, fixed
+    joints) that cannot clash with the file's own: a taken name gets ``~2``, ``~3``, ..."""
+
+    def __init__(self, used: Any) -> None:
+        self.taken = {name for name in used if name}
+
+    def fresh(self, name: str) -> str:
+        candidate, k = name, 1
+        while candidate in self.taken:
+            k += 1
+            candidate = f"{name}~{k}"
+        self.taken.add(candidate)
+        return candidate
 
 
 def _root_body(
