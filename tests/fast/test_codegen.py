@@ -199,3 +199,69 @@ def test_hostile_names_stay_inside_the_comments(build_dir: Path) -> None:
     np.testing.assert_allclose(
         call(lib, "evil_gravity_torques", q, g, np.float64), robot.gravity_torques(q), atol=1e-12
     )
+
+
+def test_payload_and_base_orientation_are_folded_in(build_dir: Path) -> None:
+    """The generated function with a payload and a wall mount folded in equals the library
+    with the same payload and base orientation, gravity then given in the world frame."""
+    robot = dqg.load("ur5")
+    s = float(np.sqrt(0.5))
+    base = (s, s, 0.0, 0.0)
+    payload = {"flange": dqg.Centroid(2.0, (0, 0, 0.05)), "link3": [dqg.Centroid(0.4)]}
+    source = dqg.generate_c(robot, prefix="wall_", payload=payload, base_orientation=base)
+    lib = compile_shared(source, build_dir, "wall")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = rng.uniform(-3, 3, 6)
+        g = rng.normal(size=3) * 5
+        expected = robot.gravity_torques(q, gravity=g, base_orientation=base, payload=payload)
+        got = call(lib, "wall_gravity_torques", q, g, np.float64)
+        scale = max(1.0, float(np.abs(expected).max()))
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * scale)
+
+
+def test_cli_writes_a_header_beside_the_source(tmp_path: Path) -> None:
+    out = tmp_path / "arm.c"
+    args = [
+        "codegen",
+        "ur5",
+        "-o",
+        str(out),
+        "--prefix",
+        "arm_",
+        "--payload",
+        "flange",
+        "1",
+        "0",
+        "0",
+        "0.1",
+    ]
+    assert main([*args, "--base-quat", "0", "1", "0", "0"]) == 0
+    header = (tmp_path / "arm.h").read_text()
+    assert (
+        "void arm_gravity_torques(const double *q, const double *gravity, double *tau);" in header
+    )
+    assert "#ifndef ARM_GRAVITY_TORQUES_H" in header and "q[5]  joint6" in header
+    user = tmp_path / "user.c"
+    user.write_text(
+        '#include "arm.h"\nint main(void) { double q[6] = {0}, g[3] = {0, 0, -9.81}, t[6];\n'
+        "arm_gravity_torques(q, g, t); return t[0] != t[0]; }\n"
+    )
+    subprocess.run(
+        [
+            str(CC),
+            "-std=c99",
+            "-Wall",
+            "-Werror",
+            str(user),
+            str(out),
+            "-o",
+            str(tmp_path / "a.out"),
+            "-lm",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    assert "gravity is in the world frame" in out.read_text()
+    assert "The payload on flange is folded in." in out.read_text()

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-from ..fast.codegen import generate_c
-from ._common import load_model, model_command
+from .._errors import InputError
+from ..fast.codegen import generate_c, generate_header
+from ..model.validate import quoted
+from ._common import load_model, model_command, number, payload_from
 
 __all__ = ["register"]
 
@@ -19,8 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
         Write a C99 file exposing void gravity_torques(const double *q, const double
         *gravity, double *tau): the gravity algorithm unrolled for MODEL with its constant
-        transforms folded in. gravity is in the base frame; q and tau follow the model's
-        joint order, listed in the file's header comment.""",
+        transforms folded in. gravity is in the base frame (in the world frame with
+        --base-quat, whose rotation is folded in); a --payload is folded in as constants;
+        q and tau follow the model's joint order, listed in the file's header comment.
+        With -o FILE.c the header FILE.h is written beside it.""",
     )
     p.add_argument(
         "-o", "--output", metavar="FILE", help="the C file to write (default: standard output)"
@@ -37,14 +42,42 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="P",
         help="prefix of the function name, e.g. ur5_ gives ur5_gravity_torques",
     )
+    p.add_argument(
+        "--base-quat",
+        nargs=4,
+        type=number,
+        metavar=("W", "X", "Y", "Z"),
+        default=None,
+        help="fold in this base orientation (world_from_base); gravity is then in the world frame",
+    )
+    p.add_argument(
+        "--payload",
+        nargs=5,
+        action="append",
+        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
+        help="fold in a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
+    )
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    source = generate_c(load_model(args.model), float32=args.float, prefix=args.prefix)
+    robot = load_model(args.model)
+    source = generate_c(
+        robot,
+        float32=args.float,
+        prefix=args.prefix,
+        payload=payload_from(args.payload),
+        base_orientation=args.base_quat,
+    )
     if args.output is None:
         sys.stdout.write(source)
-    else:
-        with open(args.output, "w", encoding="utf-8") as f:
-            f.write(source)
+        return 0
+    header_path = os.path.splitext(args.output)[0] + ".h"
+    if os.path.abspath(header_path) == os.path.abspath(args.output):
+        raise InputError(f"-o {quoted(args.output)}: the C file must not end in .h")
+    header = generate_header(robot, float32=args.float, prefix=args.prefix)
+    with open(args.output, "w", encoding="utf-8") as f:
+        f.write(source)
+    with open(header_path, "w", encoding="utf-8") as f:
+        f.write(header)
     return 0
