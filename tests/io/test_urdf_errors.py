@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import dqgravity as dqg
@@ -187,7 +188,6 @@ def test_malformed_inertial_origin(tmp_path: Path, xyz: str, expected: str) -> N
         ('<axis xyz="0 0"/>', "xyz='0 0': expected 3 numbers, got 2"),
         ('<limit lower="low" upper="1"/>', "lower='low': 'low' is not a number"),
         ('<limit lower="-1" upper="nan"/>', "upper='nan': 'nan' is not a finite number"),
-        ('<limit lower="1" upper="-1"/>', "lower='1' is greater than upper='-1'"),
         ('<axis xyz="0 0 0"/>', "xyz='0 0 0' is a zero axis"),
     ],
 )
@@ -462,3 +462,47 @@ def test_missing_axis_keeps_its_default(tmp_path: Path) -> None:
 def test_numbers_are_ascii_decimal_only(tmp_path: Path, value: str) -> None:
     e = _error(write(tmp_path, _arm("", mass=value)))
     assert "not a number in ASCII decimal notation" in str(e)
+
+
+def test_lower_above_upper_warns_and_leaves_the_joint_unlimited(tmp_path: Path) -> None:
+    """Pinocchio reads such a file; so does the loader, with a warning naming the line."""
+    body = LINK_A + "\n" + LINK_B + "\n"
+    body += urdf_joint("elbow", "a", "b", extra='\n<limit lower="1" upper="-1"/>')
+    path = write(tmp_path, urdf(body))
+    with pytest.warns(UserWarning, match=r"robot\.urdf:6: <limit> of joint 'elbow': lower='1'"):
+        robot = dqg.load(path)
+    assert robot.joint_lower[0] == -np.inf and robot.joint_upper[0] == np.inf
+    assert robot.torque_envelope(n_samples=50, seed=0).max_abs.shape == (1,)
+
+
+@pytest.mark.parametrize("prefix", [b"\n\n", b"\xef\xbb\xbf", b"\xef\xbb\xbf\r\n  "])
+def test_blank_lines_or_a_bom_before_the_declaration(tmp_path: Path, prefix: bytes) -> None:
+    path = tmp_path / "r.urdf"
+    path.write_bytes(prefix + b'<?xml version="1.0"?>\n<robot name="r"><link name="a"/>\n<bad/>')
+    e = _error(path)
+    assert e.line == prefix.count(b"\n") + 3  # line numbers are the file's own
+    path.write_bytes(prefix + b'<?xml version="1.0"?>\n<robot name="r"><link name="a"/></robot>')
+    assert dqg.load(path).link_names == ("a",)
+
+
+def test_a_urdf_saved_as_xml_is_read_as_urdf(tmp_path: Path) -> None:
+    """MuJoCo would try to open its package:// meshes; the <robot> root says URDF."""
+    mesh = '<visual><geometry><mesh filename="package://nowhere/b.stl"/></geometry></visual>'
+    arm = f'<link name="b"><inertial><mass value="2"/></inertial>{mesh}</link>'
+    text = urdf(LINK_A + "\n" + arm + "\n" + urdf_joint("elbow", "a", "b"))
+    xml = tmp_path / "robot.xml"
+    xml.write_text(text)
+    with opened_files() as opened:
+        robot = dqg.load(xml)
+    assert set(opened) == {str(xml)}
+    expected = dqg.load(write(tmp_path, text)).gravity_torques([0.4])
+    np.testing.assert_array_equal(robot.gravity_torques([0.4]), expected)
+
+
+def test_built_in_names_in_any_case_and_near_misses() -> None:
+    assert dqg.load("UR5").joint_names == dqg.load("ur5").joint_names
+    robot = dqg.load("ur5")
+    with pytest.raises(dqg.InputError, match=r"unknown link 'flang' .*\(did you mean 'flange'\?\)"):
+        robot.link_index("flang")
+    with pytest.raises(dqg.InputError, match=r"\(did you mean 'joint2'\?\)"):
+        robot.joint_index("joint_2")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 from .._errors import UnknownModelError, check_robot_file
 from ..model.builtin import BUILTIN_MODELS
@@ -10,20 +11,43 @@ from ..model.model import Model
 
 __all__ = ["load"]
 
+_ROOT = re.compile(rb"<([A-Za-z_][\w.-]*)")
+
+
+def _root_element(path: str) -> str | None:
+    """The name of the first element of an XML file (from its first 64 KiB), if any."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+    except OSError:
+        return None
+    head = re.sub(rb"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>", b"", head, flags=re.DOTALL)
+    m = _ROOT.search(head)
+    return m.group(1).decode("ascii", "replace") if m else None
+
 
 def load(name_or_path: str | os.PathLike[str]) -> Model:
     """Load a robot model.
 
-    ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example) or the
-    path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`); ``.xml``
-    or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see :mod:`dqgravity.io.mjcf`).
+    ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example, in any
+    case) or the path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`);
+    ``.xml`` or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see
+    :mod:`dqgravity.io.mjcf`), except an ``.xml`` file whose root element is ``<robot>``:
+    a URDF saved as ``.xml``, read as URDF.
     Raises :class:`UnknownModelError` listing the built-in names when it is neither, and
     :class:`~dqgravity.RobotFileNotFoundError` (a ``ParseError`` and a
     ``FileNotFoundError``) for a robot file that does not exist or is a directory.
     """
     key = os.fspath(name_or_path)
-    if key in BUILTIN_MODELS:
-        return BUILTIN_MODELS[key]()
+    builtin = BUILTIN_MODELS.get(key) or (
+        None if os.path.exists(key) else BUILTIN_MODELS.get(key.lower())
+    )
+    if builtin is not None:
+        return builtin()
+    if key.lower().endswith(".xml") and _root_element(key) == "robot":
+        from .urdf.reader import load_urdf  # a URDF saved as .xml
+
+        return load_urdf(key)
     if key.lower().endswith((".xml", ".mjcf")):
         from .mjcf import load_mjcf  # mujoco is imported only when needed
 

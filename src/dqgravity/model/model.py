@@ -13,6 +13,7 @@ along ``joint_axis[i]`` (a unit vector in ``O_i``), and ``B_i = N_i J_i`` (eq. 3
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, NoReturn
@@ -260,8 +261,11 @@ class Model:
 
 def _unknown(model: Model, kind: str, name: str, names: tuple[str, ...]) -> NoReturn:
     what = "links" if kind == "link" else "movable joints"
+    close = difflib.get_close_matches(str(name), names, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise InputError(
-        f"unknown {kind} {quoted(name)} in model {model.name!r}; {what}: " + _short_list(names)
+        f"unknown {kind} {quoted(name)} in model {model.name!r}{hint}; {what}: "
+        + _short_list(names)
     )
 
 

@@ -40,6 +40,7 @@ from __future__ import annotations
 import gc
 import math
 import os
+import warnings
 from typing import Any, NoReturn
 from xml.parsers import expat
 
@@ -47,6 +48,7 @@ from ..._errors import ModelError, ParseError, check_robot_file
 from ...model.builder import Builder
 from ...model.model import Model
 from ...model.validate import quoted
+from .prolog import late_declaration
 
 __all__ = ["URDF_JOINT_TYPES", "load_urdf"]
 
@@ -71,6 +73,10 @@ _HANDLERS = (
 
 # Context of the element being read, from its depth below <robot>.
 _OUTSIDE, _LINK, _INERTIAL, _JOINT = 0, 1, 2, 3
+
+
+class LimitWarning(UserWarning):
+    """A URDF ``<limit>`` with ``lower > upper``: the joint is read as unlimited."""
 
 
 class _Reader:
@@ -419,7 +425,15 @@ class _Reader:
             lo = 0.0 if lower is None else self._number("limit", "lower", lower)
             hi = 0.0 if upper is None else self._number("limit", "upper", upper)
             if lo > hi:
-                self._fail(self._here("limit"), f"lower={lower!r} is greater than upper={upper!r}")
+                # Pinocchio reads such a joint; nothing is ambiguous but its range
+                warnings.warn(
+                    f"{self.path}:{self.parser.CurrentLineNumber}: {self._here('limit')}: "
+                    f"lower={quoted(lower)} is greater than upper={quoted(upper)}; the joint "
+                    "is taken as unlimited",
+                    LimitWarning,
+                    stacklevel=2,
+                )
+                lo, hi = -math.inf, math.inf
             self.j_limit = (lo, hi)
 
     def _joint_end(self) -> None:
@@ -457,10 +471,13 @@ class _Reader:
         parser = self.parser
         try:
             with open(self.path, "rb") as f:
+                first = True
                 while True:
                     chunk = f.read(_CHUNK)
                     if not chunk:
                         break
+                    if first:
+                        chunk, first = late_declaration(chunk), False
                     parser.Parse(chunk, False)
                 parser.Parse(b"", True)
         except (LookupError, UnicodeError) as exc:  # the declared encoding
