@@ -6,6 +6,8 @@ import argparse
 import warnings
 from typing import Any
 
+import numpy as np
+
 from .._errors import InputError
 from ..algebra.centroid import Centroid
 from ..io.load import load
@@ -22,6 +24,7 @@ __all__ = [
     "payload_from",
     "pose_kwargs",
     "seed",
+    "without_noise",
 ]
 
 
@@ -47,6 +50,14 @@ def load_model(name: str) -> Model:
 
 class MasslessModelWarning(UserWarning):
     """The model has no mass at all."""
+
+
+def without_noise(values: Any) -> Any:
+    """``values`` with round-off (below 1e-12 of the largest magnitude, or of 1) set to 0,
+    and -0.0 made 0.0, for tables: a joint gravity cannot load prints 0, not 8.2e-16."""
+    arr = np.asarray(values, dtype=float)
+    floor = 1e-12 * max(1.0, float(np.max(np.abs(arr), initial=0.0)))
+    return np.where(np.abs(arr) <= floor, 0.0, arr) + 0.0
 
 
 def model_command(

@@ -25,6 +25,7 @@ from ._common import (
     one_line,
     pose_kwargs,
     seed,
+    without_noise,
 )
 
 __all__ = ["register"]
@@ -229,7 +230,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         print(f"{one_line(sweep.joint)} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
         rows = [("joint", "min", "max")]
         for i, name in enumerate(map(one_line, sweep.joint_names)):
-            t = sweep.torques[:, i] + 0.0
+            t = without_noise(sweep.torques)[:, i]
             rows.append(
                 (name, f"{t.min():.6g} {sweep.units[i]}", f"{t.max():.6g} {sweep.units[i]}")
             )

@@ -17,6 +17,7 @@ from ._common import (
     number,
     one_line,
     pose_kwargs,
+    without_noise,
 )
 
 __all__ = ["register"]
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     tau, a, g = _compiled.passes(robot, q, **kwargs)
-    tau, a, g = tau + 0.0, a + 0.0, g + 0.0
+    tau, a, g = without_noise(tau), a + 0.0, without_noise(g)
     units = effort_units(robot.joint_type)
     if args.json:
         doc = {
