@@ -183,3 +183,25 @@ def test_a_massless_robot_warns(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert main(["info", str(path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert any("no link has mass" in w for w in doc["warnings"])
+
+
+def test_suggest_poses_takes_limit_like_the_envelope(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["suggest-poses", "ur5", "-k", "4", "--seed", "2", "--limit", "joint2", "-0.5", "0.5"]
+    assert main(argv) == 0
+    rows = [line.split(",") for line in capsys.readouterr().out.splitlines()[2:]]
+    assert len(rows) == 4 and all(-0.5 <= float(r[1]) <= 0.5 for r in rows)
+
+
+def test_identification_results_print_and_name_their_columns(ur5: dqg.Model) -> None:
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-2, 2, (30, 6))
+    fit = dqg.identify_robot(ur5, q, ur5.gravity_torques(q))
+    assert fit.column_names == tuple(fit.parameter_names[int(c)] for c in fit.columns)
+    assert all("." in name for name in fit.column_names)
+    tool = dqg.Centroid(0.8, (0.01, -0.02, 0.06))
+    r = rng.normal(size=(12, 4))
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    wrench = dqg.tool_wrench(tool, r)
+    estimate = dqg.identify_tool(wrench, r)
+    text = str(estimate)
+    assert "\n" not in text and text.startswith("tool: mass 0.8000") and "sensor bias" in text

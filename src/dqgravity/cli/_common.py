@@ -16,7 +16,9 @@ from ..model.validate import as_number, quoted
 
 __all__ = [
     "add_json_option",
+    "add_limits_option",
     "add_pose_options",
+    "limits_from",
     "load_model",
     "model_command",
     "number",
@@ -58,6 +60,34 @@ def without_noise(values: Any) -> Any:
     arr = np.asarray(values, dtype=float)
     floor = 1e-12 * max(1.0, float(np.max(np.abs(arr), initial=0.0)))
     return np.where(np.abs(arr) <= floor, 0.0, arr) + 0.0
+
+
+def add_limits_option(parser: argparse.ArgumentParser, verb: str) -> None:
+    """``--limit JOINT LOWER UPPER`` (repeatable): the range to ``verb`` a joint over."""
+    parser.add_argument(
+        "--limit",
+        nargs=3,
+        action="append",
+        metavar=("JOINT", "LOWER", "UPPER"),
+        help=f"{verb} JOINT over [LOWER, UPPER] instead of its limits; repeat for more "
+        "(unlimited revolute joints default to one turn, [-pi, pi])",
+    )
+
+
+def limits_from(
+    robot: Model, values: list[list[str]] | None
+) -> dict[str, tuple[float, float]] | None:
+    """``{joint: (lower, upper)}`` from repeated ``--limit JOINT LOWER UPPER`` options."""
+    if not values:
+        return None
+    out = {}
+    for name, lo, hi in values:
+        robot.joint_index(name)
+        try:
+            out[name] = (as_number(lo, "LOWER"), as_number(hi, "UPPER"))
+        except InputError:
+            raise InputError(f"--limit {name} {lo} {hi}: LOWER and UPPER must be numbers") from None
+    return out
 
 
 def model_command(

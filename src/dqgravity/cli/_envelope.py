@@ -10,15 +10,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._errors import InputError
 from ..analysis.envelope import torque_envelope
 from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
-from ..model.model import Model
-from ..model.validate import as_number, quoted
+from ..model.validate import quoted
 from ._common import (
     add_json_option,
+    add_limits_option,
     add_pose_options,
+    limits_from,
     load_model,
     model_command,
     number,
@@ -29,17 +29,6 @@ from ._common import (
 )
 
 __all__ = ["register"]
-
-
-def _add_limits_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--limit",
-        nargs=3,
-        action="append",
-        metavar=("JOINT", "LOWER", "UPPER"),
-        help="search JOINT over [LOWER, UPPER] instead of its limits; repeat for more "
-        "(unlimited revolute joints default to one turn, [-pi, pi])",
-    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -53,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         poses, then gradient ascent with the analytic gravity Jacobian.""",
     )
     add_pose_options(p)
-    _add_limits_option(p)
+    add_limits_option(p, "search")
     p.add_argument(
         "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
     )
@@ -87,22 +76,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="positions of the other joints (default: 0)",
     )
     add_pose_options(s)
-    _add_limits_option(s)
+    add_limits_option(s, "sweep")
     s.add_argument("--json", action="store_true", help="print the sweep as one JSON object")
     s.set_defaults(handler=run_sweep)
-
-
-def _limits(robot: Model, values: list[list[str]] | None) -> dict[str, tuple[float, float]] | None:
-    if not values:
-        return None
-    out = {}
-    for name, lo, hi in values:
-        robot.joint_index(name)
-        try:
-            out[name] = (as_number(lo, "LOWER"), as_number(hi, "UPPER"))
-        except InputError:
-            raise InputError(f"--limit {name} {lo} {hi}: LOWER and UPPER must be numbers") from None
-    return out
 
 
 def _plot(draw: Callable[[], None]) -> int:
@@ -160,7 +136,7 @@ def run_envelope(args: argparse.Namespace) -> int:
     kwargs = pose_kwargs(args)
     env = torque_envelope(
         robot,
-        joint_limits=_limits(robot, args.limit),
+        joint_limits=limits_from(robot, args.limit),
         n_samples=args.samples,
         seed=args.seed,
         **kwargs,
@@ -212,7 +188,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         joint,
         points=args.points,
         q=None if args.q is None else np.asarray(args.q),
-        joint_limits=_limits(robot, args.limit),
+        joint_limits=limits_from(robot, args.limit),
         **pose_kwargs(args),
     )
     if args.json:

@@ -30,7 +30,14 @@ from ..io.load import load
 from ..model.joint_types import effort_units
 from ..model.model import Model
 from ..model.validate import as_number
-from ._common import add_json_option, add_pose_options, model_command, seed
+from ._common import (
+    add_json_option,
+    add_limits_option,
+    add_pose_options,
+    limits_from,
+    model_command,
+    seed,
+)
 
 __all__ = ["read_samples", "register"]
 
@@ -65,6 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     s.add_argument("-k", type=int, default=20, metavar="K", help="number of poses (default 20)")
     s.add_argument("--link", default=None, help="the payload link (default: whole robot)")
+    add_limits_option(s, "draw")
     s.add_argument(
         "--seed", type=seed, default=None, help="random seed (an integer >= 0), for reproducibility"
     )
@@ -261,6 +269,7 @@ def run_suggest(args: argparse.Namespace) -> int:
         robot,
         args.k,
         link=args.link,
+        joint_limits=limits_from(robot, args.limit),
         seed=args.seed,
         gravity=tuple(args.gravity),
         base_orientation=tuple(args.base_quat),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -39,7 +39,7 @@ def suggest_poses(
     k: int,
     *,
     link: str | None = None,
-    joint_limits: ArrayLike | None = None,
+    joint_limits: Any = None,
     seed: int | None = None,
     gravity: ArrayLike = DEFAULT_GRAVITY,
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,

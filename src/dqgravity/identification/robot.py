@@ -143,6 +143,12 @@ class RobotIdentification:
         return _parameter_names(self.model)
 
     @property
+    def column_names(self) -> tuple[str, ...]:
+        """Names (r,) of the regressor columns ``columns`` indexes: ``"link3.mx"``, ..."""
+        names = self.parameter_names
+        return tuple(names[int(c)] for c in self.columns)
+
+    @property
     def base_expressions(self) -> tuple[str, ...]:
         """Each base parameter as a combination, e.g. ``"link3.mx + 0.39225 link4.m + ..."``."""
         names = self.parameter_names

@@ -126,6 +126,16 @@ class ToolEstimate(_Uncertainty):
     condition_number: float
     n_samples: int
 
+    def __str__(self) -> str:
+        c, s = self.centroid.com, self.com_std
+        com = ", ".join(f"{c[k]:.4f} ± {s[k]:.4f}" for k in range(3))
+        fb = ", ".join(f"{v:.4g}" for v in self.force_bias)
+        tb = ", ".join(f"{v:.4g}" for v in self.torque_bias)
+        return (
+            f"tool: mass {self.centroid.mass:.4f} ± {self.mass_std:.4f} kg, com ({com}) m; "
+            f"sensor bias force ({fb}) N, torque ({tb}) N m"
+        )
+
 
 def _skew(v: Array) -> Array:
     """``[v]x`` (..., 3, 3) with ``[v]x h = v x h``."""
