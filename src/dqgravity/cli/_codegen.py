@@ -9,7 +9,7 @@ import sys
 from .._errors import InputError
 from ..fast.codegen import generate_c, generate_header
 from ..model.validate import quoted
-from ._common import load_model, model_command, number, payload_from
+from ._common import add_pose_options, load_model, model_command, payload_from
 
 __all__ = ["register"]
 
@@ -42,21 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="P",
         help="prefix of the function name, e.g. ur5_ gives ur5_gravity_torques",
     )
-    p.add_argument(
-        "--base-quat",
-        nargs=4,
-        type=number,
-        metavar=("W", "X", "Y", "Z"),
-        default=None,
-        help="fold in this base orientation (world_from_base); gravity is then in the world frame",
-    )
-    p.add_argument(
-        "--payload",
-        nargs=5,
-        action="append",
-        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
-        help="fold in a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
-    )
+    add_pose_options(p, gravity=False)  # folded in: gravity is then in the world frame
     p.set_defaults(handler=run)
 
 
@@ -67,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         float32=args.float,
         prefix=args.prefix,
         payload=payload_from(args.payload),
-        base_orientation=args.base_quat,
+        base_orientation=None if tuple(args.base_quat) == (1.0, 0.0, 0.0, 0.0) else args.base_quat,
     )
     if args.output is None:
         sys.stdout.write(source)

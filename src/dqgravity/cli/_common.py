@@ -132,16 +132,20 @@ def seed(text: str) -> int:
     return int(text)
 
 
-def add_pose_options(parser: argparse.ArgumentParser, *, payload: bool = True) -> None:
-    """``--gravity``, ``--base-quat`` and (unless ``payload=False``) ``--payload`` (repeatable)."""
-    parser.add_argument(
-        "--gravity",
-        nargs=3,
-        type=number,
-        metavar=("GX", "GY", "GZ"),
-        default=(0.0, 0.0, -9.81),
-        help="gravity in the world frame [m/s^2] (default: 0 0 -9.81)",
-    )
+def add_pose_options(
+    parser: argparse.ArgumentParser, *, payload: bool = True, gravity: bool = True
+) -> None:
+    """``--gravity`` (unless ``gravity=False``), ``--base-quat`` and (unless
+    ``payload=False``) ``--payload`` (repeatable)."""
+    if gravity:
+        parser.add_argument(
+            "--gravity",
+            nargs=3,
+            type=number,
+            metavar=("GX", "GY", "GZ"),
+            default=(0.0, 0.0, -9.81),
+            help="gravity in the world frame [m/s^2] (default: 0 0 -9.81)",
+        )
     parser.add_argument(
         "--base-quat",
         nargs=4,

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from .._errors import DQGravityError, InputError
 from .._typing import Array, IntArray
+from ..algebra.centroid import Centroid
 from ..model.validate import as_float_array, check_q
 
 if TYPE_CHECKING:
@@ -178,6 +179,12 @@ class _Uncertainty:
     def com_std(self) -> Array:
         """Standard errors (3,) of the centre of mass [m]."""
         return np.sqrt(np.diag(self.com_covariance))
+
+    def _mass_and_com(self, centroid: Centroid) -> str:
+        """``mass m ± s kg, com (x ± s, y ± s, z ± s) m``, for the one-line ``str``."""
+        c, s = centroid.com, self.com_std
+        com = ", ".join(f"{c[k]:.4f} ± {s[k]:.4f}" for k in range(3))
+        return f"mass {centroid.mass:.4f} ± {self.mass_std:.4f} kg, com ({com}) m"
 
 
 # -- the whole robot ---------------------------------------------------------------------

@@ -73,12 +73,7 @@ class PayloadEstimate(_Uncertainty):
     n_samples: int
 
     def __str__(self) -> str:
-        c, s = self.centroid.com, self.com_std
-        com = ", ".join(f"{c[k]:.4f} ± {s[k]:.4f}" for k in range(3))
-        return (
-            f"payload on {self.link!r}: mass {self.centroid.mass:.4f} ± {self.mass_std:.4f} kg, "
-            f"com ({com}) m"
-        )
+        return f"payload on {self.link!r}: {self._mass_and_com(self.centroid)}"
 
 
 def _payload_length(robot: Model, index: int, carriers: IntArray) -> float:

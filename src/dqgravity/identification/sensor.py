@@ -127,12 +127,10 @@ class ToolEstimate(_Uncertainty):
     n_samples: int
 
     def __str__(self) -> str:
-        c, s = self.centroid.com, self.com_std
-        com = ", ".join(f"{c[k]:.4f} ± {s[k]:.4f}" for k in range(3))
         fb = ", ".join(f"{v:.4g}" for v in self.force_bias)
         tb = ", ".join(f"{v:.4g}" for v in self.torque_bias)
         return (
-            f"tool: mass {self.centroid.mass:.4f} ± {self.mass_std:.4f} kg, com ({com}) m; "
+            f"tool: {self._mass_and_com(self.centroid)}; "
             f"sensor bias force ({fb}) N, torque ({tb}) N m"
         )
 
