@@ -48,7 +48,7 @@ setup(
         Extension(
             "dqgravity.fast._core",
             sources=[f"{CSRC}/module.c", f"{CSRC}/batch.c", f"{CSRC}/passes.c"],
-            depends=[f"{CSRC}/batch.h", f"{CSRC}/passes.h", f"{CSRC}/sincos.h"],
+            depends=[f"{CSRC}/{h}.h" for h in ("batch", "passes", "sincos", "steps")],
             optional=True,
         )
     ],

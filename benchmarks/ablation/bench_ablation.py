@@ -9,11 +9,12 @@ columns; see :func:`run`).
 ``matrix_passes.c`` holds both kernels, compiled with the library's ``passes.c`` into one
 shared library by :func:`build.build` (the system C compiler, setup.py's flags):
 ``dq_batch`` runs the library's own ``dqg_passes``, ``matrix_batch`` the same two passes
-with a rotation matrix and a translation per joint. Both read the same plan
-(:func:`dqgravity.fast.plan.make_plan`), run serially and one configuration at a time (no
-lanes, no threads) and are called through ctypes on the same NumPy arrays without a copy,
-so that the two differ in their algebra only (``matrix_passes.c`` lists what each does per
-joint).
+with a rotation matrix and a translation per joint, sharing the library's sin and cos and
+its efforts step. Both read the same plan (:func:`dqgravity.fast.plan.make_plan`, packed
+by the library's ``dqg_pack`` once per call), run serially and one configuration at a
+time (no lanes, no threads) and are called through ctypes on the same NumPy arrays
+without a copy, so that the two differ in their algebra only (``matrix_passes.c`` lists
+what each does per joint).
 
 Robots: the built-in UR5, Panda and Talos (``talos_full_v2.urdf``) from
 example-robot-data (skipped with a note if it is not installed), and a chain of 1,000
@@ -38,7 +39,6 @@ import ctypes
 import gc
 import math
 import sys
-import sysconfig
 import tempfile
 import time
 from collections.abc import Callable
@@ -49,6 +49,11 @@ import numpy as np
 
 import dqgravity as dqg
 from dqgravity.fast.plan import make_plan
+
+# benchmarks/, for peers.py (which puts its own folder on sys.path in the same way)
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from peers import robots_dir
 
 try:
     from .build import build, check_plan  # imported as a module of a package
@@ -66,15 +71,6 @@ CHECK_CONFIGS = 8
 CHAIN_JOINTS = 1_000
 CACHE_DOUBLES = 16_384  # q of a batch: 128 KiB, as much again for the efforts
 KERNELS = ("dq", "matrix")
-
-
-def robots_dir() -> Path | None:
-    """example-robot-data's robots, or None."""
-    for key in ("purelib", "platlib"):
-        d = Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
-        if d.is_dir():
-            return d
-    return None
 
 
 def chain(n: int) -> dqg.Model:
@@ -99,27 +95,19 @@ def chain(n: int) -> dqg.Model:
 
 
 def every_kind_tree(seed: int = 1) -> dqg.Model:
-    """A random tree of 30 links with every joint kind (revolute, continuous, prismatic,
-    helical, fixed), for the correctness check only."""
+    """A random tree of 30 links, link k hung from a random earlier one by the joint kinds
+    (revolute, continuous, prismatic, helical, fixed) in turn, for the correctness check."""
     rng = np.random.default_rng(seed)
-    kinds = ("revolute", "continuous", "prismatic", "helical", "fixed")
     b = dqg.Builder("every kind")
-    b.add_link("base", mass=1.0, com=rng.normal(size=3) * 0.1)
-    names = ["base"]
-    for k in range(1, 30):
-        name = f"link{k}"
-        b.add_link(name, mass=float(rng.uniform(0.1, 5.0)), com=rng.normal(size=3) * 0.2)
-        b.add_joint(
-            f"j{k}",
-            names[int(rng.integers(0, len(names)))],
-            name,
-            kinds[k % len(kinds)],
-            xyz=rng.normal(size=3) * 0.3,
-            rpy=rng.uniform(-np.pi, np.pi, size=3),
-            axis=rng.normal(size=3),
-            pitch=float(rng.normal() * 0.05),
-        )
-        names.append(name)
+    for k in range(30):
+        b.add_link(f"link{k}", mass=float(rng.uniform(0.1, 5.0)), com=rng.normal(size=3) * 0.2)
+        if k > 0:
+            kind = ("revolute", "continuous", "prismatic", "helical", "fixed")[k % 5]
+            pose = {"xyz": rng.normal(size=3) * 0.3, "rpy": rng.uniform(-np.pi, np.pi, 3)}
+            axis, pitch = rng.normal(size=3), float(rng.normal() * 0.05)
+            b.add_joint(
+                f"j{k}", f"link{rng.integers(k)}", f"link{k}", kind, **pose, axis=axis, pitch=pitch
+            )
     return b.build()
 
 

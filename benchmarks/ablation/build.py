@@ -9,8 +9,9 @@ The library exports, both serial and one configuration at a time (no lanes, no t
     int64 matrix_batch(...)       same signature: 4x4 homogeneous transforms
     ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n)
 
-each returning the NaN/inf count of ``q`` (rows, n), or -1 if its scratch could not be
-allocated. They trust the plan: check it with ``dqg_plan_check`` first (:func:`check_plan`).
+each returning the NaN/inf count of ``q`` (rows, n), or -1 if its scratch or its copy of the
+plan (packed as the library packs it) could not be allocated. They trust the plan: check it
+with ``dqg_plan_check`` first (:func:`check_plan`).
 Compiled by the system C compiler (``$CC``, else ``cc``, ``gcc`` or ``clang`` on the
 ``PATH``) with setup.py's flags for GCC and Clang: ``-O3 -std=c99 -ffp-contract=off``,
 plus ``-fPIC -shared``.

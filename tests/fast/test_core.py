@@ -77,8 +77,11 @@ def assert_close(fast: Array, reference: Array, what: str) -> None:
     assert error <= RTOL * scale, f"{what}: differs by {error:.3g} (scale {scale:.3g})"
 
 
-def random_tree(rng: np.random.Generator, links: int, kinds: tuple[str, ...] = KINDS) -> dqg.Model:
-    """Each new link hangs from a random earlier one (so the tree branches) by a random kind."""
+def random_tree(
+    rng: np.random.Generator, links: int, kinds: tuple[str, ...] = KINDS, chain: float = 0.0
+) -> dqg.Model:
+    """Each new link hangs from a random earlier one (so the tree branches) by a random kind;
+    with probability ``chain``, from the link just before it (runs of a serial chain)."""
     b = dqg.Builder("random")
     b.add_link("base", mass=float(rng.uniform(0, 2)), com=rng.normal(size=3) * 0.1)
     names = ["base"]
@@ -88,7 +91,7 @@ def random_tree(rng: np.random.Generator, links: int, kinds: tuple[str, ...] = K
         b.add_link(name, mass=mass, com=rng.normal(size=3) * 0.2)
         b.add_joint(
             f"j{k}",
-            names[int(rng.integers(0, len(names)))],
+            names[-1] if rng.random() < chain else names[int(rng.integers(0, len(names)))],
             name,
             kinds[int(rng.integers(0, len(kinds)))],
             xyz=rng.normal(size=3) * 0.3,
@@ -204,6 +207,36 @@ def test_lanes_and_threads_equal_single_configurations() -> None:
     assert np.array_equal(one, single)
     assert np.array_equal(two, single)
     assert_close(two, reference_passes(model, q, gravity=G)[0], "threaded batch")
+
+
+@pytest.mark.parametrize("joints", [15, 16, 17, 63, 64, 65, 255, 256, 257, 600])
+def test_trees_around_the_thresholds(joints: int) -> None:
+    """Around the sizes where the single-configuration passes change their ways (cos and sin
+    in vectors from 16 joints, in blocks of 256 joints; stack scratch up to 64), trees made
+    mostly of serial runs (a child right after its parent takes g_i and A_i over in
+    registers) and branching at random, with every moving joint kind: efforts, centroids
+    and local gravity as the reference's, and the interleaved rows exactly as the single
+    ones."""
+    rng = np.random.default_rng(joints)
+    moving = tuple(kind for kind in KINDS if kind != "fixed")
+    model = random_tree(rng, links=joints + 1, kinds=moving, chain=0.7)
+    assert model.n == joints
+    g = tuple(float(x) for x in rng.normal(size=3) * 5)
+    plan = make_plan(model)
+    q = random_q(rng, model, (_core.LANES + 1,))
+    q[1, ::5] *= 1e3  # far angles: the C library's sin and cos
+    out = np.empty(q.shape)
+    centroids = np.empty((*q.shape, 4))
+    local = np.empty((*q.shape, 3))
+    assert _core.passes(plan, np.array(g), q, out, centroids, local) == 0
+    efforts, a, gi = reference_passes(model, q, gravity=g)
+    assert_close(out, efforts, f"efforts, {joints} joints")
+    assert_close(centroids, a, f"centroids, {joints} joints")
+    assert_close(local, gi, f"local gravity, {joints} joints")
+    lanes, bad = gravity(plan, np.array(g), q)
+    assert bad == 0
+    assert np.array_equal(lanes, out)
+    assert np.array_equal(lanes[0], gravity(plan, np.array(g), q[0])[0])
 
 
 def test_big_batch_threads(ur5: dqg.Model, ur5_plan: Array) -> None:

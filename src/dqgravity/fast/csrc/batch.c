@@ -39,25 +39,23 @@ static double *align_scratch(double *raw)
 
 /* What every block of a batch shares, read only. */
 struct job {
-    const double *plan;
-    ptrdiff_t n;
+    const dqg_plan *plan;
     const double *g0;
     const double *q;
     double *out;
 };
 
-ptrdiff_t dqg_gravity_one(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                          double *out)
+ptrdiff_t dqg_gravity_one(const dqg_plan *plan, const double *g0, const double *q, double *out)
 {
-    double stack[DQG_STACK_JOINTS * DQG_WORK];
+    double stack[DQG_WORK_SIZE(DQG_STACK_JOINTS)];
     double *heap;
     ptrdiff_t bad;
-    if (n <= DQG_STACK_JOINTS)
-        return dqg_passes(plan, n, g0, q, out, stack);
-    heap = malloc((size_t)n * DQG_WORK * sizeof(double));
+    if (plan->n <= DQG_STACK_JOINTS)
+        return dqg_passes(plan, g0, q, out, stack);
+    heap = malloc(DQG_WORK_SIZE(plan->n) * sizeof(double));
     if (heap == NULL)
         return DQG_NO_MEMORY;
-    bad = dqg_passes(plan, n, g0, q, out, heap);
+    bad = dqg_passes(plan, g0, q, out, heap);
     free(heap);
     return bad;
 }
@@ -66,9 +64,9 @@ ptrdiff_t dqg_gravity_one(const double *plan, ptrdiff_t n, const double *g0, con
  * singly. */
 static ptrdiff_t run_block(const struct job *job, ptrdiff_t start, ptrdiff_t stop)
 {
-    const ptrdiff_t n = job->n;
+    const ptrdiff_t n = job->plan->n;
     const int lanes = n <= DQG_LANES_MAX_JOINTS && stop - start >= DQG_LANES;
-    double stack[DQG_STACK_JOINTS * DQG_WORK];
+    double stack[DQG_WORK_SIZE(DQG_STACK_JOINTS)];
     double *heap = NULL;
     double *work = stack;
     ptrdiff_t bad = 0;
@@ -76,7 +74,7 @@ static ptrdiff_t run_block(const struct job *job, ptrdiff_t start, ptrdiff_t sto
 
     if (lanes || n > DQG_STACK_JOINTS) {
         /* the lanes' scratch is bigger than one configuration's and serves the tail too */
-        const size_t size = lanes ? dqg_lanes_work_size(n) : (size_t)n * DQG_WORK;
+        const size_t size = lanes ? dqg_lanes_work_size(n) : DQG_WORK_SIZE(n);
         heap = malloc((size + ALIGN_DOUBLES) * sizeof(double));
         if (heap == NULL)
             return DQG_NO_MEMORY;
@@ -84,11 +82,10 @@ static ptrdiff_t run_block(const struct job *job, ptrdiff_t start, ptrdiff_t sto
     }
     if (lanes) {
         for (; j + DQG_LANES <= stop; j += DQG_LANES)
-            bad += dqg_passes_lanes(job->plan, n, job->g0, job->q + j * n, job->out + j * n,
-                                    work);
+            bad += dqg_passes_lanes(job->plan, job->g0, job->q + j * n, job->out + j * n, work);
     }
     for (; j < stop; ++j)
-        bad += dqg_passes(job->plan, n, job->g0, job->q + j * n, job->out + j * n, work);
+        bad += dqg_passes(job->plan, job->g0, job->q + j * n, job->out + j * n, work);
     free(heap);
     return bad;
 }
@@ -187,19 +184,18 @@ static ptrdiff_t run_parallel(const struct job *job, ptrdiff_t rows, int threads
 
 #endif /* threads */
 
-ptrdiff_t dqg_gravity_rows(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                           double *out, ptrdiff_t rows, int threads)
+ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                           ptrdiff_t rows, int threads)
 {
     struct job job;
     job.plan = plan;
-    job.n = n;
     job.g0 = g0;
     job.q = q;
     job.out = out;
-    if (rows <= 0 || n <= 0)
+    if (rows <= 0 || plan->n <= 0)
         return 0;
 #if defined(DQG_POSIX_THREADS) || defined(DQG_WIN32_THREADS)
-    if (threads > 1 && rows > 1 && rows * n >= DQG_PARALLEL_MIN_WORK) {
+    if (threads > 1 && rows > 1 && rows * plan->n >= DQG_PARALLEL_MIN_WORK) {
         if (threads > DQG_MAX_THREADS)
             threads = DQG_MAX_THREADS;
         if (rows < threads)
@@ -212,10 +208,11 @@ ptrdiff_t dqg_gravity_rows(const double *plan, ptrdiff_t n, const double *g0, co
     return run_block(&job, 0, rows);
 }
 
-ptrdiff_t dqg_passes_rows(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                          double *out, double *centroids, double *gravity, ptrdiff_t rows)
+ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                          double *centroids, double *gravity, ptrdiff_t rows)
 {
-    double stack[DQG_STACK_JOINTS * DQG_WORK];
+    const ptrdiff_t n = plan->n;
+    double stack[DQG_WORK_SIZE(DQG_STACK_JOINTS)];
     double *heap = NULL;
     double *work = stack;
     ptrdiff_t bad = 0;
@@ -225,13 +222,13 @@ ptrdiff_t dqg_passes_rows(const double *plan, ptrdiff_t n, const double *g0, con
     if (rows <= 0 || n <= 0)
         return 0;
     if (n > DQG_STACK_JOINTS) {
-        heap = malloc((size_t)n * DQG_WORK * sizeof(double));
+        heap = malloc(DQG_WORK_SIZE(n) * sizeof(double));
         if (heap == NULL)
             return DQG_NO_MEMORY;
         work = heap;
     }
     for (j = 0; j < rows; ++j) {
-        bad += dqg_passes(plan, n, g0, q + j * n, out + j * n, work);
+        bad += dqg_passes(plan, g0, q + j * n, out + j * n, work);
         for (i = 0; i < n; ++i) {
             for (c = 0; c < 4; ++c)
                 centroids[(j * n + i) * 4 + c] = work[i * DQG_WORK_ROW + DQG_WORK_A + c];

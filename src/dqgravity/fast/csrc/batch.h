@@ -7,6 +7,8 @@
 
 #include <stddef.h>
 
+#include "passes.h"
+
 /* Returned instead of a count when scratch could not be allocated. */
 #define DQG_NO_MEMORY (-1)
 
@@ -16,25 +18,24 @@
 /* The most threads a batch is split over. */
 #define DQG_MAX_THREADS 1024
 
-/* Efforts for one configuration, q and out (n,) (out may be q). Returns the NaN/inf count
- * of q, or DQG_NO_MEMORY. */
-ptrdiff_t dqg_gravity_one(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                          double *out);
+/* Efforts for one configuration, q and out (n,) (out may be q), with a packed plan of n
+ * joints (dqg_pack). Returns the NaN/inf count of q, or DQG_NO_MEMORY. */
+ptrdiff_t dqg_gravity_one(const dqg_plan *plan, const double *g0, const double *q, double *out);
 
 /* Efforts for q (rows, n) to out (rows, n), which may be q itself but must not otherwise
- * overlap q, the plan or g0: DQG_LANES rows at a time for models of up to
+ * overlap q, the plan or g0 (n the plan's joints): DQG_LANES rows at a time for models of up to
  * DQG_LANES_MAX_JOINTS joints, then row by row; split over up to `threads` threads
  * (contiguous blocks of rows, each thread with its own scratch) when there are several
  * rows and rows * n >= DQG_PARALLEL_MIN_WORK. Returns the NaN/inf count of q, or
  * DQG_NO_MEMORY. */
-ptrdiff_t dqg_gravity_rows(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                           double *out, ptrdiff_t rows, int threads);
+ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                           ptrdiff_t rows, int threads);
 
 /* Efforts (rows, n), accumulated centroids A_i (rows, n, 4) and local gravity g_i
  * (rows, n, 3) for q (rows, n), on the calling thread. Returns the NaN/inf count of q, or
  * DQG_NO_MEMORY. */
-ptrdiff_t dqg_passes_rows(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                          double *out, double *centroids, double *gravity, ptrdiff_t rows);
+ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                          double *centroids, double *gravity, ptrdiff_t rows);
 
 /* "posix", "win32" or "none": how dqg_gravity_rows runs threads in this build. */
 const char *dqg_threading(void);

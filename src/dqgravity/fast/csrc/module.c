@@ -13,8 +13,9 @@
  * it: every row's q is read before that row's efforts are written, in the single
  * configuration, the interleaved and the threaded passes alike.
  *
- * A plan is either a float64 buffer, whose parents and type codes are checked at every
- * call, or a Plan: an immutable copy checked once, when it was made, and never again.
+ * A plan is either a float64 buffer, whose parents and type codes are checked (and which
+ * is packed for the passes, dqg_pack) at every call, or a Plan: an immutable copy checked
+ * and packed once, when it was made, and never again.
  *
  * Kernel is the control-loop callable: kernel(q, out) with the right arrays computes into
  * out and returns it with no more work than checking the two buffers, kernel(q) with the
@@ -144,6 +145,10 @@ static Py_ssize_t plan_joints(const Py_buffer *plan)
     }
     n = plan->shape[0] - 1;
     bad_row = dqg_plan_check((const double *)plan->buf, n);
+    if (bad_row == n) {
+        PyErr_Format(PyExc_ValueError, "plan has more than %ld joints", (long)DQG_MAX_JOINTS);
+        return -1;
+    }
     if (bad_row >= 0) {
         PyErr_Format(PyExc_ValueError,
                      "plan row %zd: the parent must be -1 or an earlier row and the type 0, "
@@ -178,13 +183,16 @@ typedef struct {
     Py_ssize_t n;          /* joints */
     Py_ssize_t shape[2];   /* (n + 1, DQG_PLAN_COLUMNS) */
     Py_ssize_t strides[2]; /* in bytes */
-    double *values;        /* (n + 1) * DQG_PLAN_COLUMNS, row n holding g0 */
+    double *values;        /* (n + 1) * DQG_PLAN_COLUMNS, row n holding g0: the buffer */
+    dqg_plan packed;       /* what the passes read: values packed, in packed_memory */
+    void *packed_memory;
 } PlanObject;
 
 static PyTypeObject PlanType;
 
 static void plan_dealloc(PlanObject *self)
 {
+    PyMem_Free(self->packed_memory);
     PyMem_Free(self->values);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
@@ -246,13 +254,15 @@ static PlanObject *plan_copy(PyObject *obj)
     plan->strides[0] = DQG_PLAN_COLUMNS * (Py_ssize_t)sizeof(double);
     plan->strides[1] = sizeof(double);
     plan->values = (double *)PyMem_Malloc((size_t)view.len);
-    if (plan->values == NULL) {
+    plan->packed_memory = PyMem_Malloc(dqg_pack_size(n));
+    if (plan->values == NULL || plan->packed_memory == NULL) {
         PyBuffer_Release(&view);
         Py_DECREF(plan);
         return (PlanObject *)PyErr_NoMemory();
     }
     memcpy(plan->values, view.buf, (size_t)view.len);
     PyBuffer_Release(&view);
+    dqg_pack(plan->values, n, plan->packed_memory, &plan->packed);
     return plan;
 }
 
@@ -283,9 +293,10 @@ PyDoc_STRVAR(plan_doc,
              "Plan(plan)\n\n"
              "An immutable copy of a plan (n + 1, PLAN_COLUMNS), its parents and type codes\n"
              "checked once, here (ValueError for a bad row, TypeError for a buffer that is\n"
-             "not C-contiguous float64); Plan(p) of a Plan p is p itself. gravity(),\n"
-             "passes() and Kernel._set_plan take it without checking or copying again. A\n"
-             "read-only float64 buffer: np.asarray(plan) shows the values.");
+             "not C-contiguous float64), and packed once for the passes; Plan(p) of a Plan p\n"
+             "is p itself. gravity(), passes() and Kernel._set_plan take it without checking,\n"
+             "copying or packing again. A read-only float64 buffer (n + 1, PLAN_COLUMNS):\n"
+             "np.asarray(plan) shows the values as given.");
 
 static PyTypeObject PlanType = {
     PyVarObject_HEAD_INIT(NULL, 0)
@@ -299,13 +310,95 @@ static PyTypeObject PlanType = {
     .tp_new = plan_new,
 };
 
-/* The joints of a plan argument whose buffer is view: a Plan's own count (checked when it
- * was made), or plan_joints(view) for any other buffer; -1 on error. */
-static Py_ssize_t plan_arg_joints(PyObject *obj, const Py_buffer *view)
+/* The arguments that gravity() and passes() share: views of plan, g0, q, out and any
+ * further outputs, and the plan packed for the passes. */
+enum { ARG_PLAN, ARG_G0, ARG_Q, ARG_OUT, ARGS_MAX = 6 };
+
+struct pass_args {
+    Py_buffer v[ARGS_MAX];
+    int held;          /* views held: v[0 .. held) */
+    Py_ssize_t n;      /* joints */
+    Py_ssize_t rows;   /* configurations */
+    dqg_plan plan;     /* a Plan's own, or the plan buffer packed into small or memory */
+    double small[512]; /* 4 KiB, enough for 16 joints */
+    void *memory;      /* NULL, or PyMem memory for a bigger plan buffer */
+};
+
+static void pass_args_release(struct pass_args *a)
 {
-    if (Py_IS_TYPE(obj, &PlanType))
-        return ((PlanObject *)obj)->n;
-    return plan_joints(view);
+    release_all(a->v, a->held);
+    a->held = 0;
+    PyMem_Free(a->memory);
+    a->memory = NULL;
+}
+
+/* Views of args[0 .. count) (args[ARG_OUT] and any after it writable), named by names,
+ * checked: the plan (a Plan as it was made, any other buffer here), g0 of shape (3,), q
+ * (N, n), or (n,) too if single, out of q's shape, and no output overlapping another
+ * argument unless out is q itself; then the plan packed (a Plan's once made). 0, or -1
+ * with an exception and nothing held. */
+static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
+                         const char *const *names, int single)
+{
+    PlanObject *plan;
+    Py_ssize_t n;
+    int k, b;
+    a->held = 0;
+    a->memory = NULL;
+    for (k = 0; k < count; ++k) {
+        if (get_float64(args[k], &a->v[k], names[k], k >= ARG_OUT) < 0)
+            goto fail;
+        a->held = k + 1;
+    }
+    plan = Py_IS_TYPE(args[ARG_PLAN], &PlanType) ? (PlanObject *)args[ARG_PLAN] : NULL;
+    n = a->n = plan != NULL ? plan->n : plan_joints(&a->v[ARG_PLAN]);
+    if (n < 0)
+        goto fail;
+    if (a->v[ARG_G0].ndim != 1 || a->v[ARG_G0].shape[0] != 3) {
+        PyErr_SetString(PyExc_ValueError, "g0 must have shape (3,)");
+        goto fail;
+    }
+    if (!(((single && a->v[ARG_Q].ndim == 1) || a->v[ARG_Q].ndim == 2) &&
+          a->v[ARG_Q].shape[a->v[ARG_Q].ndim - 1] == n)) {
+        if (single)
+            PyErr_Format(PyExc_ValueError, "q must have shape (%zd,) or (N, %zd)", n, n);
+        else
+            PyErr_Format(PyExc_ValueError, "q must have shape (N, %zd)", n);
+        goto fail;
+    }
+    a->rows = a->v[ARG_Q].ndim == 2 ? a->v[ARG_Q].shape[0] : 1;
+    if (!same_shape(&a->v[ARG_Q], &a->v[ARG_OUT])) {
+        PyErr_SetString(PyExc_ValueError, "out must have the shape of q");
+        goto fail;
+    }
+    for (k = ARG_OUT; k < count; ++k) {
+        for (b = 0; b < k; ++b) {
+            if (overlap(&a->v[k], &a->v[b]) &&
+                !(k == ARG_OUT && b == ARG_Q && same_memory(&a->v[k], &a->v[b]))) {
+                PyErr_Format(PyExc_ValueError, "%s overlaps %s (only out is q is allowed)",
+                             names[k], names[b]);
+                goto fail;
+            }
+        }
+    }
+    if (plan != NULL) {
+        a->plan = plan->packed;
+    } else {
+        if (dqg_pack_size(n) > sizeof a->small) {
+            a->memory = PyMem_Malloc(dqg_pack_size(n));
+            if (a->memory == NULL) {
+                PyErr_NoMemory();
+                goto fail;
+            }
+        }
+        dqg_pack((const double *)a->v[ARG_PLAN].buf, n,
+                 a->memory != NULL ? a->memory : (void *)a->small, &a->plan);
+    }
+    return 0;
+
+fail:
+    pass_args_release(a);
+    return -1;
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -323,12 +416,10 @@ PyDoc_STRVAR(gravity_doc,
 
 static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    enum { PLAN, G0, Q, OUT, VIEWS };
-    static const char *const names[VIEWS] = {"plan", "g0", "q", "out"};
-    Py_buffer v[VIEWS];
-    Py_ssize_t n, rows, bad;
+    static const char *const names[] = {"plan", "g0", "q", "out"};
+    struct pass_args a;
+    Py_ssize_t bad;
     long threads;
-    int k, held = 0;
     (void)module;
 
     if (nargs != 5) {
@@ -343,54 +434,25 @@ static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_
                      threads);
         return NULL;
     }
-    for (k = 0; k < VIEWS; ++k) {
-        if (get_float64(args[k], &v[k], names[k], k == OUT) < 0)
-            goto fail;
-        held = k + 1;
-    }
-    n = plan_arg_joints(args[PLAN], &v[PLAN]);
-    if (n < 0)
-        goto fail;
-    if (v[G0].ndim != 1 || v[G0].shape[0] != 3) {
-        PyErr_SetString(PyExc_ValueError, "g0 must have shape (3,)");
-        goto fail;
-    }
-    if (!((v[Q].ndim == 1 || v[Q].ndim == 2) && v[Q].shape[v[Q].ndim - 1] == n)) {
-        PyErr_Format(PyExc_ValueError, "q must have shape (%zd,) or (N, %zd)", n, n);
-        goto fail;
-    }
-    if (!same_shape(&v[Q], &v[OUT])) {
-        PyErr_SetString(PyExc_ValueError, "out must have the shape of q");
-        goto fail;
-    }
-    if (overlap(&v[OUT], &v[PLAN]) || overlap(&v[OUT], &v[G0]) ||
-        (overlap(&v[OUT], &v[Q]) && !same_memory(&v[OUT], &v[Q]))) {
-        PyErr_SetString(PyExc_ValueError, "out overlaps an input (only out is q is allowed)");
-        goto fail;
-    }
-    rows = v[Q].ndim == 2 ? v[Q].shape[0] : 1;
+    if (pass_args_get(&a, args, 4, names, 1) < 0)
+        return NULL;
     {
-        const double *plan = (const double *)v[PLAN].buf;
-        const double *g0 = (const double *)v[G0].buf;
-        const double *q = (const double *)v[Q].buf;
-        double *out = (double *)v[OUT].buf;
-        const int one = v[Q].ndim == 1;
-        if (rows * n < RELEASE_GIL_MIN_WORK) {
-            bad = one ? dqg_gravity_one(plan, n, g0, q, out)
-                      : dqg_gravity_rows(plan, n, g0, q, out, rows, (int)threads);
+        const double *g0 = (const double *)a.v[ARG_G0].buf;
+        const double *q = (const double *)a.v[ARG_Q].buf;
+        double *out = (double *)a.v[ARG_OUT].buf;
+        const int one = a.v[ARG_Q].ndim == 1;
+        if (a.rows * a.n < RELEASE_GIL_MIN_WORK) {
+            bad = one ? dqg_gravity_one(&a.plan, g0, q, out)
+                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, (int)threads);
         } else {
             Py_BEGIN_ALLOW_THREADS
-            bad = one ? dqg_gravity_one(plan, n, g0, q, out)
-                      : dqg_gravity_rows(plan, n, g0, q, out, rows, (int)threads);
+            bad = one ? dqg_gravity_one(&a.plan, g0, q, out)
+                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, (int)threads);
             Py_END_ALLOW_THREADS
         }
     }
-    release_all(v, VIEWS);
+    pass_args_release(&a);
     return count_result(bad);
-
-fail:
-    release_all(v, held);
-    return NULL;
 }
 
 PyDoc_STRVAR(passes_doc,
@@ -402,82 +464,49 @@ PyDoc_STRVAR(passes_doc,
 
 static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    enum { PLAN, G0, Q, OUT, CENTROIDS, GRAVITY, VIEWS };
+    enum { CENTROIDS = ARG_OUT + 1, GRAVITY, VIEWS };
     static const char *const names[VIEWS] = {"plan", "g0", "q", "out", "centroids",
                                              "local_gravity"};
-    Py_buffer v[VIEWS];
+    struct pass_args a;
     Py_ssize_t n, rows, bad;
-    int k, held = 0;
     (void)module;
 
     if (nargs != VIEWS) {
         PyErr_Format(PyExc_TypeError, "passes() takes %d arguments (%zd given)", VIEWS, nargs);
         return NULL;
     }
-    for (k = 0; k < VIEWS; ++k) {
-        if (get_float64(args[k], &v[k], names[k], k >= OUT) < 0)
-            goto fail;
-        held = k + 1;
-    }
-    n = plan_arg_joints(args[PLAN], &v[PLAN]);
-    if (n < 0)
-        goto fail;
-    if (v[G0].ndim != 1 || v[G0].shape[0] != 3) {
-        PyErr_SetString(PyExc_ValueError, "g0 must have shape (3,)");
-        goto fail;
-    }
-    if (v[Q].ndim != 2 || v[Q].shape[1] != n) {
-        PyErr_Format(PyExc_ValueError, "q must have shape (N, %zd)", n);
-        goto fail;
-    }
-    rows = v[Q].shape[0];
-    if (!same_shape(&v[Q], &v[OUT])) {
-        PyErr_SetString(PyExc_ValueError, "out must have the shape of q");
-        goto fail;
-    }
-    if (v[CENTROIDS].ndim != 3 || v[CENTROIDS].shape[0] != rows ||
-        v[CENTROIDS].shape[1] != n || v[CENTROIDS].shape[2] != 4) {
+    if (pass_args_get(&a, args, VIEWS, names, 0) < 0)
+        return NULL;
+    n = a.n;
+    rows = a.rows;
+    if (a.v[CENTROIDS].ndim != 3 || a.v[CENTROIDS].shape[0] != rows ||
+        a.v[CENTROIDS].shape[1] != n || a.v[CENTROIDS].shape[2] != 4) {
         PyErr_Format(PyExc_ValueError, "centroids must have shape (%zd, %zd, 4)", rows, n);
-        goto fail;
+        pass_args_release(&a);
+        return NULL;
     }
-    if (v[GRAVITY].ndim != 3 || v[GRAVITY].shape[0] != rows || v[GRAVITY].shape[1] != n ||
-        v[GRAVITY].shape[2] != 3) {
+    if (a.v[GRAVITY].ndim != 3 || a.v[GRAVITY].shape[0] != rows ||
+        a.v[GRAVITY].shape[1] != n || a.v[GRAVITY].shape[2] != 3) {
         PyErr_Format(PyExc_ValueError, "local_gravity must have shape (%zd, %zd, 3)", rows, n);
-        goto fail;
+        pass_args_release(&a);
+        return NULL;
     }
     {
-        /* every output against every other buffer; only out is q is allowed */
-        int a, b;
-        for (a = OUT; a < VIEWS; ++a) {
-            for (b = 0; b < a; ++b) {
-                if (overlap(&v[a], &v[b]) && !(a == OUT && b == Q && same_memory(&v[a], &v[b]))) {
-                    PyErr_Format(PyExc_ValueError, "%s overlaps %s", names[a], names[b]);
-                    goto fail;
-                }
-            }
-        }
-    }
-    {
-        const double *plan = (const double *)v[PLAN].buf;
-        const double *g0 = (const double *)v[G0].buf;
-        const double *q = (const double *)v[Q].buf;
-        double *out = (double *)v[OUT].buf;
-        double *centroids = (double *)v[CENTROIDS].buf;
-        double *gravity = (double *)v[GRAVITY].buf;
+        const double *g0 = (const double *)a.v[ARG_G0].buf;
+        const double *q = (const double *)a.v[ARG_Q].buf;
+        double *out = (double *)a.v[ARG_OUT].buf;
+        double *centroids = (double *)a.v[CENTROIDS].buf;
+        double *gravity = (double *)a.v[GRAVITY].buf;
         if (rows * n < RELEASE_GIL_MIN_WORK) {
-            bad = dqg_passes_rows(plan, n, g0, q, out, centroids, gravity, rows);
+            bad = dqg_passes_rows(&a.plan, g0, q, out, centroids, gravity, rows);
         } else {
             Py_BEGIN_ALLOW_THREADS
-            bad = dqg_passes_rows(plan, n, g0, q, out, centroids, gravity, rows);
+            bad = dqg_passes_rows(&a.plan, g0, q, out, centroids, gravity, rows);
             Py_END_ALLOW_THREADS
         }
     }
-    release_all(v, VIEWS);
+    pass_args_release(&a);
     return count_result(bad);
-
-fail:
-    release_all(v, held);
-    return NULL;
 }
 
 PyDoc_STRVAR(sincos_doc, "sincos(x) -> (sin x, cos x), as the passes compute them.");
@@ -535,16 +564,16 @@ static Py_ssize_t kernel_compute(const KernelObject *self, const PlanObject *pla
                                  const double *q, double *out, Py_ssize_t rows, int one)
 {
     const Py_ssize_t n = plan->n;
-    const double *values = plan->values;
-    const double *g0 = values + n * DQG_PLAN_COLUMNS;
+    const dqg_plan *packed = &plan->packed;
+    const double *g0 = plan->values + n * DQG_PLAN_COLUMNS;
     const int threads = self->threads;
     Py_ssize_t bad;
     if (rows * n < RELEASE_GIL_MIN_WORK)
-        return one ? dqg_gravity_one(values, n, g0, q, out)
-                   : dqg_gravity_rows(values, n, g0, q, out, rows, threads);
+        return one ? dqg_gravity_one(packed, g0, q, out)
+                   : dqg_gravity_rows(packed, g0, q, out, rows, threads);
     Py_BEGIN_ALLOW_THREADS
-    bad = one ? dqg_gravity_one(values, n, g0, q, out)
-              : dqg_gravity_rows(values, n, g0, q, out, rows, threads);
+    bad = one ? dqg_gravity_one(packed, g0, q, out)
+              : dqg_gravity_rows(packed, g0, q, out, rows, threads);
     Py_END_ALLOW_THREADS
     return bad;
 }

@@ -1,5 +1,6 @@
 /*
- * The gravity algorithm's two passes, with every dual-quaternion product written out:
+ * The gravity algorithm's two passes, with every dual-quaternion product written out
+ * (steps.h holds one joint's arithmetic in each pass):
  *
  * 1. root to leaves, B_i = N_i J_i (eq. 35-36), kept as its rotation
  *    r_i = r_N (c + s u) = c r_N + s (r_N u) with c, s = cos, sin(q_i / 2), and its
@@ -18,19 +19,14 @@
 #include "passes.h"
 
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
-/* MSVC's C compiler knows restrict only as __restrict before C11 mode. */
-#if defined(_MSC_VER) && !defined(__clang__) && \
-    (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
-#define restrict __restrict
-#endif
+#include "steps.h"
 
-#if defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
-#endif
-
-/* Several versions of dqg_passes_lanes, chosen when the module loads, where the compiler
- * and the C library support it (an ifunc resolver: GCC or Clang, x86-64, glibc Linux). */
+/* Several versions of the lanes' passes and of cos and sin for many joints, chosen when
+ * the module loads, where the compiler and the C library support it (an ifunc resolver:
+ * GCC or Clang, x86-64, glibc Linux). */
 #if defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__) && defined(__GNUC__)
 #if defined(__has_attribute)
 #if __has_attribute(target_clones)
@@ -40,18 +36,25 @@
 #endif
 
 #if defined(DQG_TARGET_CLONES)
-#define DQG_LANES_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
+#define DQG_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
-#define DQG_LANES_TARGETS
+#define DQG_TARGETS
 #endif
 
-/* The helpers of the lane loops must be inlined into each version of dqg_passes_lanes to
- * be compiled for its instruction set. */
+/* Prefetching: a long chain's plan and scratch outgrow the caches, and the processor's own
+ * prefetchers, which know nothing of the work left per joint, fall behind when the memory
+ * is busy. Each pass asks for the rows PREFETCH_JOINTS ahead of the joint at hand (a few
+ * hundred nanoseconds of work), for reading (0) or writing (1). */
+#define PREFETCH_JOINTS 32
 #if defined(__GNUC__)
-#define DQG_INLINE static inline __attribute__((always_inline))
+#define PREFETCH(p, rw) __builtin_prefetch((p), (rw), 3)
 #else
-#define DQG_INLINE static inline
+#define PREFETCH(p, rw) ((void)0)
 #endif
+
+/* The packed rows are as big as passes.h says, without padding (compile-time checks). */
+typedef char dqg_down_is_160_bytes[sizeof(struct dqg_down) == 160 ? 1 : -1];
+typedef char dqg_up_is_40_bytes[sizeof(struct dqg_up) == 40 ? 1 : -1];
 
 /* Plan columns, see passes.h. */
 enum {
@@ -66,68 +69,6 @@ enum {
     P_TYPE = 23
 };
 
-/* Joint type codes, as in the Python model. */
-#define TYPE_REVOLUTE 0.0
-#define TYPE_PRISMATIC 1.0
-#define TYPE_HELICAL 2.0
-
-/* Scratch columns per joint of dqg_passes. */
-enum { W_R = 0, W_T = 4, W_G = DQG_WORK_G, W_A = DQG_WORK_A, W_ROW = DQG_WORK_ROW };
-
-/*
- * sin and cos: the C library's cost about as much as the rest of a joint's work. Cody-Waite
- * reduction by pi/2 in three parts (as fdlibm's, the first two with 33 bits, so that
- * k * part is exact for |k| < 2**20) and fdlibm's minimax polynomials on [-pi/4, pi/4];
- * within 2 ulp of the C library for |x| < DQG_SINCOS_RANGE, which is where they are used.
- */
-#define TWO_OVER_PI 0.63661977236758134308
-#define PIO2_1 1.57079632673412561417e+00
-#define PIO2_2 6.07710050630396597660e-11
-#define PIO2_3 2.02226624871116645580e-21
-#define S1 -1.66666666666666324348e-01
-#define S2 8.33333333332248946124e-03
-#define S3 -1.98412698298579493134e-04
-#define S4 2.75573137070700676789e-06
-#define S5 -2.50507602534068634195e-08
-#define S6 1.58969099521155010221e-10
-#define C1 4.16666666666666019037e-02
-#define C2 -1.38888888888741095749e-03
-#define C3 2.48015872894767294178e-05
-#define C4 -2.75573143513906633035e-07
-#define C5 2.08757232129817482790e-09
-#define C6 -1.13596475577881948265e-11
-
-/* floor(y) for |y| < 2**51, exactly, with neither a call nor a branch (so that a loop of
- * them vectorises on any target): t = y + 1.5 * 2**52 - 1.5 * 2**52 is y rounded to an
- * integer, and floor(y) is t if t <= y, else t - 1, all exact in double precision. */
-DQG_INLINE double floor_small(double y)
-{
-    const double t = (y + 6755399441055744.0) - 6755399441055744.0;
-    return (t - 0.5) + copysign(0.5, y - t);
-}
-
-/* sin x and cos x for |x| < DQG_SINCOS_RANGE, without branches or calls (so that a loop of
- * them vectorises): the quadrant is selected, not branched on. */
-DQG_INLINE void sincos_reduced(double x, double *sin_x, double *cos_x)
-{
-    const double k = floor_small(x * TWO_OVER_PI + 0.5);
-    const double r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
-    const double z = r * r;
-    const double sr = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-    const double cr =
-        1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
-    /* k mod 4 in {0, 1, 2, 3}: exact, k being an integer of magnitude below 2**17 */
-    const double m = k - 4.0 * floor_small(0.25 * k);
-    /* quadrants 0..3: (sr, cr), (cr, -sr), (-sr, -cr), (-cr, sr) */
-    const int swap = (m == 1.0) | (m == 3.0);
-    const int negate_sin = m >= 2.0;
-    const int negate_cos = (m == 1.0) | (m == 2.0);
-    const double s = swap ? cr : sr;
-    const double c = swap ? sr : cr;
-    *sin_x = negate_sin ? -s : s;
-    *cos_x = negate_cos ? -c : c;
-}
-
 void dqg_sincos(double x, double *sin_x, double *cos_x)
 {
     if (!(fabs(x) < DQG_SINCOS_RANGE)) { /* also NaN and infinity */
@@ -136,6 +77,22 @@ void dqg_sincos(double x, double *sin_x, double *cos_x)
         return;
     }
     sincos_reduced(x, sin_x, cos_x);
+}
+
+/* Static, behind dqg_sincos_many: some compilers resolve the versions of a function only for
+ * calls from its own file. */
+DQG_TARGETS
+static ptrdiff_t sincos_many_simd(const double *restrict q, ptrdiff_t count, double scale,
+                                  double *restrict cv, double *restrict sv)
+{
+    return dqg_sincos_block(q, count, scale, cv, sv);
+}
+
+ptrdiff_t dqg_sincos_many(const double *q, ptrdiff_t count, double scale, double *cv,
+                          double *sv)
+{
+    return count >= DQG_SIMD_MIN_JOINTS ? sincos_many_simd(q, count, scale, cv, sv)
+                                        : dqg_sincos_block(q, count, scale, cv, sv);
 }
 
 ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n)
@@ -148,16 +105,56 @@ ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n)
         const int inner = parent >= 0.0 && parent < (double)i && parent == floor(parent);
         if (!(root || inner))
             return i;
-        if (!(type == TYPE_REVOLUTE || type == TYPE_PRISMATIC || type == TYPE_HELICAL))
+        if (!(type == DQG_REVOLUTE || type == DQG_PRISMATIC || type == DQG_HELICAL))
             return i;
     }
-    return -1;
+    return n > DQG_MAX_JOINTS ? n : -1;
 }
 
-/* The parent of a plan row: -1 for the base (the plan is checked, so this is exact). */
-DQG_INLINE ptrdiff_t parent_of(const double *row)
+/* ------------------------------------------------------------------------------------ */
+/* The packed plan                                                                      */
+/* ------------------------------------------------------------------------------------ */
+
+/* Each block starts on a cache line. */
+#define PACK_ALIGN 64
+
+static size_t align_up(size_t x)
 {
-    return row[P_PARENT] < 0.0 ? -1 : (ptrdiff_t)row[P_PARENT];
+    return (x + (PACK_ALIGN - 1)) / PACK_ALIGN * PACK_ALIGN;
+}
+
+size_t dqg_pack_size(ptrdiff_t n)
+{
+    return (PACK_ALIGN - 1) + align_up((size_t)n * sizeof(struct dqg_down)) +
+           (size_t)n * sizeof(struct dqg_up);
+}
+
+void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
+{
+    const uintptr_t base = ((uintptr_t)memory + (PACK_ALIGN - 1)) / PACK_ALIGN * PACK_ALIGN;
+    struct dqg_down *down = (struct dqg_down *)base;
+    struct dqg_up *up = (struct dqg_up *)(base + align_up((size_t)n * sizeof *down));
+    ptrdiff_t i;
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_PLAN_COLUMNS;
+        const int32_t parent = (int32_t)row[P_PARENT]; /* checked: exact, in [-1, i) */
+        const int32_t type = (int32_t)row[P_TYPE];
+        memcpy(down[i].rn, row + P_RN, sizeof down[i].rn);
+        memcpy(down[i].rnu, row + P_RNU, sizeof down[i].rnu);
+        memcpy(down[i].tn, row + P_TN, sizeof down[i].tn);
+        memcpy(down[i].ru, row + P_RU, sizeof down[i].ru);
+        memcpy(down[i].body, row + P_BODY, sizeof down[i].body);
+        down[i].pitch = row[P_PITCH];
+        down[i].parent = parent;
+        down[i].type = type;
+        memcpy(up[i].u, row + P_U, sizeof up[i].u);
+        up[i].pitch = row[P_PITCH];
+        up[i].parent = parent;
+        up[i].type = type;
+    }
+    packed->n = n;
+    packed->down = down;
+    packed->up = up;
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -165,120 +162,77 @@ DQG_INLINE ptrdiff_t parent_of(const double *row)
 /* ------------------------------------------------------------------------------------ */
 
 /* q and out are not restrict: out may be q itself (every q_i is read in the first pass,
- * every effort written in the second). The plan and g0 are only read; work is private. */
-ptrdiff_t dqg_passes(const double *restrict plan, ptrdiff_t n, const double *restrict g0,
-                     const double *q, double *out, double *restrict work)
+ * every effort written in the second). The plan and g0 are only read; work is private.
+ *
+ * A joint whose parent is the joint just before it (every joint of a serial chain) takes
+ * the parent's g_i, and in the second pass the parent its finished A, from registers:
+ * the same values, without waiting for them to go through memory. */
+DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
+                                const double *q, double *out, double *restrict work, int many)
 {
+    const ptrdiff_t n = plan->n;
+    const struct dqg_down *const down = plan->down;
+    const struct dqg_up *const up = plan->up;
     double *const cv = work + n * W_ROW;
-    double *const sv = cv + n;
+    double *const sv = cv + (n < DQG_SINCOS_BLOCK ? n : DQG_SINCOS_BLOCK);
+    struct dqg_v3 g = dqg_load3(g0, 1);
+    struct dqg_v4 a = {0.0, 0.0, 0.0, 0.0};
+    int carried = 0;
     ptrdiff_t bad = 0;
-    ptrdiff_t i;
-
-    /* cos and sin of q_i / 2 for every joint first: independent of one another, they
-     * vectorise; a far angle, NaN or infinity gets the C library's after */
-    for (i = 0; i < n; ++i)
-        sincos_reduced(0.5 * q[i], &sv[i], &cv[i]);
-    for (i = 0; i < n; ++i) {
-        const double x = 0.5 * q[i];
-        if (!(fabs(x) < DQG_SINCOS_RANGE)) {
-            bad += !isfinite(x);
-            sv[i] = sin(x);
-            cv[i] = cos(x);
-        }
-    }
+    ptrdiff_t start, i;
 
     /* Root to leaves: B_i = N_i J_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34);
-     * a parent's gravity is ready before its children need it. */
-    for (i = 0; i < n; ++i) {
-        const double *row = plan + i * DQG_PLAN_COLUMNS;
-        double *w = work + i * W_ROW;
-        const double qi = q[i];
-        const double type = row[P_TYPE];
-        const ptrdiff_t p = parent_of(row);
-        const double *g = p < 0 ? g0 : work + p * W_ROW + W_G;
-        double c, s, d;
-        if (type == TYPE_PRISMATIC) {
-            c = 1.0;
-            s = 0.0;
-            d = qi;
-        } else {
-            c = cv[i];
-            s = sv[i];
-            d = type == TYPE_HELICAL ? row[P_PITCH] * qi : 0.0;
-        }
-        {
-            /* r_i = c r_N + s r_N u: the direct part of N_i J_i */
-            const double rw = c * row[P_RN + 0] + s * row[P_RNU + 0];
-            const double rx = c * row[P_RN + 1] + s * row[P_RNU + 1];
-            const double ry = c * row[P_RN + 2] + s * row[P_RNU + 2];
-            const double rz = c * row[P_RN + 3] + s * row[P_RNU + 3];
-            const double gx = g[0];
-            const double gy = g[1];
-            const double gz = g[2];
-            /* g_i = r_i^* g r_i = g - w e + v x e with e = 2 v x g, v the vector part of r_i */
-            const double ex = 2.0 * (ry * gz - rz * gy);
-            const double ey = 2.0 * (rz * gx - rx * gz);
-            const double ez = 2.0 * (rx * gy - ry * gx);
-            w[W_R + 0] = rw;
-            w[W_R + 1] = rx;
-            w[W_R + 2] = ry;
-            w[W_R + 3] = rz;
-            w[W_T + 0] = row[P_TN + 0] + d * row[P_RU + 0];
-            w[W_T + 1] = row[P_TN + 1] + d * row[P_RU + 1];
-            w[W_T + 2] = row[P_TN + 2] + d * row[P_RU + 2];
-            w[W_G + 0] = gx - rw * ex + (ry * ez - rz * ey);
-            w[W_G + 1] = gy - rw * ey + (rz * ex - rx * ez);
-            w[W_G + 2] = gz - rw * ez + (rx * ey - ry * ex);
-            w[W_A + 0] = row[P_BODY + 0];
-            w[W_A + 1] = row[P_BODY + 1];
-            w[W_A + 2] = row[P_BODY + 2];
-            w[W_A + 3] = row[P_BODY + 3];
+     * a parent's gravity is ready before its children need it. cos and sin of q_i / 2
+     * first, for a block of joints at a time. */
+    for (start = 0; start < n; start += DQG_SINCOS_BLOCK) {
+        const ptrdiff_t count = n - start < DQG_SINCOS_BLOCK ? n - start : DQG_SINCOS_BLOCK;
+        bad += many ? sincos_many_simd(q + start, count, 0.5, cv, sv)
+                    : dqg_sincos_block(q + start, count, 0.5, cv, sv);
+        for (i = start; i < start + count; ++i) {
+            const struct dqg_down *row = down + i;
+            const ptrdiff_t p = row->parent;
+            const struct dqg_motion mo =
+                dqg_motion_of(row->type, row->pitch, q[i], cv[i - start], sv[i - start]);
+            if (i + PREFETCH_JOINTS < n) { /* 160 bytes of plan, 112 of scratch */
+                PREFETCH((const char *)(row + PREFETCH_JOINTS), 0);
+                PREFETCH((const char *)(row + PREFETCH_JOINTS) + 64, 0);
+                PREFETCH((const char *)(row + PREFETCH_JOINTS) + 128, 0);
+                PREFETCH(work + (i + PREFETCH_JOINTS) * W_ROW, 1);
+                PREFETCH(work + (i + PREFETCH_JOINTS) * W_ROW + 8, 1);
+            }
+            if (p != i - 1) /* else g holds the parent's (g0 for joint 0 on the base) */
+                g = dqg_load3(p < 0 ? g0 : work + p * W_ROW + W_G, 1);
+            g = dqg_step_down(row, mo, g, work + i * W_ROW, 1);
         }
     }
 
     /* Leaves to root: efforts (eq. 28-29) and A_parent += B_i A_i B_i^{-*} (eq. 32-33);
      * A_i is complete once every child (index > i) has been added. */
     for (i = n - 1; i >= 0; --i) {
-        const double *row = plan + i * DQG_PLAN_COLUMNS;
+        const struct dqg_up *row = up + i;
         const double *w = work + i * W_ROW;
-        const double type = row[P_TYPE];
-        const ptrdiff_t p = parent_of(row);
-        const double m = w[W_A + 0];
-        const double mx = w[W_A + 1];
-        const double my = w[W_A + 2];
-        const double mz = w[W_A + 3];
-        const double gx = w[W_G + 0];
-        const double gy = w[W_G + 1];
-        const double gz = w[W_G + 2];
-        const double ux = row[P_U + 0];
-        const double uy = row[P_U + 1];
-        const double uz = row[P_U + 2];
-        /* eq. 28-29: torque = -(dual(A) x g) . u, force = -direct(A) g . u */
-        const double force = -m * (gx * ux + gy * uy + gz * uz);
-        if (type == TYPE_PRISMATIC) {
-            out[i] = force;
-        } else {
-            const double torque = -((my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy +
-                                    (mx * gy - my * gx) * uz);
-            out[i] = type == TYPE_HELICAL ? torque + row[P_PITCH] * force : torque;
+        const ptrdiff_t p = row->parent;
+        if (i >= PREFETCH_JOINTS) { /* 40 bytes of plan, 112 of scratch */
+            PREFETCH(row - PREFETCH_JOINTS, 0);
+            PREFETCH(w - PREFETCH_JOINTS * W_ROW, 0);
+            PREFETCH(w - PREFETCH_JOINTS * W_ROW + 8, 0);
         }
-        if (p >= 0) {
-            double *a = work + p * W_ROW + W_A;
-            const double rw = w[W_R + 0];
-            const double rx = w[W_R + 1];
-            const double ry = w[W_R + 2];
-            const double rz = w[W_R + 3];
-            /* r M r^* = M + w e + v x e with e = 2 v x M; then add m t (eq. 24) */
-            const double ex = 2.0 * (ry * mz - rz * my);
-            const double ey = 2.0 * (rz * mx - rx * mz);
-            const double ez = 2.0 * (rx * my - ry * mx);
-            a[0] += m;
-            a[1] += mx + rw * ex + (ry * ez - rz * ey) + m * w[W_T + 0];
-            a[2] += my + rw * ey + (rz * ex - rx * ez) + m * w[W_T + 1];
-            a[3] += mz + rw * ez + (rx * ey - ry * ex) + m * w[W_T + 2];
-        }
+        if (!carried) /* else a holds A_i, just finished by its last child, i + 1 */
+            a = dqg_load4(w + W_A, 1);
+        out[i] = dqg_step_effort(row->type, row->pitch, row->u, a, dqg_load3(w + W_G, 1));
+        carried = p >= 0 && p == i - 1;
+        if (p >= 0)
+            a = dqg_step_accumulate(w, a, work + p * W_ROW + W_A, 1);
     }
     return bad;
+}
+
+DQG_TWO_SIZES(passes_sized, passes_one)
+
+ptrdiff_t dqg_passes(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                     double *work)
+{
+    return passes_sized(plan, g0, q, out, work);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -291,177 +245,76 @@ ptrdiff_t dqg_passes(const double *restrict plan, ptrdiff_t n, const double *res
  * over lanes, innermost, let the compiler use vector instructions across configurations.
  *
  * Scratch layout, every column DQG_LANES wide (one lane per configuration):
- *   joint i:  n blocks of LW_COLUMNS columns, those of dqg_passes (r_i, t_i, g_i, A_i);
+ *   joint i:  n blocks of W_ROW columns, those of dqg_passes (r_i, t_i, g_i, A_i);
  *   then      q transposed (n columns), efforts transposed (n columns),
- *             cos, sin and slide of the current joint (3 columns), g0 broadcast (3).
+ *             cos and sin of the current joint (2 columns), g0 broadcast (3).
  */
 #define L DQG_LANES
-enum { LW_R = 0, LW_T = 4, LW_G = 7, LW_A = 10, LW_COLUMNS = 14 };
 
 size_t dqg_lanes_work_size(ptrdiff_t n)
 {
-    return ((size_t)n * (LW_COLUMNS + 2) + 6) * L;
+    return ((size_t)n * (W_ROW + 2) + 5) * L;
 }
 
-/* cos and sin of q_i / 2 and the slide d_i of one joint in every lane (for eq. 35-36). */
-DQG_INLINE void lanes_motion(double type, double pitch, const double *restrict qv,
-                             double *restrict cv, double *restrict sv, double *restrict dv)
+/* The steps of steps.h for one joint in every lane, a loop over the lanes calling each
+ * per lane: inside functions whose pointers are restrict, so that the compiler knows the
+ * lanes independent and vectorises the loop across them. row is the joint's plan row, w
+ * its scratch block, and type the joint's type, a constant in each call (BY_TYPE), so
+ * that what depends on it folds: loops that select on it per lane vectorise badly or not
+ * at all. */
+
+/* f(t, ...) with t the constant equal to type (a joint type code). */
+#define BY_TYPE(type, f, ...)                                                               \
+    ((type) == DQG_PRISMATIC ? f(DQG_PRISMATIC, __VA_ARGS__)                                \
+     : (type) == DQG_HELICAL ? f(DQG_HELICAL, __VA_ARGS__)                                  \
+                             : f(DQG_REVOLUTE, __VA_ARGS__))
+
+/* B_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34) from the parent's gravity g (or
+ * g0 broadcast), q_i of every lane (qv) and cos and sin of q_i / 2 (cv, sv). */
+DQG_INLINE void lanes_down(int32_t type, const struct dqg_down *restrict row,
+                           const double *restrict qv, const double *restrict cv,
+                           const double *restrict sv, const double *restrict g,
+                           double *restrict w)
 {
+    const double pitch = row->pitch;
     int b;
-    if (type == TYPE_PRISMATIC) {
-        for (b = 0; b < L; ++b) {
-            cv[b] = 1.0;
-            sv[b] = 0.0;
-            dv[b] = qv[b];
-        }
-        return;
-    }
-    /* every lane through the polynomials: a far angle or NaN gives a meaningless result
-     * there (and no undefined behaviour: nothing is converted to an integer), replaced
-     * by the C library's right after */
     for (b = 0; b < L; ++b)
-        sincos_reduced(0.5 * qv[b], &sv[b], &cv[b]);
-    for (b = 0; b < L; ++b) { /* rare: the far angles */
-        const double x = 0.5 * qv[b];
-        if (!(fabs(x) < DQG_SINCOS_RANGE)) {
-            sv[b] = sin(x);
-            cv[b] = cos(x);
-        }
-    }
-    if (type == TYPE_HELICAL) {
-        for (b = 0; b < L; ++b)
-            dv[b] = pitch * qv[b];
-    } else {
-        for (b = 0; b < L; ++b)
-            dv[b] = 0.0;
-    }
+        dqg_step_down(row, dqg_motion_of(type, pitch, qv[b], cv[b], sv[b]), dqg_load3(g + b, L),
+                      w + b, L);
 }
 
-/* B_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34) of one joint in every lane; g is
- * the parent's gravity (or g0), w the joint's scratch block. */
-DQG_INLINE void lanes_down(const double *restrict row, const double *restrict cv,
-                           const double *restrict sv, const double *restrict dv,
-                           const double *restrict g, double *restrict w)
+/* The effort of the joint in every lane (eq. 28-29), to ev. */
+DQG_INLINE void lanes_effort(int32_t type, const struct dqg_up *restrict row,
+                             const double *restrict w, double *restrict ev)
 {
-    const double rn0 = row[P_RN + 0], rn1 = row[P_RN + 1];
-    const double rn2 = row[P_RN + 2], rn3 = row[P_RN + 3];
-    const double ru0 = row[P_RNU + 0], ru1 = row[P_RNU + 1];
-    const double ru2 = row[P_RNU + 2], ru3 = row[P_RNU + 3];
-    const double tn0 = row[P_TN + 0], tn1 = row[P_TN + 1], tn2 = row[P_TN + 2];
-    const double au0 = row[P_RU + 0], au1 = row[P_RU + 1], au2 = row[P_RU + 2];
-    const double c0 = row[P_BODY + 0], c1 = row[P_BODY + 1];
-    const double c2 = row[P_BODY + 2], c3 = row[P_BODY + 3];
+    const double pitch = row->pitch;
     int b;
-    for (b = 0; b < L; ++b) {
-        const double c = cv[b];
-        const double s = sv[b];
-        const double d = dv[b];
-        const double rw = c * rn0 + s * ru0;
-        const double rx = c * rn1 + s * ru1;
-        const double ry = c * rn2 + s * ru2;
-        const double rz = c * rn3 + s * ru3;
-        const double gx = g[0 * L + b];
-        const double gy = g[1 * L + b];
-        const double gz = g[2 * L + b];
-        const double ex = 2.0 * (ry * gz - rz * gy);
-        const double ey = 2.0 * (rz * gx - rx * gz);
-        const double ez = 2.0 * (rx * gy - ry * gx);
-        w[(LW_R + 0) * L + b] = rw;
-        w[(LW_R + 1) * L + b] = rx;
-        w[(LW_R + 2) * L + b] = ry;
-        w[(LW_R + 3) * L + b] = rz;
-        w[(LW_T + 0) * L + b] = tn0 + d * au0;
-        w[(LW_T + 1) * L + b] = tn1 + d * au1;
-        w[(LW_T + 2) * L + b] = tn2 + d * au2;
-        w[(LW_G + 0) * L + b] = gx - rw * ex + (ry * ez - rz * ey);
-        w[(LW_G + 1) * L + b] = gy - rw * ey + (rz * ex - rx * ez);
-        w[(LW_G + 2) * L + b] = gz - rw * ez + (rx * ey - ry * ex);
-        w[(LW_A + 0) * L + b] = c0;
-        w[(LW_A + 1) * L + b] = c1;
-        w[(LW_A + 2) * L + b] = c2;
-        w[(LW_A + 3) * L + b] = c3;
-    }
-}
-
-/* Force and torque of joint i in lane b (eq. 28-29), w its scratch block. */
-DQG_INLINE void lane_force_torque(const double *restrict w, int b, double ux, double uy,
-                                  double uz, double *force, double *torque)
-{
-    const double m = w[(LW_A + 0) * L + b];
-    const double mx = w[(LW_A + 1) * L + b];
-    const double my = w[(LW_A + 2) * L + b];
-    const double mz = w[(LW_A + 3) * L + b];
-    const double gx = w[(LW_G + 0) * L + b];
-    const double gy = w[(LW_G + 1) * L + b];
-    const double gz = w[(LW_G + 2) * L + b];
-    *force = -m * (gx * ux + gy * uy + gz * uz);
-    *torque = -((my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy + (mx * gy - my * gx) * uz);
-}
-
-/* The effort of one joint in every lane (eq. 28-29), to ev: one loop per joint type. */
-DQG_INLINE void lanes_effort(const double *restrict row, const double *restrict w,
-                             double *restrict ev)
-{
-    const double ux = row[P_U + 0], uy = row[P_U + 1], uz = row[P_U + 2];
-    const double pitch = row[P_PITCH];
-    const double type = row[P_TYPE];
-    double force, torque;
-    int b;
-    if (type == TYPE_PRISMATIC) {
-        for (b = 0; b < L; ++b) {
-            lane_force_torque(w, b, ux, uy, uz, &force, &torque);
-            ev[b] = force;
-        }
-    } else if (type == TYPE_HELICAL) {
-        for (b = 0; b < L; ++b) {
-            lane_force_torque(w, b, ux, uy, uz, &force, &torque);
-            ev[b] = torque + pitch * force;
-        }
-    } else {
-        for (b = 0; b < L; ++b) {
-            lane_force_torque(w, b, ux, uy, uz, &force, &torque);
-            ev[b] = torque;
-        }
-    }
+    for (b = 0; b < L; ++b)
+        ev[b] = dqg_step_effort(type, pitch, row->u, dqg_load4(w + W_A * L + b, L),
+                                dqg_load3(w + W_G * L + b, L));
 }
 
 /* A_parent += B_i A_i B_i^{-*} (eq. 32-33, eq. 24) in every lane; a is the parent's A. */
 DQG_INLINE void lanes_accumulate(const double *restrict w, double *restrict a)
 {
     int b;
-    for (b = 0; b < L; ++b) {
-        const double m = w[(LW_A + 0) * L + b];
-        const double mx = w[(LW_A + 1) * L + b];
-        const double my = w[(LW_A + 2) * L + b];
-        const double mz = w[(LW_A + 3) * L + b];
-        const double rw = w[(LW_R + 0) * L + b];
-        const double rx = w[(LW_R + 1) * L + b];
-        const double ry = w[(LW_R + 2) * L + b];
-        const double rz = w[(LW_R + 3) * L + b];
-        const double ex = 2.0 * (ry * mz - rz * my);
-        const double ey = 2.0 * (rz * mx - rx * mz);
-        const double ez = 2.0 * (rx * my - ry * mx);
-        a[0 * L + b] += m;
-        a[1 * L + b] += mx + rw * ex + (ry * ez - rz * ey) + m * w[(LW_T + 0) * L + b];
-        a[2 * L + b] += my + rw * ey + (rz * ex - rx * ez) + m * w[(LW_T + 1) * L + b];
-        a[3 * L + b] += mz + rw * ez + (rx * ey - ry * ex) + m * w[(LW_T + 2) * L + b];
-    }
+    for (b = 0; b < L; ++b)
+        dqg_step_accumulate(w + b, dqg_load4(w + W_A * L + b, L), a + b, L);
 }
 
 /* q and out may be the same rows: q is copied into the scratch before any effort is
  * written, and the efforts are copied out at the end. Static, behind dqg_passes_lanes:
  * some compilers resolve the versions of a function only for calls from its own file. */
-DQG_LANES_TARGETS
-static ptrdiff_t passes_lanes(const double *restrict plan, ptrdiff_t n,
-                              const double *restrict g0, const double *q, double *out,
-                              double *restrict work)
+DQG_TARGETS
+static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, const double *q,
+                              double *out, double *restrict work)
 {
-    double *const qt = work + (size_t)n * LW_COLUMNS * L;
+    const ptrdiff_t n = plan->n;
+    double *const qt = work + (size_t)n * W_ROW * L;
     double *const et = qt + (size_t)n * L;
     double *const cv = et + (size_t)n * L;
     double *const sv = cv + L;
-    double *const dv = sv + L;
-    double *const gb = dv + L;
+    double *const gb = sv + L;
     ptrdiff_t bad = 0;
     ptrdiff_t i;
     int b;
@@ -482,21 +335,24 @@ static ptrdiff_t passes_lanes(const double *restrict plan, ptrdiff_t n,
 
     /* Root to leaves: B_i = N_i J_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34). */
     for (i = 0; i < n; ++i) {
-        const double *row = plan + i * DQG_PLAN_COLUMNS;
-        const ptrdiff_t p = parent_of(row);
-        const double *g = p < 0 ? gb : work + (p * LW_COLUMNS + LW_G) * L;
-        lanes_motion(row[P_TYPE], row[P_PITCH], qt + i * L, cv, sv, dv);
-        lanes_down(row, cv, sv, dv, g, work + i * LW_COLUMNS * L);
+        const struct dqg_down *row = plan->down + i;
+        const ptrdiff_t p = row->parent;
+        /* every lane through the polynomials (a prismatic joint's unused): a far angle or
+         * NaN gives a meaningless result there (and no undefined behaviour: nothing is
+         * converted to an integer), replaced by the C library's right after */
+        dqg_sincos_block(qt + i * L, L, 0.5, cv, sv);
+        BY_TYPE(row->type, lanes_down, row, qt + i * L, cv, sv,
+                p < 0 ? gb : work + (p * W_ROW + W_G) * L, work + i * W_ROW * L);
     }
 
     /* Leaves to root: efforts (eq. 28-29) and A_parent += B_i A_i B_i^{-*} (eq. 32-33). */
     for (i = n - 1; i >= 0; --i) {
-        const double *row = plan + i * DQG_PLAN_COLUMNS;
-        const ptrdiff_t p = parent_of(row);
-        const double *w = work + i * LW_COLUMNS * L;
-        lanes_effort(row, w, et + i * L);
+        const struct dqg_up *row = plan->up + i;
+        const ptrdiff_t p = row->parent;
+        const double *w = work + i * W_ROW * L;
+        BY_TYPE(row->type, lanes_effort, row, w, et + i * L);
         if (p >= 0)
-            lanes_accumulate(w, work + (p * LW_COLUMNS + LW_A) * L);
+            lanes_accumulate(w, work + (p * W_ROW + W_A) * L);
     }
 
     /* efforts of every lane, back to rows */
@@ -506,10 +362,10 @@ static ptrdiff_t passes_lanes(const double *restrict plan, ptrdiff_t n,
     return bad;
 }
 
-ptrdiff_t dqg_passes_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                           double *out, double *work)
+ptrdiff_t dqg_passes_lanes(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                           double *work)
 {
-    return passes_lanes(plan, n, g0, q, out, work);
+    return passes_lanes(plan, g0, q, out, work);
 }
 
 #if defined(DQG_TARGET_CLONES)

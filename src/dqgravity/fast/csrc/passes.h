@@ -18,23 +18,70 @@
  * Row n holds gravity in the base frame in columns 0:3; the functions here take g0
  * separately and never read row n.
  *
+ * The passes read the plan repacked (dqg_pack) into two blocks, each holding only what
+ * one pass reads, so that a pass over a long chain streams 160 + 40 bytes of plan a joint
+ * instead of twice 192: the root-to-leaf pass reads struct dqg_down rows, the leaf-to-root
+ * pass struct dqg_up rows, with 32-bit parent indices and type codes.
+ *
  * The functions trust their arguments: check a plan once with dqg_plan_check before
- * handing it to them.
+ * packing it.
  */
 #ifndef DQGRAVITY_PASSES_H
 #define DQGRAVITY_PASSES_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 /* Columns of a plan row. */
 #define DQG_PLAN_COLUMNS 24
 
+/* Joint type codes, as in the Python model. */
+#define DQG_REVOLUTE 0
+#define DQG_PRISMATIC 1
+#define DQG_HELICAL 2
+
+/* What the root-to-leaf pass reads of joint i (160 bytes). */
+struct dqg_down {
+    double rn[4];   /* r_N */
+    double rnu[4];  /* r_N u */
+    double tn[3];   /* t_N */
+    double ru[3];   /* R(r_N) u */
+    double body[4]; /* C_i */
+    double pitch;
+    int32_t parent; /* -1 for the base */
+    int32_t type;
+};
+
+/* What the leaf-to-root pass reads of joint i (40 bytes). */
+struct dqg_up {
+    double u[3];
+    double pitch;
+    int32_t parent;
+    int32_t type;
+};
+
+/* A packed plan: n rows of each block. */
+typedef struct {
+    ptrdiff_t n;
+    const struct dqg_down *down;
+    const struct dqg_up *up;
+} dqg_plan;
+
+/* Joints a plan may have (parents are 32-bit). */
+#define DQG_MAX_JOINTS INT32_MAX
+
+/* Joints whose cos and sin of q_i / 2 dqg_passes computes together, ahead of their part
+ * of the root-to-leaf pass. */
+#define DQG_SINCOS_BLOCK 256
+
 /* Scratch of dqg_passes: n rows of DQG_WORK_ROW doubles, r_i (0:4), t_i (4:7), g_i (7:10)
- * and A_i (10:14), then cos and sin of q_i / 2 (n each): DQG_WORK doubles per joint. */
+ * and A_i (10:14), then cos and sin of q_i / 2 for a block of joints:
+ * DQG_WORK_SIZE(n) doubles in all. */
 #define DQG_WORK_ROW 14
 #define DQG_WORK_G 7
 #define DQG_WORK_A 10
-#define DQG_WORK 16
+#define DQG_WORK_SIZE(n) \
+    ((size_t)(n) * DQG_WORK_ROW + 2 * (size_t)((n) < DQG_SINCOS_BLOCK ? (n) : DQG_SINCOS_BLOCK))
 
 /* Configurations that dqg_passes_lanes runs side by side. */
 #define DQG_LANES 8
@@ -53,15 +100,32 @@
 /* sin x and cos x; within 2 ulp of libm for |x| < DQG_SINCOS_RANGE, libm's outside. */
 void dqg_sincos(double x, double *sin_x, double *cos_x);
 
+/* From this many joints on, dqg_sincos_many runs the version for the processor's vectors:
+ * below, the wider vectors' loop set-up costs more than it saves. */
+#define DQG_SIMD_MIN_JOINTS 16
+
+/* cos and sin of scale q_i for count joints into cv and sv, as the passes compute them
+ * (dqg_sincos); returns how many q_i are NaN or infinite. */
+ptrdiff_t dqg_sincos_many(const double *q, ptrdiff_t count, double scale, double *cv,
+                          double *sv);
+
 /* -1 if every row of the plan has an integer parent in [-1, i) and a known type code,
- * else the index of the first row that has not. Any plan that passes is safe to run. */
+ * and n <= DQG_MAX_JOINTS, else the index of the first row that has not (n for too many
+ * joints). Any plan that passes is safe to pack and run. */
 ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n);
 
+/* Bytes of memory that dqg_pack needs for n joints, alignment included. */
+size_t dqg_pack_size(ptrdiff_t n);
+
+/* The checked plan (n + 1, DQG_PLAN_COLUMNS) packed into memory (dqg_pack_size(n) bytes,
+ * any alignment), which *packed then refers to. */
+void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed);
+
 /* Both passes for one configuration: q (n,) in, efforts out (n,); out may be q itself.
- * work holds n * DQG_WORK doubles; on return row i (at i * DQG_WORK_ROW) holds g_i at
+ * work holds DQG_WORK_SIZE(n) doubles; on return row i (at i * DQG_WORK_ROW) holds g_i at
  * DQG_WORK_G and A_i at DQG_WORK_A. Returns how many entries of q are NaN or infinite. */
-ptrdiff_t dqg_passes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                     double *out, double *work);
+ptrdiff_t dqg_passes(const dqg_plan *plan, const double *g0, const double *q, double *out,
+                     double *work);
 
 /* Doubles of scratch that dqg_passes_lanes needs for n joints. */
 size_t dqg_lanes_work_size(ptrdiff_t n);
@@ -69,11 +133,12 @@ size_t dqg_lanes_work_size(ptrdiff_t n);
 /* dqg_passes for DQG_LANES consecutive configurations q (DQG_LANES, n) side by side, to
  * out (DQG_LANES, n), which may be q itself; work holds dqg_lanes_work_size(n) doubles.
  * Results are identical to dqg_passes row by row. Returns the NaN/inf count of q. */
-ptrdiff_t dqg_passes_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+ptrdiff_t dqg_passes_lanes(const dqg_plan *plan, const double *g0, const double *q,
                            double *out, double *work);
 
-/* The version of dqg_passes_lanes that this processor runs: "avx512f", "avx2" or
- * "default" where several were compiled, "none" where only one was. */
+/* The version of dqg_passes_lanes (and of dqg_sincos_many from DQG_SIMD_MIN_JOINTS on)
+ * that this processor runs: "avx512f", "avx2" or "default" where several were compiled,
+ * "none" where only one was. */
 const char *dqg_simd_target(void);
 
 #endif /* DQGRAVITY_PASSES_H */
