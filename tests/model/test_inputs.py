@@ -26,6 +26,8 @@ def test_q_that_a_cast_would_change_is_refused(ur5: dqg.Model, case: str) -> Non
         ur5.gravity_torques(value)
     with pytest.raises(dqg.InputError, match=message):
         ur5.compile()(value)
+    with pytest.raises(dqg.InputError, match=message):
+        ur5.compile()(value, np.empty(6))
 
 
 @pytest.mark.parametrize("case", ["complex", "masked", "string"])

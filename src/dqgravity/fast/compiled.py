@@ -417,7 +417,7 @@ def default_kernel(model: Model) -> CompiledGravity:
 def _check_out(out: Any, qa: Array, q: Any) -> None:
     """``out`` must be a writable C-contiguous float64 array shaped like ``q``, apart from
     it in memory (or ``q`` itself)."""
-    if type(out) is not np.ndarray:
+    if not isinstance(out, np.ndarray) or isinstance(out, np.ma.MaskedArray):
         raise InputError(f"out must be a numpy array of shape {qa.shape}, got {type(out).__name__}")
     if out.dtype != _F8:
         raise InputError(

@@ -594,6 +594,16 @@ static int is_direct_array(PyObject *obj, Py_ssize_t n)
            PyArray_CHKFLAGS(a, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED);
 }
 
+/* Whether obj is an ndarray subclass with a mask (numpy.ma.MaskedArray and its kind). */
+static int is_masked(PyObject *obj)
+{
+    int has;
+    if (!PyArray_Check(obj) || PyArray_CheckExact(obj))
+        return 0;
+    has = PyObject_HasAttrString(obj, "_mask");
+    return has > 0;
+}
+
 /* The result of kernel(q, out) once computed into out with count bad. */
 static PyObject *finish_into(KernelObject *self, PyObject *q, PyObject *out, Py_ssize_t bad)
 {
@@ -638,7 +648,9 @@ static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyO
             return finish_into(self, q, out, bad);
         }
     }
-    if (!PyObject_CheckBuffer(q) || !PyObject_CheckBuffer(out))
+    /* a masked array's buffer would drop its mask: the careful path refuses it */
+    if (!PyObject_CheckBuffer(q) || !PyObject_CheckBuffer(out) || is_masked(q) ||
+        is_masked(out))
         return kernel_general(self, q, out);
     if (PyObject_GetBuffer(q, &qv, FLAGS) < 0) {
         PyErr_Clear();
