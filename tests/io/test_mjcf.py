@@ -340,3 +340,40 @@ def test_an_infinite_ref_is_a_parse_error(tmp_path: Path) -> None:
     )
     with pytest.raises(dqg.ParseError, match=r"joint 'h'.*must be finite"):
         dqg.load(path)
+
+
+@pytest.mark.parametrize(
+    ("option", "expected"),
+    [
+        ('<option gravity="0 0 -1.62"/>', (0.0, 0.0, -1.62)),
+        ('<option gravity="0.5 0 -3"><flag gravity="disable"/></option>', (0.0, 0.0, 0.0)),
+        ("", (0.0, 0.0, -9.81)),
+    ],
+)
+def test_the_files_gravity_is_the_models_default(
+    tmp_path: Path, option: str, expected: tuple[float, ...], mujoco: Any
+) -> None:
+    """``<option gravity>`` (and the disable flag) is ``default_gravity``: the efforts equal
+    MuJoCo's for the file as it is, and ``gravity=`` still overrides it."""
+    path = tmp_path / "moon.xml"
+    path.write_text(
+        f"<mujoco>{option}<worldbody><body pos='0 0 0.1'>"
+        "<joint name='h' type='hinge' axis='0 1 0'/>"
+        "<geom type='sphere' size='0.1' mass='2' pos='0.3 0 0.1'/></body></worldbody></mujoco>"
+    )
+    robot = dqg.load(path)
+    assert robot.default_gravity == pytest.approx(expected)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    d.qpos[0] = 0.7
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(robot.gravity_torques([0.7]), [d.qfrc_bias[0]], atol=1e-9)
+    np.testing.assert_allclose(robot.compile()([0.7]), [d.qfrc_bias[0]], atol=1e-9)
+    earth = robot.gravity_torques([0.7], gravity=(0, 0, -9.81))
+    np.testing.assert_allclose(earth, dqg.load(path).gravity_torques([0.7], gravity=(0, 0, -9.81)))
+    if expected != (0.0, 0.0, -9.81):
+        assert not np.allclose(earth, robot.gravity_torques([0.7]))
+
+
+def test_urdf_and_dh_models_keep_standard_gravity() -> None:
+    assert dqg.load("ur5").default_gravity == (0.0, 0.0, -9.81)

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputError
 from .._typing import Array
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import JOINT_HELICAL, JOINT_PRISMATIC, effort_units
 from ..model.validate import payload_bodies
 from ..reference.derivatives import torques_and_jacobian
@@ -283,7 +283,7 @@ def torque_envelope(
         )
     if model.n == 0:
         raise InputError(f"model {model.name!r} has no movable joint: it has no envelope")
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     body = payload_bodies(model, payload)
     lower, upper = search_limits(model, joint_limits)
     n = model.n

@@ -94,6 +94,7 @@ def describe(model: Model) -> dict[str, Any]:
     ]
     return {
         "model": model.name,
+        "default_gravity": list(model.default_gravity),
         "joints": joints,
         "links": links,
         "total_mass": model.total_mass,

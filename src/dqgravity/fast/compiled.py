@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from .._errors import InputError
 from .._typing import Array
 from ..algebra.quaternion import qrotate_inverse
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
     PayloadLike,
     as_float_array,
@@ -133,7 +133,7 @@ def gravity_torques(
         # and infinity in C; anything it does not take goes to its careful path
         result: Array = model.default_kernel(q)
         return result
-    g0 = _base_gravity(gravity, base_orientation)
+    g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
     out = np.empty(qa.shape)
@@ -158,7 +158,7 @@ def passes(
         return _reference.passes(
             model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
         )
-    g0 = _base_gravity(gravity, base_orientation)
+    g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
     n = model.n
@@ -307,7 +307,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
     ) -> None:
         self.model = model
         self._n = model.n
-        self._gravity: Array = check_gravity(gravity).copy()
+        self._gravity: Array = check_gravity(model_gravity(model, gravity)).copy()
         self._base: Array = check_base_orientation(base_orientation)
         self._payload = _copy_payload(payload)
         self._body_plan = _payload_plan(model, self._payload)

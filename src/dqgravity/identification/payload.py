@@ -17,7 +17,7 @@ from .._typing import Array, IntArray
 from ..algebra.centroid import Centroid
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..reference.gravity import checked_base_gravity, joint_transforms
 from ..reference.kinematics import base_from_joint, base_from_link
 from ..reference.regressor import carried_links, link_columns
@@ -225,7 +225,7 @@ def identify_payload(
     """
     qa, ta = _check_samples(robot, q, tau)
     w = _check_weights(weights, ta.shape)
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     index = robot.link_index(link)
     cols = link_columns(robot, qa, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
     excess = ta - robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)

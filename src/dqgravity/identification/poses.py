@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 from .._errors import InputError
 from .._typing import Array
 from ..analysis.limits import search_limits
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..reference.gravity import checked_base_gravity
 from ..reference.regressor import link_columns
 from .leastsq import _ZERO, IdentificationError
@@ -79,7 +79,7 @@ def suggest_poses(
         raise InputError(f"k is {k:,}, more than the {MAX_POSES:,} poses suggest_poses designs")
     k = int(k)
     limits = np.stack(search_limits(robot, joint_limits), axis=-1)
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     rng = np.random.default_rng(seed)
     if link is not None:
         index = np.array([robot.link_index(link)], dtype=np.int64)

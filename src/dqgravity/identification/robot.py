@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import Array, IntArray
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import check_base_orientation, check_gravity, check_q
 from ..reference.gravity import base_gravity, checked_base_gravity
 from ..reference.regressor import link_columns
@@ -228,7 +228,7 @@ def identify_robot(
     """
     qa, ta = _check_samples(robot, q, tau)
     w = _check_weights(weights, ta.shape)
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     structure = _structure(robot, g0)
     n_links = len(robot.link_names)
     y = link_columns(robot, qa, g0, np.arange(n_links, dtype=np.int64))
@@ -249,7 +249,7 @@ def identify_robot(
     fit = _fit(a, ta.reshape(-1), w, structure.scale)
     result = RobotIdentification(
         model=robot,
-        gravity=check_gravity(gravity),
+        gravity=check_gravity(model_gravity(robot, gravity)),
         base_orientation=check_base_orientation(base_orientation),
         columns=structure.columns,
         base_matrix=structure.base_matrix,

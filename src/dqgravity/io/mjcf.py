@@ -22,6 +22,8 @@ Mapping to the model:
   ``O_i`` is placed at ``jnt_pos``; a body with several joints chains them in MuJoCo's
   order, each joint's frame a massless link ``{joint}_frame``, and the body frame sits at
   ``-jnt_pos`` from the last one. A single joint at the body origin needs no extra link.
+- ``<option gravity>`` (zero with ``<flag gravity="disable"/>``) is the model's
+  ``default_gravity``, used by every call that passes no ``gravity=``.
 - A ``free`` joint of a top-level body makes that body the base: ``base_orientation`` is
   then its orientation in the world, the free joint's ``qpos[3:7]``, and bodies outside it
   that cannot move (scenery) are left out. A free joint elsewhere, two free bodies, or
@@ -30,9 +32,8 @@ Mapping to the model:
   not one angle per degree of freedom, so no ``q`` of ours could stand for MuJoCo's
   ``qpos``. Replace one by three hinges with the same ``pos``.
 
-The model's ``<option gravity>`` is not part of the model: pass it as ``gravity=``. The
-efforts equal MuJoCo's ``qfrc_bias`` at zero velocity (with ``gravcomp`` off), joint by
-joint.
+The efforts equal MuJoCo's ``qfrc_bias`` at zero velocity (with ``gravcomp`` off), joint
+by joint, with the file's own gravity unless a call passes ``gravity=``.
 """
 
 from __future__ import annotations
@@ -126,6 +127,10 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
                 )
 
     builder = Builder(name, source=where)
+    gravity = np.asarray(m.opt.gravity, dtype=float)
+    if int(m.opt.disableflags) & _DISABLE_GRAVITY:
+        gravity = np.zeros(3)
+    builder.default_gravity = (float(gravity[0]), float(gravity[1]), float(gravity[2]))
     builder.add_link(body_names[root], mass=float(m.body_mass[root]), com=m.body_ipos[root])
     for b in range(root + 1, nbody):
         if not inside[b]:
@@ -182,6 +187,10 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
         if above != body:
             builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=-offset)
     return builder.build()
+
+
+#: ``mjtDisableBit.mjDSBL_GRAVITY``: ``<flag gravity="disable"/>``.
+_DISABLE_GRAVITY = 1 << 7
 
 
 class _Names:

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from .._bounds import MAX_LENGTH, MAX_MASS
 from .._errors import ModelError, ParseError
+from .defaults import DEFAULT_GRAVITY
 from .joint_types import JOINT_KINDS, TYPE_OF_KIND
 from .model import Model
 from .validate import as_number
@@ -136,6 +137,8 @@ class Builder:
     def __init__(self, name: str = "robot", *, source: str | None = None) -> None:
         self.name = name
         self.source = source
+        #: The model's ``default_gravity`` [m/s^2] in the world frame (a loader may set it).
+        self.default_gravity: tuple[float, float, float] = DEFAULT_GRAVITY
         self._links: dict[str, _Link] = {}
         self._joints: dict[str, _Joint] = {}
 
@@ -414,6 +417,7 @@ class Builder:
             link_joint=np.array(link_joint, dtype=np.int64),
             link_placement=np.array(link_placement, dtype=float).reshape(-1, 8),
             link_centroid=np.array(link_centroid, dtype=float).reshape(-1, 4),
+            default_gravity=self.default_gravity,
         )
 
 

@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._bounds import MAX_GRAVITY
 from .._errors import InputError, ModelError
 from .._typing import Array, IntArray
 from ..algebra.centroid import centroid_transform
@@ -32,6 +33,7 @@ from ..fast.plan import Plan, make_plan
 from ..reference import derivatives as _derivatives
 from ..reference import energy as _energy
 from ..reference import regressor as _regressor
+from .defaults import DEFAULT_GRAVITY
 from .joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, JOINT_TYPE_NAMES
 from .validate import quoted
 
@@ -93,6 +95,9 @@ class Model:
         ``joint_from_link``: the link frame in the frame of ``link_joint`` (or the base).
     link_centroid : float64 (L, 4)
         Each link's own centroid ``(m, m cx, m cy, m cz)`` in the link frame.
+    default_gravity : tuple (3,)
+        Gravity in the world frame [m/s^2] when a call passes none: ``(0, 0, -9.81)``, or
+        what the robot file says (MJCF ``<option gravity>``; zero when gravity is disabled).
     body_centroid : float64 (n, 4)
         ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
     base_centroid : float64 (4,)
@@ -114,6 +119,7 @@ class Model:
     link_joint: IntArray
     link_placement: Array
     link_centroid: Array
+    default_gravity: Any = DEFAULT_GRAVITY
     body_centroid: Array = field(init=False)
     base_centroid: Array = field(init=False)
     _link_index: dict[str, int] = field(init=False, repr=False)
@@ -138,6 +144,12 @@ class Model:
         ):
             set_(self, name, _frozen(getattr(self, name), dtype, shape, name))
         self._check_topology(n, n_links)
+        g = _frozen(self.default_gravity, float, (3,), "default_gravity")
+        if float(np.max(np.abs(g))) > MAX_GRAVITY:
+            raise ModelError(f"Model.default_gravity {g.tolist()} is beyond {MAX_GRAVITY:g} m/s^2")
+        # the standard value stays the DEFAULT_GRAVITY object, which the fast paths know
+        standard = g.tolist() == list(DEFAULT_GRAVITY)
+        set_(self, "default_gravity", DEFAULT_GRAVITY if standard else tuple(g.tolist()))
         # C_i = sum over the links of body i of joint_from_link C_link joint_from_link^{-*}
         moved = centroid_transform(self.link_placement, self.link_centroid)
         body = np.zeros((n + 1, 4))

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 
 from .._typing import Array
 from ..algebra.centroid import centroid_location, centroid_transform
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
 from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms
 
@@ -78,7 +78,7 @@ def potential_energy(
     the base origin. ``gravity_torques == dV/dq`` (paper eq. 1). Equals Pinocchio's
     ``computePotentialEnergy`` (which omits bodies fixed to the base).
     """
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     a0 = robot_centroid(model, q, payload)
     energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)
     return energy

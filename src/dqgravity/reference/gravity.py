@@ -27,7 +27,7 @@ from .._typing import Array
 from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqfrom_rt, dqmul
 from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import joint_rates
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
@@ -116,7 +116,8 @@ def prepare(
 ) -> tuple[Array, Array, Array]:
     """Validated ``q`` (..., n), ``g_0`` (3,) and body centroids with the payload (n, 4)."""
     qa = check_q(model, q)
-    return qa, checked_base_gravity(gravity, base_orientation), payload_bodies(model, payload)
+    g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
+    return qa, g0, payload_bodies(model, payload)
 
 
 def passes(

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._typing import Array, BoolArray
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import joint_rates
 from ..model.validate import check_q
 from .gravity import checked_base_gravity, joint_transforms
@@ -113,7 +113,7 @@ def gravity_regressor(
     :meth:`gravity_torques`.
     """
     qa = check_q(model, q)
-    g0 = checked_base_gravity(gravity, base_orientation)
+    g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)
     y = link_columns(model, qa, g0, links)
     return y.reshape(y.shape[:-2] + (4 * len(links),))
