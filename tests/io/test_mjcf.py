@@ -264,11 +264,38 @@ def test_two_free_bodies_are_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.usefixtures("mujoco")
-def test_moving_body_outside_the_free_body_is_refused(tmp_path: Path) -> None:
-    door = body("robot", "<freejoint/>") + body("door", '<joint name="hinge"/>')
-    assert_refused(
-        tmp_path, door, "joint 'hinge': body 'door' moves but is not part of the free body"
+def test_two_articulated_trees_need_a_choice(tmp_path: Path) -> None:
+    """A free robot with a joint beside a hinged door: which is the robot is the user's
+    call (robot_root= / --root), and what is not chosen is left out with a warning."""
+    robot = body(
+        "robot", '<freejoint/><body name="arm"><joint name="elbow"/><geom size="0.1"/></body>'
     )
+    door = body("door", '<joint name="hinge"/>')
+    assert_refused(tmp_path, robot + door, r"several articulated trees \('world', 'robot'\)")
+    path = tmp_path / "scene.xml"
+    path.write_text(f"<mujoco><worldbody>{robot}{door}</worldbody></mujoco>")
+    with pytest.warns(UserWarning, match=r"'world' move but are not part of the robot rooted"):
+        free = dqg.load(path, robot_root="robot")
+    assert free.joint_names == ("elbow",)
+    with pytest.warns(UserWarning, match=r"'robot' move but are not part of the robot rooted"):
+        fixed = dqg.load(path, robot_root="world")
+    assert fixed.joint_names == ("hinge",)
+    with pytest.raises(dqg.ParseError, match="robot_root 'nowhere' is not a candidate"):
+        dqg.load(path, robot_root="nowhere")
+
+
+@pytest.mark.usefixtures("mujoco")
+def test_a_fixed_arm_beside_loose_free_bodies_loads(tmp_path: Path) -> None:
+    """A scene: an arm on the world, a ball and a target that float. The arm is the robot,
+    the others are left out (said in a warning), and it agrees with MuJoCo."""
+    arm = body("arm", '<joint name="shoulder" axis="0 1 0"/>')
+    loose = body("ball", "<freejoint/>") + body("target", "<freejoint/>")
+    path = tmp_path / "scene.xml"
+    path.write_text(f"<mujoco><worldbody>{arm}{loose}</worldbody></mujoco>")
+    with pytest.warns(UserWarning, match=r"'ball', 'target' move but are not part"):
+        robot = dqg.load(path)
+    assert robot.joint_names == ("shoulder",)
+    assert "ball" not in robot.link_names and "target" not in robot.link_names
 
 
 def test_free_joint_below_the_top_level_is_refused(mujoco: Any, tmp_path: Path) -> None:

@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(args: argparse.Namespace) -> int:
-    robot = load_model(args.model)
+    robot = load_model(args.model, args.root)
     source = generate_c(
         robot,
         float32=args.float,

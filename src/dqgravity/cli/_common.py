@@ -36,10 +36,10 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
 
 
-def load_model(name: str) -> Model:
+def load_model(name: str, root: str | None = None) -> Model:
     """:func:`dqgravity.load`, warning on stderr (one line) when no link has mass: every
     effort of such a model is 0, which a mesh-only URDF without ``<inertial>`` gives."""
-    robot = load(name)
+    robot = load(name, robot_root=root)
     if robot.total_mass == 0.0:
         warnings.warn(
             f"no link of model {quoted(robot.name)} has mass: every effort is 0 "
@@ -106,6 +106,12 @@ def model_command(
         name, help=help_line.strip(), description=description
     )
     parser.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
+    parser.add_argument(
+        "--root",
+        metavar="BODY",
+        default=None,
+        help="MJCF scenes: the body (or world) of the robot when several trees move",
+    )
     return parser
 
 

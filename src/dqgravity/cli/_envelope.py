@@ -132,7 +132,7 @@ def _pose(q: np.ndarray) -> str:
 def run_envelope(args: argparse.Namespace) -> int:
     if _no_matplotlib(args):
         return 2
-    robot = load_model(args.model)
+    robot = load_model(args.model, args.root)
     kwargs = pose_kwargs(args)
     env = torque_envelope(
         robot,
@@ -179,7 +179,7 @@ def run_envelope(args: argparse.Namespace) -> int:
 def run_sweep(args: argparse.Namespace) -> int:
     if _no_matplotlib(args):
         return 2
-    robot = load_model(args.model)
+    robot = load_model(args.model, args.root)
     joint: str | int = args.joint
     if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
         joint = int(args.joint)

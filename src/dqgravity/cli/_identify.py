@@ -219,7 +219,7 @@ def read_samples(path: str | os.PathLike[str], robot: Model) -> tuple[Array, Arr
 
 
 def run_identify(args: argparse.Namespace) -> int:
-    robot = load(args.model)
+    robot = load(args.model, robot_root=args.root)
     robot.link_index(args.link)  # an unknown link is reported before the file is read
     q, tau = read_samples(args.data, robot)
     est = identify_payload(
@@ -264,7 +264,7 @@ def run_identify(args: argparse.Namespace) -> int:
 
 
 def run_suggest(args: argparse.Namespace) -> int:
-    robot = load(args.model)
+    robot = load(args.model, robot_root=args.root)
     poses = suggest_poses(
         robot,
         args.k,

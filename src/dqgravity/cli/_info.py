@@ -185,7 +185,7 @@ def _table(rows: list[tuple[str, ...]]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    model = load(args.model)
+    model = load(args.model, robot_root=args.root)
     doc = describe(model)
     doc["fast_path"] = describe_fast_path()
     if args.json:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import re
 
-from .._errors import UnknownModelError, check_robot_file
+from .._errors import InputError, UnknownModelError, check_robot_file
 from ..model.builtin import BUILTIN_MODELS
 from ..model.model import Model
 
@@ -26,14 +26,15 @@ def _root_element(path: str) -> str | None:
     return m.group(1).decode("ascii", "replace") if m else None
 
 
-def load(name_or_path: str | os.PathLike[str]) -> Model:
+def load(name_or_path: str | os.PathLike[str], *, robot_root: str | None = None) -> Model:
     """Load a robot model.
 
     ``name_or_path`` is a built-in model name (``"ur5"``, the paper's example, in any
     case) or the path of a robot file: ``.urdf`` is URDF (see :func:`dqgravity.load_urdf`);
     ``.xml`` or ``.mjcf`` is MuJoCo MJCF (extra ``dqgravity[mjcf]``, see
     :mod:`dqgravity.io.mjcf`), except an ``.xml`` file whose root element is ``<robot>``:
-    a URDF saved as ``.xml``, read as URDF.
+    a URDF saved as ``.xml``, read as URDF. ``robot_root`` (MJCF only) names the body
+    (or ``"world"``) of the robot in a scene holding several articulated trees.
     Raises :class:`UnknownModelError` listing the built-in names when it is neither, and
     :class:`~dqgravity.RobotFileNotFoundError` (a ``ParseError`` and a
     ``FileNotFoundError``) for a robot file that does not exist or is a directory.
@@ -51,7 +52,11 @@ def load(name_or_path: str | os.PathLike[str]) -> Model:
     if key.lower().endswith((".xml", ".mjcf")):
         from .mjcf import load_mjcf  # mujoco is imported only when needed
 
-        return load_mjcf(key)
+        return load_mjcf(key, robot_root=robot_root)
+    if robot_root is not None:
+        raise InputError(
+            f"robot_root={robot_root!r}: only an MJCF scene can hold several trees to choose from"
+        )
     if key.lower().endswith(".urdf"):
         from .urdf.reader import load_urdf
 

@@ -26,8 +26,11 @@ Mapping to the model:
   ``default_gravity``, used by every call that passes no ``gravity=``.
 - A ``free`` joint of a top-level body makes that body the base: ``base_orientation`` is
   then its orientation in the world, the free joint's ``qpos[3:7]``, and bodies outside it
-  that cannot move (scenery) are left out. A free joint elsewhere, two free bodies, or
-  moving bodies outside the free one raise :class:`~dqgravity.ParseError`.
+  that cannot move (scenery) are left out. A scene may hold more than the robot: the one
+  tree with hinge or slide joints (the world's, or a free body's) is the robot, other free
+  bodies are left out with a :class:`LeftOutWarning`, and ``robot_root`` chooses when
+  several trees move (a :class:`~dqgravity.ParseError` asks for it). A free joint below
+  the top level raises :class:`~dqgravity.ParseError`.
 - ``ball`` joints raise :class:`~dqgravity.ParseError`: their coordinate is a quaternion,
   not one angle per degree of freedom, so no ``q`` of ours could stand for MuJoCo's
   ``qpos``. Replace one by three hinges with the same ``pos``.
@@ -40,6 +43,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -66,8 +70,9 @@ def _import_mujoco() -> Any:
     return mujoco
 
 
-def load_mjcf(path: str | os.PathLike[str]) -> Model:
-    """Load a MuJoCo MJCF file (``.xml`` or ``.mjcf``) as a :class:`Model`.
+def load_mjcf(path: str | os.PathLike[str], *, robot_root: str | None = None) -> Model:
+    """Load a MuJoCo MJCF file (``.xml`` or ``.mjcf``) as a :class:`Model`; ``robot_root``
+    as for :func:`from_mujoco`.
 
     MuJoCo compiles it (following includes and opening the meshes it needs for
     inertias), then :func:`from_mujoco` reads the compiled model. Raises
@@ -83,11 +88,27 @@ def load_mjcf(path: str | os.PathLike[str]) -> Model:
         message = " ".join(str(exc).split())
         raise ParseError(f"MuJoCo cannot compile the file: {message}", path=source) from None
     name = os.path.splitext(os.path.basename(source))[0]
-    return from_mujoco(compiled, name=name, source=source)
+    return from_mujoco(compiled, name=name, source=source, robot_root=robot_root)
 
 
-def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = None) -> Model:
-    """A :class:`Model` from a compiled ``mujoco.MjModel``; ``source`` is quoted in errors."""
+class LeftOutWarning(UserWarning):
+    """Free bodies of an MJCF scene that are not part of the robot were left out."""
+
+
+def from_mujoco(
+    mj_model: Any,
+    *,
+    name: str = "mujoco",
+    source: str | None = None,
+    robot_root: str | None = None,
+) -> Model:
+    """A :class:`Model` from a compiled ``mujoco.MjModel``; ``source`` is quoted in errors.
+
+    A scene may hold more than the robot (a free ball, a target): the robot is chosen as
+    :func:`_root_body` says, ``robot_root`` (a body name or ``"world"``) choosing it when
+    several trees move, and the free bodies left out are named in a
+    :class:`LeftOutWarning`.
+    """
     m = mj_model
     where = source if source is not None else f"MuJoCo model {name!r}"
     nbody = int(m.nbody)
@@ -110,21 +131,22 @@ def from_mujoco(mj_model: Any, *, name: str = "mujoco", source: str | None = Non
             "not one angle per degree of freedom; replace it by three hinge joints",
             f"joint {joint_names[j]!r}",
         )
-    root = _root_body(m, body_names, joint_names, error)
+    root, left_out = _root_body(m, body_names, joint_names, error, robot_root)
 
-    # The robot is the subtree of the root; bodies are stored parent before child.
+    # The robot is the subtree of the root; bodies are stored parent before child. With
+    # the world as root, the free bodies (a ball, a target) are not part of it.
+    free_tops = {int(jnt_body[j]) for j in np.flatnonzero(jnt_type == _FREE)}
     inside = np.zeros(nbody, dtype=bool)
     inside[root] = True
     for b in range(root + 1, nbody):
-        inside[b] = inside[parent[b]]
-    if root != 0:
-        for j in range(int(m.njnt)):
-            if not inside[jnt_body[j]]:
-                raise error(
-                    f"body {body_names[jnt_body[j]]!r} moves but is not part of the free "
-                    f"body {body_names[root]!r}: the model holds one robot",
-                    f"joint {joint_names[j]!r}",
-                )
+        inside[b] = inside[parent[b]] and not (root == 0 and b in free_tops)
+    if left_out:
+        warnings.warn(
+            f"{where}: {', '.join(repr(name) for name in left_out)} move but are not part of "
+            f"the robot rooted at {body_names[root]!r}: left out",
+            LeftOutWarning,
+            stacklevel=3,
+        )
 
     builder = Builder(name, source=where)
     gravity = np.asarray(m.opt.gravity, dtype=float)
@@ -210,25 +232,73 @@ class _Names:
 
 
 def _root_body(
-    m: Any, body_names: list[str], joint_names: list[str], error: Callable[[str, str], ParseError]
-) -> int:
-    """The base body: the world (0), or the one top-level body with a free joint."""
+    m: Any,
+    body_names: list[str],
+    joint_names: list[str],
+    error: Callable[[str, str], ParseError],
+    robot_root: str | None,
+) -> tuple[int, list[str]]:
+    """The base body of the robot, and the top-level bodies left out of it.
+
+    The candidates are the world (every top-level body without a free joint, welded or
+    jointed to it) and each top-level body with a free joint. With ``robot_root`` (a body
+    name, or ``"world"``) that one is the robot; otherwise the one candidate with hinge or
+    slide joints (a fixed-base arm beside a free ball or target, or one free robot), the
+    world when none has any, and an error naming them when several have.
+    """
     jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
-    free = [int(j) for j in np.flatnonzero(np.asarray(m.jnt_type) == _FREE)]
-    if not free:
-        return 0
+    jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
+    parent = np.asarray(m.body_parentid, dtype=np.int64)
+    nbody = int(m.nbody)
+    free = [int(j) for j in np.flatnonzero(jnt_type == _FREE)]
     for j in free:
         b = int(jnt_body[j])
-        if m.body_parentid[b] != 0:
+        if parent[b] != 0:
             raise error(
                 f"a free joint in body {body_names[b]!r}, which is not a top-level body: "
                 "only a top-level body can float",
                 f"joint {joint_names[j]!r}",
             )
-    if len(free) > 1:
-        names = ", ".join(body_names[jnt_body[j]] for j in free)
-        raise error(f"more than one free body ({names}): the model holds one robot", "worldbody")
-    root = int(jnt_body[free[0]])
-    if int(m.body_jntnum[root]) != 1:
-        raise error("a free joint must be its body's only joint", f"body {body_names[root]!r}")
-    return root
+        if int(m.body_jntnum[b]) != 1:
+            raise error("a free joint must be its body's only joint", f"body {body_names[b]!r}")
+    floating = {int(jnt_body[j]) for j in free}
+    top = [0] * nbody  # the top-level body above each body (0 for the world itself)
+    for b in range(1, nbody):
+        top[b] = b if parent[b] == 0 else top[parent[b]]
+    group = [top[b] if top[b] in floating else 0 for b in range(nbody)]
+    joints_of: dict[int, int] = {}
+    for j in range(int(m.njnt)):
+        if jnt_type[j] != _FREE:
+            joints_of[group[jnt_body[j]]] = joints_of.get(group[jnt_body[j]], 0) + 1
+    candidates = [0, *sorted(floating)]
+    if robot_root is not None:
+        chosen = [c for c in candidates if body_names[c] == robot_root]
+        if not chosen:
+            names = ", ".join(repr(body_names[c]) for c in candidates)
+            raise error(
+                f"robot_root {robot_root!r} is not a candidate; the robots are {names}",
+                "worldbody",
+            )
+        root = chosen[0]
+    else:
+        articulated = [c for c in candidates if joints_of.get(c, 0) > 0]
+        if len(articulated) > 1:
+            names = ", ".join(repr(body_names[c]) for c in articulated)
+            raise error(
+                f"several articulated trees ({names}): choose the robot with robot_root= "
+                "(--root on the command line)",
+                "worldbody",
+            )
+        if not articulated and len(floating) > 1:
+            names = ", ".join(body_names[c] for c in sorted(floating))
+            raise error(
+                f"more than one free body ({names}) and no joint to tell the robot: choose "
+                "it with robot_root= (--root on the command line)",
+                "worldbody",
+            )
+        root = articulated[0] if articulated else (sorted(floating)[0] if floating else 0)
+    # what moves and is left out: other free bodies, and the world's joints under a free root
+    left_out = [
+        body_names[c] for c in candidates if c != root and (c != 0 or joints_of.get(0, 0) > 0)
+    ]
+    return root, left_out
