@@ -404,3 +404,14 @@ def test_the_files_gravity_is_the_models_default(
 
 def test_urdf_and_dh_models_keep_standard_gravity() -> None:
     assert dqg.load("ur5").default_gravity == (0.0, 0.0, -9.81)
+
+
+@pytest.mark.usefixtures("mujoco")
+def test_names_that_are_not_utf8_are_a_parse_error(tmp_path: Path) -> None:
+    path = tmp_path / "bytes.xml"
+    path.write_bytes(
+        b'<mujoco><worldbody><body name="a\xff"><joint name="h"/><geom size="0.1"/>'
+        b"</body></worldbody></mujoco>"
+    )
+    with pytest.raises(dqg.ParseError, match=r"not UTF-8 text \(byte 0xff\)"):
+        dqg.load(path)

@@ -65,3 +65,9 @@ def test_a_huge_mass_in_the_builder_is_refused() -> None:
     b = dqg.Builder("heavy")
     with pytest.raises(dqg.ModelError, match=r"mass of link 'a' is 1e\+300 kg"):
         b.add_link("a", mass=1e300)
+
+
+def test_a_huge_dh_offset_is_refused() -> None:
+    row = {"d": 1e300, "theta": 0.0, "a": 0.0, "alpha": 0.0, "mass": 1.0, "com": (0, 0, 0)}
+    with pytest.raises(dqg.ModelError, match=r"translates by 1e\+300 m, beyond 1e\+06 m"):
+        dqg.from_dh([row])

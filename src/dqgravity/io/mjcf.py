@@ -113,15 +113,24 @@ def from_mujoco(
     where = source if source is not None else f"MuJoCo model {name!r}"
     nbody = int(m.nbody)
     parent = np.asarray(m.body_parentid, dtype=np.int64)
-    links = _Names(m.body(b).name for b in range(1, nbody))
-    joints = _Names(m.joint(j).name for j in range(int(m.njnt)))
-    body_names = ["world"] + [m.body(b).name or links.fresh(f"body{b}") for b in range(1, nbody)]
-    jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
-    jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
-    joint_names = [m.joint(j).name or joints.fresh(f"joint{j}") for j in range(int(m.njnt))]
 
     def error(message: str, element: str) -> ParseError:
         return ParseError(message, path=where, element=element)
+
+    try:
+        raw_bodies = [m.body(b).name for b in range(1, nbody)]
+        raw_joints = [m.joint(j).name for j in range(int(m.njnt))]
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"a name is not UTF-8 text (byte {exc.object[exc.start]:#04x}): names must be UTF-8",
+            "names",
+        ) from None
+    links = _Names(raw_bodies)
+    joints = _Names(raw_joints)
+    body_names = ["world"] + [raw_bodies[b - 1] or links.fresh(f"body{b}") for b in range(1, nbody)]
+    jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
+    jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
+    joint_names = [raw_joints[j] or joints.fresh(f"joint{j}") for j in range(int(m.njnt))]
 
     balls = [int(j) for j in np.flatnonzero(jnt_type == _BALL)]
     if balls:

@@ -243,6 +243,12 @@ class Builder:
                         f"|direct part| = {norm!r}"
                     )
                 o = tuple(v / norm for v in o)
+                # |translation| = 2 |dual part| for a unit dual quaternion (eq. 10)
+                if 2.0 * math.hypot(*o[4:]) > MAX_LENGTH:
+                    raise ModelError(
+                        f"origin of joint {name!r} translates by "
+                        f"{2.0 * math.hypot(*o[4:]):.6g} m, beyond {MAX_LENGTH:g} m"
+                    )
             else:
                 what = f"origin xyz of joint {name!r}"
                 t = _length(_vector(xyz, 3, what), what)
