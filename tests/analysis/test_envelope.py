@@ -292,3 +292,42 @@ def test_missing_matplotlib_is_a_clear_error(
     assert not (tmp_path / "x.png").exists()
     assert main(["sweep", "ur5", "--joint", "joint2", "--plot", str(tmp_path / "y.png")]) == 2
     assert "pip install 'dqgravity[plot]'" in capsys.readouterr().err
+
+
+def test_progress_is_reported_from_zero_to_one(ur5: dqg.Model) -> None:
+    seen: list[float] = []
+    ur5.torque_envelope(n_samples=300, seed=1, progress=seen.append)
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
+
+
+def test_progress_bar_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
+    import io
+
+    from dqgravity.cli._envelope import _ProgressBar
+
+    stream = io.StringIO()
+    monkeypatch.setattr("sys.stderr", stream)
+    bar = _ProgressBar()
+    for f in (0.0, 0.5, 0.5, 1.0):
+        bar(f)
+    bar.close()
+    text = stream.getvalue()
+    assert text.count("\r") == 5 and "100%" in text and "\n" not in text  # 3 draws, 2 erasing
+
+
+@pytest.mark.parametrize("joints", [7, 30])
+def test_plots_of_many_joints_with_long_names(tmp_path: Path, joints: int) -> None:
+    pytest.importorskip("matplotlib")
+    b = dqg.Builder("snake")
+    b.add_link("base")
+    for k in range(joints):
+        b.add_link(f"l{k}", mass=1.0, com=(0.1, 0, 0))
+        parent = "base" if k == 0 else f"l{k - 1}"
+        b.add_joint(
+            f"a_rather_long_joint_name_{k}", parent, f"l{k}", axis=(0, 1, 0), xyz=(0.1, 0, 0)
+        )
+    robot = b.build()
+    env = robot.torque_envelope(n_samples=200, seed=0)
+    path = tmp_path / "peaks.png"
+    dqg.plot_envelope(env, path)
+    assert path.stat().st_size > 1000

@@ -19,6 +19,7 @@ the best sample. Sweeps are in :mod:`.sweep`, plots in :mod:`.plots`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -109,7 +110,10 @@ class _Box:
 
 
 def _best_samples(
-    box: _Box, rng: np.random.Generator, count: int
+    box: _Box,
+    rng: np.random.Generator,
+    count: int,
+    report: Callable[[float], None] = lambda fraction: None,
 ) -> tuple[Array, NDArray[np.int64]]:
     """``count`` uniform random poses, drawn and evaluated in chunks, and for each joint
     the indices of the ``STARTS_PER_JOINT`` with the largest ``|tau_i|``: the kept poses
@@ -120,6 +124,7 @@ def _best_samples(
     kept = np.empty((0, n))
     kept_abs = np.empty((0, n))
     for start in range(0, count, SAMPLE_CHUNK):
+        report(0.5 * start / count)
         rows = min(SAMPLE_CHUNK, count - start)
         chunk = lower + rng.random((rows, n)) * (upper - lower)
         magnitude = np.abs(_efforts(model, chunk, box.g0, box.body))
@@ -256,6 +261,7 @@ def torque_envelope(
     seed: int | None = None,
     gravity: ArrayLike = DEFAULT_GRAVITY,
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    progress: Callable[[float], None] | None = None,
 ) -> TorqueEnvelope:
     """Peak holding effort of every joint over the joint ranges, for motor sizing.
 
@@ -270,7 +276,8 @@ def torque_envelope(
     overrides the model's limits; ranges follow :func:`.limits.search_limits` (one turn
     for an unlimited revolute joint; an unlimited prismatic joint needs ``joint_limits``).
     Arguments ``payload``, ``gravity``, ``base_orientation`` as for
-    :func:`dqgravity.Model.gravity_torques`.
+    :func:`dqgravity.Model.gravity_torques`; ``progress``, if given, is called with the
+    fraction done (0 to 1) as the search goes (the command line draws a bar with it).
     """
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)):
         raise InputError(f"n_samples must be an integer, got {n_samples!r}")
@@ -289,12 +296,15 @@ def torque_envelope(
     n = model.n
     rng = np.random.default_rng(seed)
     box = _Box(model, lower, upper, g0, body)
-    samples, best = _best_samples(box, rng, int(n_samples))
+    report = progress if progress is not None else (lambda fraction: None)
+    samples, best = _best_samples(box, rng, int(n_samples), report)
     starts = best.shape[0]
     rows = np.repeat(np.arange(n), starts)
     q, value, signed = _ascend(box, samples[best.T.reshape(-1)], rows)
     # hop to a better peak along one joint where there is one, and climb again from there
-    for _ in range(JUMPS):
+    report(0.6)
+    for round_ in range(JUMPS):
+        report(0.6 + 0.4 * round_ / JUMPS)
         hop_q, predicted = _jump(box, q, rows)
         hop = np.flatnonzero(predicted > value * (1 + 1e-6) + 1e-12)
         if len(hop) == 0:
@@ -306,6 +316,7 @@ def torque_envelope(
         if not np.any(gain):
             break
 
+    report(1.0)
     value = value.reshape(n, starts)
     pick = np.argmax(value, axis=1)
     chosen = np.arange(n) * starts + pick

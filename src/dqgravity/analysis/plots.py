@@ -17,14 +17,14 @@ from .sweep import TorqueSweep
 __all__ = ["plot_envelope", "plot_sweep"]
 
 
-def _figure() -> Any:
+def _figure(width: float = 7.0) -> Any:
     """A matplotlib Figure with the Agg canvas, without pyplot's global state."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:
         raise ImportError("plotting needs matplotlib: pip install 'dqgravity[plot]'") from None
-    fig = Figure(figsize=(7.0, 4.2), dpi=120, layout="constrained")
+    fig = Figure(figsize=(width, 4.2), dpi=120, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -39,21 +39,35 @@ def plot_envelope(
 ) -> None:
     """Bar chart of ``envelope.max_abs`` per joint, saved to ``path`` (PNG, or any format
     matplotlib infers from the suffix)."""
-    fig = _figure()
+    n = len(envelope.joint_names)
+    fig = _figure(width=max(7.0, 0.35 * n + 2.0))
     ax = fig.subplots()
-    x = np.arange(len(envelope.joint_names))
-    bars = ax.bar(x, envelope.max_abs, color="#3b6ea5")
-    for bar, value, unit in zip(bars, envelope.max_abs, envelope.units, strict=True):
-        ax.annotate(
-            f"{value:.3g} {unit}",
-            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-            ha="center",
-            va="bottom",
-            fontsize=8,
-            xytext=(0, 2),
-            textcoords="offset points",
-        )
-    ax.set_xticks(x, envelope.joint_names, rotation=30 if len(x) > 8 else 0)
+    x = np.arange(n)
+    peaks = np.asarray(envelope.max_abs, dtype=float)
+    peaks = np.where(peaks <= 1e-12 * max(1.0, float(peaks.max(initial=0.0))), 0.0, peaks)
+    bars = ax.bar(x, peaks, color="#3b6ea5")
+    # a value above each bar while they fit; beyond, the bars speak and labels would collide
+    if n <= 12:
+        for bar, value, unit in zip(bars, peaks, envelope.units, strict=True):
+            ax.annotate(
+                f"{value:.3g} {unit}",
+                (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                ha="center",
+                va="bottom",
+                fontsize=8 if n <= 8 else 7,
+                rotation=0 if n <= 8 else 90,
+                xytext=(0, 2),
+                textcoords="offset points",
+            )
+    long_names = max((len(name) for name in envelope.joint_names), default=0) > 8
+    rotation = 0 if n <= 6 and not long_names else (45 if n <= 16 else 90)
+    ax.set_xticks(
+        x,
+        envelope.joint_names,
+        rotation=rotation,
+        ha="right" if rotation == 45 else "center",
+        fontsize=8 if n <= 16 else 6,
+    )
     ax.set_ylabel(f"peak holding effort {_unit_label(envelope.units)}")
     ax.set_title(title or "Peak gravity effort over the joint ranges")
     ax.margins(y=0.12)

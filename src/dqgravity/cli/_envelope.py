@@ -125,6 +125,28 @@ def _no_matplotlib(args: argparse.Namespace) -> bool:
     return False
 
 
+class _ProgressBar:
+    """A one-line bar on a terminal's stderr, redrawn in place and erased at the end."""
+
+    WIDTH = 30
+
+    def __init__(self) -> None:
+        self.shown = -1
+
+    def __call__(self, fraction: float) -> None:
+        filled = round(self.WIDTH * min(max(fraction, 0.0), 1.0))
+        if filled != self.shown:
+            self.shown = filled
+            bar = "#" * filled + "." * (self.WIDTH - filled)
+            sys.stderr.write(f"\rsearching [{bar}] {100 * filled // self.WIDTH:3d}%")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.shown >= 0:
+            sys.stderr.write("\r" + " " * (self.WIDTH + 20) + "\r")
+            sys.stderr.flush()
+
+
 def _pose(q: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q + 0.0) + ")"
 
@@ -134,13 +156,19 @@ def run_envelope(args: argparse.Namespace) -> int:
         return 2
     robot = load_model(args.model, args.root)
     kwargs = pose_kwargs(args)
-    env = torque_envelope(
-        robot,
-        joint_limits=limits_from(robot, args.limit),
-        n_samples=args.samples,
-        seed=args.seed,
-        **kwargs,
-    )
+    bar = _ProgressBar() if sys.stderr.isatty() else None
+    try:
+        env = torque_envelope(
+            robot,
+            joint_limits=limits_from(robot, args.limit),
+            n_samples=args.samples,
+            seed=args.seed,
+            progress=bar,
+            **kwargs,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     if args.json:
         doc = {
             "model": robot.name,
