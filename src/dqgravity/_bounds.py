@@ -8,7 +8,11 @@ came from instead of giving NaN torques.
 
 from __future__ import annotations
 
-__all__ = ["MAX_GRAVITY", "MAX_LENGTH", "MAX_MASS"]
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MAX_GRAVITY", "MAX_LENGTH", "MAX_MASS", "ROUND_OFF", "without_noise"]
 
 #: Largest coordinate of a placement, centre of mass or axis offset [m]: 1,000 km.
 MAX_LENGTH = 1.0e6
@@ -16,3 +20,14 @@ MAX_LENGTH = 1.0e6
 MAX_MASS = 1.0e9
 #: Largest gravity component [m/s^2]: 100,000 g.
 MAX_GRAVITY = 1.0e6
+#: Efforts below this fraction of the largest (or of 1) are round-off: shown as 0.
+ROUND_OFF = 1.0e-12
+
+
+def without_noise(values: Any) -> Any:
+    """``values`` with round-off (below ``ROUND_OFF`` of the largest magnitude, or of 1) set
+    to 0, and -0.0 made 0.0, for tables and plots: a joint gravity cannot load shows 0,
+    not 8.2e-16."""
+    arr = np.asarray(values, dtype=float)
+    floor = ROUND_OFF * max(1.0, float(np.max(np.abs(arr), initial=0.0)))
+    return np.where(np.abs(arr) <= floor, 0.0, arr) + 0.0

@@ -11,6 +11,7 @@ import numpy as np
 if TYPE_CHECKING:
     pass
 
+from .._bounds import without_noise
 from .envelope import TorqueEnvelope
 from .sweep import TorqueSweep
 
@@ -43,8 +44,7 @@ def plot_envelope(
     fig = _figure(width=max(7.0, 0.35 * n + 2.0))
     ax = fig.subplots()
     x = np.arange(n)
-    peaks = np.asarray(envelope.max_abs, dtype=float)
-    peaks = np.where(peaks <= 1e-12 * max(1.0, float(peaks.max(initial=0.0))), 0.0, peaks)
+    peaks = without_noise(envelope.max_abs)
     bars = ax.bar(x, peaks, color="#3b6ea5")
     # a value above each bar while they fit; beyond, the bars speak and labels would collide
     if n <= 12:

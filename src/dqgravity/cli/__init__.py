@@ -58,12 +58,7 @@ class _Escaped:
         self.stream = stream
 
     def write(self, text: str) -> int:
-        if not text.isprintable():
-            text = "".join(
-                c if c.isprintable() or c in "\n\t" else c.encode("unicode_escape").decode()
-                for c in text
-            )
-        return self.stream.write(text)
+        return self.stream.write(one_line(text, keep="\n\t"))
 
     def flush(self) -> None:
         self.stream.flush()

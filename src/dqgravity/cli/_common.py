@@ -6,8 +6,7 @@ import argparse
 import warnings
 from typing import Any
 
-import numpy as np
-
+from .._bounds import without_noise
 from .._errors import InputError
 from ..algebra.centroid import Centroid
 from ..io.load import load
@@ -30,10 +29,15 @@ __all__ = [
 ]
 
 
-def one_line(text: str) -> str:
+def one_line(text: str, keep: str = "") -> str:
     """``text`` for a terminal: newlines, escape codes and other control characters (which
-    file names and robot names may hold) shown as escapes, so a message is one line."""
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
+    file names and robot names may hold) shown as escapes, so a message is one line;
+    the characters of ``keep`` (say ``"\n\t"`` for whole tables) are left as they are."""
+    if text.isprintable():
+        return text
+    return "".join(
+        c if c.isprintable() or c in keep else c.encode("unicode_escape").decode() for c in text
+    )
 
 
 def load_model(name: str, root: str | None = None) -> Model:
@@ -52,14 +56,6 @@ def load_model(name: str, root: str | None = None) -> Model:
 
 class MasslessModelWarning(UserWarning):
     """The model has no mass at all."""
-
-
-def without_noise(values: Any) -> Any:
-    """``values`` with round-off (below 1e-12 of the largest magnitude, or of 1) set to 0,
-    and -0.0 made 0.0, for tables: a joint gravity cannot load prints 0, not 8.2e-16."""
-    arr = np.asarray(values, dtype=float)
-    floor = 1e-12 * max(1.0, float(np.max(np.abs(arr), initial=0.0)))
-    return np.where(np.abs(arr) <= floor, 0.0, arr) + 0.0
 
 
 def add_limits_option(parser: argparse.ArgumentParser, verb: str) -> None:

@@ -185,9 +185,9 @@ def run_envelope(args: argparse.Namespace) -> int:
         rows = [("joint", "peak |effort|", "at pose q [rad, m]")]
         # a peak at round-off level is a joint gravity cannot load (a vertical axis, a
         # centroid on the axis): any pose is its peak
-        floor = 1e-12 * max(1.0, float(env.max_abs.max(initial=0.0)))
+        peaks = without_noise(env.max_abs)
         for i, name in enumerate(map(one_line, env.joint_names)):
-            if env.max_abs[i] <= floor:
+            if peaks[i] == 0.0:
                 rows.append((name, f"0 {env.units[i]}", "any (gravity does not load it)"))
             else:
                 peak = f"{env.max_abs[i]:.6g} {env.units[i]}"

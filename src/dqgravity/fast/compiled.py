@@ -22,7 +22,6 @@ from numpy.typing import ArrayLike
 
 from .._errors import InputError
 from .._typing import Array
-from ..algebra.quaternion import qrotate_inverse
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
     PayloadLike,
@@ -73,9 +72,7 @@ def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
     """
     if gravity is DEFAULT_GRAVITY and base_orientation is DEFAULT_BASE_ORIENTATION:
         return _DEFAULT_G0
-    return np.ascontiguousarray(
-        qrotate_inverse(check_base_orientation(base_orientation), check_gravity(gravity))
-    )
+    return np.ascontiguousarray(_reference.checked_base_gravity(gravity, base_orientation))
 
 
 def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
@@ -337,7 +334,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
             p = _copy_payload(payload)
             body_plan = _payload_plan(self.model, p)
         plan = body_plan.copy()
-        plan[-1, 0:3] = qrotate_inverse(b, g)  # g0, read by the core from the last row
+        plan[-1, 0:3] = _reference.base_gravity(g, b)  # g0, read by the core from the last row
         plan.setflags(write=False)
         g.setflags(write=False)
         b.setflags(write=False)

@@ -18,6 +18,7 @@ from .._bounds import MAX_GRAVITY
 from .._errors import DQGravityError, InputError
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
+from .joint_types import JOINT_PRISMATIC
 
 __all__ = [
     "UNIT_TOLERANCE",
@@ -154,7 +155,7 @@ def outside_limits(model: Model, q: Array) -> str:
         )
     more = f" and {len(bad) - 6} more" if len(bad) > 6 else ""
     degrees = float(np.max(np.abs(flat[:, bad]))) > 2 * math.pi and bool(
-        np.all(model.joint_type[bad] != 1)
+        np.all(model.joint_type[bad] != JOINT_PRISMATIC)
     )
     hint = "; degrees given for radians?" if degrees else ""
     return (
