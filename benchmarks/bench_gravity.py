@@ -86,6 +86,7 @@ from peers import (
 from report import Results, Row, _markdown, fmt_diff, fmt_time, machine, max_diff, print_table
 from targets import check_targets
 from timing import (
+    Loop,
     Settings,
     cpu_marks,
     loop_batch,
@@ -97,7 +98,6 @@ from timing import (
 
 Array = np.ndarray
 Cells = list[tuple[str, ...]]
-Loop = Callable[[int], float]  # run `calls` calls and return the elapsed seconds
 
 CHAINS = (10, 100, 1_000, 10_000, 100_000)
 BATCH = 100_000

@@ -105,16 +105,3 @@ def loop_batch(fn: Callable[..., Any], *args: Any) -> Loop:
         return time.perf_counter() - t0
 
     return run
-
-
-def loop_raw(
-    fn: Callable[..., Any], plan: Array, g0: Array, qs: Sequence[Array], out: Array
-) -> Loop:
-    def run(calls: int) -> float:
-        seq = _cycle(qs, calls)
-        t0 = time.perf_counter()
-        for q in seq:
-            fn(plan, g0, q, out)
-        return time.perf_counter() - t0
-
-    return run

@@ -53,7 +53,7 @@ from dqgravity.fast.plan import make_plan
 # benchmarks/, for peers.py (which puts its own folder on sys.path in the same way)
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from peers import robots_dir
+from peers import random_configs, robots_dir
 
 try:
     from .build import build, check_plan  # imported as a module of a package
@@ -123,12 +123,6 @@ def models() -> tuple[list[tuple[str, dqg.Model]], list[str]]:
         out.append(("Talos", dqg.load(rdir / "talos_data/robots/talos_full_v2.urdf")))
     out.append((f"chain {CHAIN_JOINTS:,}", chain(CHAIN_JOINTS)))
     return out, notes
-
-
-def random_configs(model: dqg.Model, count: int, seed: int) -> Array:
-    lower = np.where(np.isfinite(model.joint_lower), model.joint_lower, -math.pi)
-    upper = np.where(np.isfinite(model.joint_upper), model.joint_upper, math.pi)
-    return np.ascontiguousarray(np.random.default_rng(seed).uniform(lower, upper, (count, model.n)))
 
 
 def kernels(lib: ctypes.CDLL) -> dict[str, Kernel]:
