@@ -48,10 +48,13 @@ from .fast.codegen import generate_c
 from .fast.compiled import CompiledGravity
 from .fast.core import FastPathWarning, fast_path_available
 from .identification import (
+    Calibration,
     IdentificationError,
     PayloadEstimate,
+    PlausibilityWarning,
     RobotIdentification,
     ToolEstimate,
+    calibrate,
     identify_payload,
     identify_robot,
     identify_tool,
@@ -60,10 +63,20 @@ from .identification import (
 )
 from .io.dh import from_dh
 from .io.load import load
+from .io.motors import load_motors, write_motors
 from .io.urdf.reader import load_urdf
 from .model.builder import Builder
 from .model.joint_types import JOINT_HELICAL, JOINT_KINDS, JOINT_PRISMATIC, JOINT_REVOLUTE
 from .model.model import Model
+from .model.motors import (
+    Motor,
+    commands_to_torques,
+    currents_to_torques,
+    holding_limits,
+    motors_from_gains,
+    torques_to_commands,
+    torques_to_currents,
+)
 from .model.validate import JointLimitWarning
 
 __version__ = "0.1.0"
@@ -102,6 +115,20 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "identify_tool",
     "ToolEstimate",
     "IdentificationError",
+    "PlausibilityWarning",
+    # calibration of a real robot
+    "calibrate",
+    "Calibration",
+    # motors in their own units
+    "Motor",
+    "load_motors",
+    "write_motors",
+    "torques_to_currents",
+    "currents_to_torques",
+    "torques_to_commands",
+    "commands_to_torques",
+    "holding_limits",
+    "motors_from_gains",
     # the paper's algebra: centroids, dual quaternions, quaternions (w, x, y, z)
     "Centroid",
     "centroid_dq",

@@ -82,8 +82,12 @@ def test_payload_weights_discount_a_noisy_joint(ur5_urdf: dqg.Model) -> None:
     sigma[1] = 2.0  # a shoulder torque sensor a hundred times worse
     tau = ur5_urdf.gravity_torques(q, payload={"tool0": dqg.Centroid(2.0, com)})
     tau = tau + rng.normal(size=q.shape) * sigma
-    plain = dqg.identify_payload(ur5_urdf, q, tau, link="tool0")
+    # unweighted, the noisy joint stands out; weighted, it does not
+    with pytest.warns(dqg.PlausibilityWarning, match="'shoulder_lift_joint': residual"):
+        plain = dqg.identify_payload(ur5_urdf, q, tau, link="tool0")
+    assert any("shoulder_lift_joint" in m for m in plain.warnings)
     weighted = dqg.identify_payload(ur5_urdf, q, tau, link="tool0", weights=1 / sigma**2)
+    assert weighted.warnings == ()
     assert weighted.mass_std < 0.5 * plain.mass_std
     assert abs(weighted.centroid.mass - 2.0) < 4 * weighted.mass_std
     # a zero weight drops the joint: same as identifying with that joint's efforts replaced

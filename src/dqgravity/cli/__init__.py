@@ -18,12 +18,12 @@ from typing import NoReturn, TextIO
 import numpy as np
 
 from .._errors import DQGravityError
-from . import _codegen, _envelope, _identify, _info, _torques
+from . import _calibrate, _codegen, _envelope, _identify, _info, _torques
 from ._common import one_line
 
 __all__ = ["main"]
 
-_COMMANDS = [_torques, _info, _envelope, _codegen, _identify]
+_COMMANDS = [_torques, _info, _envelope, _codegen, _identify, _calibrate]
 
 
 class _Parser(argparse.ArgumentParser):

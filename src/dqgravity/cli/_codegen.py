@@ -9,7 +9,14 @@ import sys
 from .._errors import InputError
 from ..fast.codegen import generate_c, generate_header
 from ..model.validate import quoted
-from ._common import add_pose_options, load_model, model_command, payload_from
+from ._common import (
+    add_motors_option,
+    add_pose_options,
+    load_model,
+    model_command,
+    motors_from,
+    payload_from,
+)
 
 __all__ = ["register"]
 
@@ -25,7 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         transforms folded in. gravity is in the base frame (in the world frame with
         --base-quat, whose rotation is folded in); a --payload is folded in as constants;
         q and tau follow the model's joint order, listed in the file's header comment.
-        With -o FILE.c the header FILE.h is written beside it.""",
+        With -o FILE.c the header FILE.h is written beside it. With --motors, the file also
+        has motor_currents(q, gravity, currents) and motor_commands(q, gravity, commands):
+        per joint, i = d tau / (N k_t eta) + offset [A] and units_per_amp times that, NAN
+        for a joint without a motor.""",
     )
     p.add_argument(
         "-o", "--output", metavar="FILE", help="the C file to write (default: standard output)"
@@ -43,17 +53,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="prefix of the function name, e.g. ur5_ gives ur5_gravity_torques",
     )
     add_pose_options(p, gravity=False)  # folded in: gravity is then in the world frame
+    add_motors_option(p, "adds motor_currents and motor_commands to the C file")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     robot = load_model(args.model, args.root)
+    motors = motors_from(robot, args.motors)
     source = generate_c(
         robot,
         float32=args.float,
         prefix=args.prefix,
         payload=payload_from(args.payload),
         base_orientation=None if tuple(args.base_quat) == (1.0, 0.0, 0.0, 0.0) else args.base_quat,
+        motors=motors,
     )
     if args.output is None:
         sys.stdout.write(source)
@@ -61,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     header_path = os.path.splitext(args.output)[0] + ".h"
     if os.path.abspath(header_path) == os.path.abspath(args.output):
         raise InputError(f"-o {quoted(args.output)}: the C file must not end in .h")
-    header = generate_header(robot, float32=args.float, prefix=args.prefix)
+    header = generate_header(robot, float32=args.float, prefix=args.prefix, motors=motors)
     with open(args.output, "w", encoding="utf-8") as f:
         f.write(source)
     with open(header_path, "w", encoding="utf-8") as f:

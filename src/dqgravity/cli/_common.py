@@ -11,15 +11,18 @@ from .._errors import InputError
 from ..algebra.centroid import Centroid
 from ..io.load import load
 from ..model.model import Model
+from ..model.motors import Motor
 from ..model.validate import as_number, quoted
 
 __all__ = [
     "add_json_option",
     "add_limits_option",
+    "add_motors_option",
     "add_pose_options",
     "limits_from",
     "load_model",
     "model_command",
+    "motors_from",
     "number",
     "one_line",
     "payload_from",
@@ -84,6 +87,27 @@ def limits_from(
         except InputError:
             raise InputError(f"--limit {name} {lo} {hi}: LOWER and UPPER must be numbers") from None
     return out
+
+
+def add_motors_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--motors FILE``: a motors file (TOML or JSON, see :mod:`dqgravity.io.motors`)."""
+    parser.add_argument(
+        "--motors",
+        metavar="FILE",
+        default=None,
+        help=f"a motors file (TOML or JSON, keyed by joint name: gear_ratio, torque_constant, "
+        f"efficiency, direction or else gain, offset, current_limit, torque_limit, "
+        f"units_per_amp): {what}",
+    )
+
+
+def motors_from(robot: Model, path: str | None) -> tuple[Motor | None, ...] | None:
+    """The motors of ``--motors FILE`` for ``robot``'s joints, or None without the option."""
+    if path is None:
+        return None
+    from ..io.motors import load_motors
+
+    return load_motors(path, robot)
 
 
 def model_command(

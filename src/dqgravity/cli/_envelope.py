@@ -7,20 +7,24 @@ import json
 import os
 import sys
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from ..analysis.envelope import torque_envelope
+from ..analysis.envelope import TorqueEnvelope, torque_envelope
 from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
+from ..model.motors import Motor, holding_limits
 from ..model.validate import quoted
 from ._common import (
     add_json_option,
     add_limits_option,
+    add_motors_option,
     add_pose_options,
     limits_from,
     load_model,
     model_command,
+    motors_from,
     number,
     one_line,
     pose_kwargs,
@@ -39,10 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
         For each joint, the largest torque [N m] or force [N] needed to hold the robot still
         against gravity anywhere in the joint ranges, and the pose where it occurs: random
-        poses, then gradient ascent with the analytic gravity Jacobian.""",
+        poses, then gradient ascent with the analytic gravity Jacobian. With --motors, each
+        peak is checked against its motor's holding limit, min(torque_limit, current_limit
+        N k_t eta), with the margin; a motor that cannot hold the arm somewhere in the
+        ranges gets a FAIL line and the exit status is 1 (0 when every motor holds it, 2
+        on an error). The search approaches each peak from below: keep a margin.""",
     )
     add_pose_options(p)
     add_limits_option(p, "search")
+    add_motors_option(p, "check each peak against its motor's limit (FAIL: exit status 1)")
     p.add_argument(
         "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
     )
@@ -151,10 +160,61 @@ def _pose(q: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q + 0.0) + ")"
 
 
+#: Exit status of ``envelope --motors`` when a motor cannot hold the arm.
+FAIL_STATUS = 1
+
+
+def _check_motors(env: TorqueEnvelope, motors: tuple[Motor | None, ...]) -> dict[str, list[Any]]:
+    """Per joint: the peak torque-producing current [A], the holding limit (M5) [N m or N]
+    (inf: no limit; NaN: no motor), the margin ``limit - peak`` and the verdict
+    (``"PASS"``, ``"FAIL"``, ``"no limit"`` or ``"no motor"``)."""
+    peaks = without_noise(env.max_abs)
+    limits = holding_limits(motors)
+    currents, verdicts = [], []
+    for i, m in enumerate(motors):
+        currents.append(np.nan if m is None else abs(m.amps_per_effort) * peaks[i])
+        if m is None:
+            verdicts.append("no motor")
+        elif np.isinf(limits[i]):
+            verdicts.append("no limit")
+        else:
+            verdicts.append("PASS" if peaks[i] <= limits[i] else "FAIL")
+    return {
+        "current": currents,
+        "limit": limits.tolist(),
+        "margin": (limits - peaks).tolist(),
+        "verdict": verdicts,
+    }
+
+
+def _json_number(x: float) -> float | None:
+    """A finite float, or None (JSON has no inf or NaN)."""
+    return float(x) if np.isfinite(x) else None
+
+
+def _fail_line(name: str, i: int, env: TorqueEnvelope, m: Motor, limit: float) -> str:
+    unit = env.units[i]
+    peak = float(env.max_abs[i])
+    given = []
+    if m.current_limit is not None:
+        given.append(
+            f"current_limit {m.current_limit:.6g} A x {abs(m.gain):.6g} {unit}/A = "
+            f"{m.current_limit * abs(m.gain):.6g} {unit}"
+        )
+    if m.torque_limit is not None:
+        given.append(f"torque_limit {m.torque_limit:.6g} {unit}")
+    return (
+        f"FAIL {name}: needs {peak:.6g} {unit} at q = {_pose(env.argmax_q[i])}, its motor "
+        f"holds at most {limit:.6g} {unit} ({'; '.join(given)}): short by "
+        f"{peak - limit:.6g} {unit} ({100 * (peak - limit) / limit:.1f} %)"
+    )
+
+
 def run_envelope(args: argparse.Namespace) -> int:
     if _no_matplotlib(args):
         return 2
     robot = load_model(args.model, args.root)
+    motors = motors_from(robot, args.motors)
     kwargs = pose_kwargs(args)
     bar = _ProgressBar() if sys.stderr.isatty() else None
     try:
@@ -169,6 +229,8 @@ def run_envelope(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    check = None if motors is None else _check_motors(env, motors)
+    failed = check is not None and "FAIL" in check["verdict"]
     if args.json:
         doc = {
             "model": robot.name,
@@ -180,28 +242,94 @@ def run_envelope(args: argparse.Namespace) -> int:
             "upper": env.upper.tolist(),
             "n_samples": env.n_samples,
         }
+        if check is not None:
+            doc["motors"] = [
+                None
+                if v == "no motor"
+                else {
+                    "peak_current": check["current"][i],
+                    "limit": _json_number(check["limit"][i]),
+                    "margin": _json_number(check["margin"][i]),
+                    "result": v,
+                }
+                for i, v in enumerate(check["verdict"])
+            ]
+            doc["fail"] = [
+                env.joint_names[i] for i, v in enumerate(check["verdict"]) if v == "FAIL"
+            ]
         print(json.dumps(doc))
     else:
-        rows = [("joint", "peak |effort|", "at pose q [rad, m]")]
+        head = ["joint", "peak |effort|"]
+        if check is not None:
+            head += ["peak current", "holding limit", "margin", "check"]
+        rows = [(*head, "at pose q [rad, m]")]
         # a peak at round-off level is a joint gravity cannot load (a vertical axis, a
         # centroid on the axis): any pose is its peak
         peaks = without_noise(env.max_abs)
         for i, name in enumerate(map(one_line, env.joint_names)):
-            if peaks[i] == 0.0:
-                rows.append((name, f"0 {env.units[i]}", "any (gravity does not load it)"))
-            else:
-                peak = f"{env.max_abs[i]:.6g} {env.units[i]}"
-                rows.append((name, peak, _pose(env.argmax_q[i])))
-        widths = [max(len(r[k]) for r in rows) for k in range(3)]
+            unit = env.units[i]
+            row = [name, f"0 {unit}" if peaks[i] == 0.0 else f"{env.max_abs[i]:.6g} {unit}"]
+            if check is not None:
+                row += _motor_cells(check, i, peaks[i], unit)
+            row.append(
+                "any (gravity does not load it)" if peaks[i] == 0.0 else _pose(env.argmax_q[i])
+            )
+            rows.append(tuple(row))
+        widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
         for r in rows:
             print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
+        if check is not None and motors is not None:
+            _print_verdict(env, motors, check)
     if args.plot:
         title = f"{robot.name}: peak gravity effort over the joint ranges"
         if kwargs["payload"]:
             mass = sum(c.mass for cs in kwargs["payload"].values() for c in cs)
             title += f" ({mass:g} kg payload)"
-        return _plot(lambda: plot_envelope(env, args.plot, title=title))
-    return 0
+        status = _plot(lambda: plot_envelope(env, args.plot, title=title))
+        if status:
+            return status
+    return FAIL_STATUS if failed else 0
+
+
+def _motor_cells(check: dict[str, list[Any]], i: int, peak: float, unit: str) -> list[str]:
+    """The table's motor columns of joint ``i``."""
+    verdict = check["verdict"][i]
+    if verdict == "no motor":
+        return ["", "", "", "no motor"]
+    current = f"{check['current'][i]:.6g} A"
+    limit = float(check["limit"][i])
+    if verdict == "no limit":
+        return [current, "none given", "", "no limit"]
+    used = f"{100 * peak / limit:.0f} % used"
+    return [current, f"{limit:.6g} {unit}", f"{limit - peak:+.6g} {unit} ({used})", verdict]
+
+
+def _print_verdict(
+    env: TorqueEnvelope,
+    motors: tuple[Motor | None, ...],
+    check: dict[str, list[Any]],
+) -> None:
+    """A FAIL line per motor that cannot hold the arm, then one summary line."""
+    verdicts = check["verdict"]
+    failed = [i for i, v in enumerate(verdicts) if v == "FAIL"]
+    for i in failed:
+        m = motors[i]
+        assert m is not None
+        print(_fail_line(one_line(env.joint_names[i]), i, env, m, float(check["limit"][i])))
+    checked = [i for i, v in enumerate(verdicts) if v in ("PASS", "FAIL")]
+    if failed:
+        names = ", ".join(one_line(env.joint_names[i]) for i in failed)
+        print(f"FAIL: {len(failed)} of {len(checked)} motors cannot hold the arm: {names}")
+    elif checked:
+        margins = np.array(check["margin"])[checked] / np.array(check["limit"])[checked]
+        worst = checked[int(np.argmin(margins))]
+        print(
+            f"PASS: all {len(checked)} motors with a limit hold the arm over the ranges "
+            f"searched; the least margin is {100 * margins.min():.0f} % of its limit "
+            f"({one_line(env.joint_names[worst])})"
+        )
+    else:
+        print("no motor has a limit (current_limit or torque_limit): nothing to check")
 
 
 def run_sweep(args: argparse.Namespace) -> int:

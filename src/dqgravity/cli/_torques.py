@@ -9,11 +9,14 @@ import numpy as np
 
 from ..fast import compiled as _compiled
 from ..model.joint_types import effort_units
+from ..model.motors import torques_to_commands, torques_to_currents
 from ._common import (
     add_json_option,
+    add_motors_option,
     add_pose_options,
     load_model,
     model_command,
+    motors_from,
     number,
     one_line,
     pose_kwargs,
@@ -31,24 +34,39 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
         Print, per joint, the accumulated centroid A_i = m + eps m c in the joint frame,
         gravity g_i in that frame, and the torque [N m] or force [N] that holds the robot
-        still against gravity.""",
+        still against gravity. With --motors, also each motor's current [A] (the current
+        that holds and starts to lift the load: i = d tau / (N k_t eta) + offset) and, for
+        drivers with units_per_amp, the command.""",
     )
     p.add_argument(
         "--q", nargs="+", type=number, required=True, metavar="Q", help="joint positions [rad, m]"
     )
     add_pose_options(p)
+    add_motors_option(p, "adds each motor's current (and command) to the table")
     add_json_option(p)
     p.set_defaults(handler=run)
 
 
+def _or_none(values: np.ndarray) -> list[float | None]:
+    """Values for JSON: NaN (a joint without a motor) as null."""
+    return [None if np.isnan(v) else float(v) for v in values.tolist()]
+
+
 def run(args: argparse.Namespace) -> int:
     robot = load_model(args.model, args.root)
+    motors = motors_from(robot, args.motors)
     kwargs = pose_kwargs(args)
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     tau, a, g = _compiled.passes(robot, q, **kwargs)
     tau, a, g = without_noise(tau), a + 0.0, without_noise(g)
     units = effort_units(robot.joint_type)
+    current = command = np.full(robot.n, np.nan)
+    if motors is not None:
+        current = torques_to_currents(tau, motors) + 0.0
+        command = torques_to_commands(tau, motors) + 0.0
+    # a command column only where some driver's command is not the current itself
+    scaled = motors is not None and any(m is not None and m.units_per_amp != 1 for m in motors)
     if args.json:
         doc = {
             "model": robot.name,
@@ -58,20 +76,30 @@ def run(args: argparse.Namespace) -> int:
             "centroids": a.tolist(),
             "gravity": g.tolist(),
         }
+        if motors is not None:
+            doc["currents"] = _or_none(current)
+            doc["commands"] = _or_none(command)
         print(json.dumps(doc))
         return 0
-    rows = [("joint", "A_i [kg + eps kg m]", "g_i [m/s^2]", "effort")]
+    head = ["joint", "A_i [kg + eps kg m]", "g_i [m/s^2]", "effort"]
+    if motors is not None:
+        head += ["current", "command"] if scaled else ["current"]
+    rows = [tuple(head)]
     for i, name in enumerate(robot.joint_names):
         ai, gi = a[i], g[i]
-        rows.append(
-            (
-                one_line(name),
-                f"{ai[0]:.4g} + eps({ai[1]:.3f}, {ai[2]:.3f}, {ai[3]:.3f})",
-                f"({gi[0]:.2f}, {gi[1]:.2f}, {gi[2]:.2f})",
-                f"{tau[i]:.6g} {units[i]}",
-            )
-        )
-    widths = [max(len(r[k]) for r in rows) for k in range(4)]
+        row = [
+            one_line(name),
+            f"{ai[0]:.4g} + eps({ai[1]:.3f}, {ai[2]:.3f}, {ai[3]:.3f})",
+            f"({gi[0]:.2f}, {gi[1]:.2f}, {gi[2]:.2f})",
+            f"{tau[i]:.6g} {units[i]}",
+        ]
+        if motors is not None:
+            no_motor = np.isnan(current[i])
+            row.append("no motor" if no_motor else f"{current[i]:.6g} A")
+            if scaled:
+                row.append("" if no_motor else f"{command[i]:.6g}")
+        rows.append(tuple(row))
+    widths = [max(len(r[k]) for r in rows) for k in range(len(head))]
     for r in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
     return 0

@@ -14,11 +14,18 @@ of multiplications: products with exact zeros vanish, products with exact ones a
 written, and what cancels exactly (the ``cos q`` terms along the joint axis) is dropped
 before any C is emitted. The arithmetic is a small symbolic layer: an expression is a sum
 of monomials (products of at most two C variables) with constant coefficients.
+
+With motors (:class:`dqgravity.model.motors.Motor`, one per joint), the file also has
+``<prefix>motor_currents`` and ``<prefix>motor_commands``, which call the torque function
+and apply, per joint, equations (M1) and (M3) of :mod:`dqgravity.model.motors` with their
+constants as literals: ``current = k tau + i_0`` with ``k = d / (N k_t eta)`` and
+``command = s (k tau + i_0)``; ``NAN`` for a joint without a motor.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -29,6 +36,7 @@ from .._errors import InputError
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.joint_types import JOINT_PRISMATIC, JOINT_REVOLUTE
+from ..model.motors import Motor, check_motors
 from ..model.validate import PayloadLike, check_base_orientation, payload_bodies, quoted
 
 if TYPE_CHECKING:
@@ -197,8 +205,17 @@ class _Emitter:
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def generate_header(model: Model, *, float32: bool = False, prefix: str = "") -> str:
-    """The C header of :func:`generate_c`'s file: the prototype and the joint order."""
+def generate_header(
+    model: Model,
+    *,
+    float32: bool = False,
+    prefix: str = "",
+    motors: Sequence[Motor | None] | None = None,
+) -> str:
+    """The C header of :func:`generate_c`'s file: the prototypes and the joint order (with
+    ``motors``, those of the motor functions too)."""
+    if motors is not None:
+        check_motors(motors, model.n)
     if prefix and not _IDENTIFIER.fullmatch(prefix):
         raise InputError(
             f"prefix {quoted(prefix)} is not a C identifier prefix: it must match "
@@ -220,13 +237,57 @@ extern "C" {{
 #endif
 
 void {name}(const {real} *q, const {real} *gravity, {real} *tau);
-
+{_motor_prototypes(prefix, real) if motors is not None else ""}
 #ifdef __cplusplus
 }}
 #endif
 
 #endif /* {guard} */
 """
+
+
+def _motor_prototypes(prefix: str, real: str) -> str:
+    return "".join(
+        f"void {prefix}motor_{out}(const {real} *q, const {real} *gravity, {real} *{out});\n"
+        for out in ("currents", "commands")
+    )
+
+
+def _motor_functions(
+    motors: Sequence[Motor | None], em: _Emitter, prefix: str, real: str, n: int
+) -> str:
+    """The C of ``motor_currents`` and ``motor_commands``: (M1) and (M3) per joint, after
+    the torque function, with ``k = d / (N k_t eta)``, ``i_0`` and ``s`` as literals."""
+    parts = []
+    for out in ("currents", "commands"):
+        lines = []
+        for i, m in enumerate(motors):
+            if m is None:
+                lines.append(f"{out}[{i}] = NAN;")
+                continue
+            value = f"{em.literal(m.amps_per_effort)}*tau[{i}]"
+            if m.offset != 0.0:
+                value += f" {'-' if m.offset < 0 else '+'} {em.literal(abs(m.offset))}"
+            if out == "commands" and m.units_per_amp != 1.0:
+                value = f"{em.literal(m.units_per_amp)}*({value})"
+            lines.append(f"{out}[{i}] = {value};")
+        signature = (
+            f"void {prefix}motor_{out}(const {real} *q, const {real} *gravity, {real} *{out})"
+        )
+        what = (
+            " * per joint i = d tau / (N k_t eta) + i_0 [A] (equation M1 of dqgravity);"
+            if out == "currents"
+            else " * per joint u = s (d tau / (N k_t eta) + i_0) (equation M3 of dqgravity);"
+        )
+        body = [f"{real} tau[{max(n, 1)}];", f"{prefix}gravity_torques(q, gravity, tau);", *lines]
+        parts.append(
+            f"\n/* {prefix}motor_{out}(q, gravity, {out}): the "
+            f"{'motor currents' if out == 'currents' else 'driver commands'} of the\n"
+            f" * efforts of {prefix}gravity_torques,\n{what}\n"
+            " * NAN for a joint without a motor.\n */\n"
+            f"{signature};\n\n{signature}\n{{\n" + "".join(f"    {x}\n" for x in body) + "}\n"
+        )
+    return "".join(parts)
 
 
 def comment_text(name: str) -> str:
@@ -251,6 +312,7 @@ def generate_c(
     prefix: str = "",
     payload: PayloadLike = None,
     base_orientation: ArrayLike | None = None,
+    motors: Sequence[Motor | None] | None = None,
 ) -> str:
     """C99 source of ``void <prefix>gravity_torques(const double *q, const double *gravity,
     double *tau)`` for ``model``.
@@ -262,8 +324,15 @@ def generate_c(
     rotation ``g_0 = r^* g r`` is folded into the code. ``payload``
     (``{link: Centroid}``) is folded in as constants. ``float32`` writes ``float``
     throughout with ``sinf``/``cosf``. Constants are literals with 17 significant digits.
-    The file needs only ``<math.h>``; :func:`generate_header` writes its header.
+    ``motors`` (one :class:`~dqgravity.model.motors.Motor` or None per joint) adds
+    ``<prefix>motor_currents(q, gravity, currents)`` and ``<prefix>motor_commands(q,
+    gravity, commands)``: what :func:`~dqgravity.model.motors.torques_to_currents` and
+    :func:`~dqgravity.model.motors.torques_to_commands` give for the efforts, ``NAN`` for
+    a joint without a motor. The file needs only ``<math.h>``; :func:`generate_header`
+    writes its header.
     """
+    if motors is not None:
+        motors = check_motors(motors, model.n)
     if prefix and not _IDENTIFIER.fullmatch(prefix):
         raise InputError(
             f"prefix {quoted(prefix)} is not a C identifier prefix: it must match "
@@ -392,6 +461,11 @@ def generate_c(
         + ", ".join(comment_text(str(link)) for link in payload)
         + " is folded in."
     )
+    if motors is not None:
+        loads += (
+            f"\n * {prefix}motor_currents and {prefix}motor_commands (after it) convert the"
+            "\n * efforts to motor currents [A] and to driver commands."
+        )
     header = f"""/* Gravity compensation for the robot "{robot}", generated by dqgravity.
  *
  * {name}(q, gravity, tau) writes to tau the joint torques [N m] and
@@ -417,7 +491,10 @@ void {name}(const {real} *q, const {real} *gravity, {real} *tau)
     if not uses_g:
         lines.append("(void)gravity;")
     lines += trig + body
-    return header + "".join(f"    {line}\n" for line in lines) + "}\n"
+    source = header + "".join(f"    {line}\n" for line in lines) + "}\n"
+    if motors is not None:
+        source += _motor_functions(motors, em, prefix, real, n)
+    return source
 
 
 def _identifiers(text: str) -> set[str]:

@@ -118,22 +118,30 @@ def _com_covariance(mass: float, moment: Array, cov: Array) -> Array:
 
 
 # -- input checks ------------------------------------------------------------------------
-def _check_samples(robot: Model, q: ArrayLike, tau: ArrayLike) -> tuple[Array, Array]:
+def _check_samples(
+    robot: Model, q: ArrayLike, tau: ArrayLike, name: str = "tau"
+) -> tuple[Array, Array]:
     qa = check_q(robot, q)
     if qa.ndim != 2:
         raise InputError(f"q must have shape (K, {robot.n}) (one pose a row), got {qa.shape}")
-    ta = as_float_array(tau, "tau")
-    if ta.shape != qa.shape:
-        raise InputError(f"tau has shape {ta.shape}, expected {qa.shape} like q")
+    ta = _check_like(robot, tau, name, qa.shape)
     if qa.shape[0] == 0:
-        raise InputError("no poses: q and tau have no rows; identification needs measurements")
+        raise InputError(f"no poses: q and {name} have no rows; identification needs measurements")
+    return qa, ta
+
+
+def _check_like(robot: Model, values: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
+    """``values`` as a finite float array of ``shape`` (K, n), or InputError naming it."""
+    ta = as_float_array(values, name)
+    if ta.shape != shape:
+        raise InputError(f"{name} has shape {ta.shape}, expected {shape} like q")
     if not np.all(np.isfinite(ta)):
         k, i = np.argwhere(~np.isfinite(ta))[0]
         raise InputError(
-            f"tau[{k}, {i}] (joint {robot.joint_names[i]!r}) is {float(ta[k, i])!r}; "
+            f"{name}[{k}, {i}] (joint {robot.joint_names[i]!r}) is {float(ta[k, i])!r}; "
             "all values must be finite"
         )
-    return qa, ta
+    return ta
 
 
 def _check_weights(weights: ArrayLike | None, shape: tuple[int, ...]) -> Array | None:

@@ -7,6 +7,7 @@ The efforts of eq. 28-29 are linear in the payload's compact centroid
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -18,9 +19,11 @@ from ..algebra.centroid import Centroid
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.joint_types import effort_units
 from ..reference.gravity import checked_base_gravity, joint_transforms
 from ..reference.kinematics import base_from_joint, base_from_link
 from ..reference.regressor import carried_links, link_columns
+from . import plausibility as _checks
 from .leastsq import (
     _ZERO,
     MAX_CONDITION,
@@ -62,6 +65,9 @@ class PayloadEstimate(_Uncertainty):
         root mean square distance from the link to the joints carrying it, at q = 0).
     n_samples : int
         Number of poses.
+    warnings : tuple of str
+        Plausibility warnings (:mod:`dqgravity.identification.plausibility`), also
+        emitted as :class:`~dqgravity.PlausibilityWarning`; empty for data that fit.
     """
 
     link: str
@@ -71,6 +77,7 @@ class PayloadEstimate(_Uncertainty):
     residual_rms: float
     condition_number: float
     n_samples: int
+    warnings: tuple[str, ...] = ()
 
     def __str__(self) -> str:
         return f"payload on {self.link!r}: {self._mass_and_com(self.centroid)}"
@@ -175,6 +182,20 @@ def _payload_failure(
     )
 
 
+def _refit(a: Array, own: Array, w: Array | None) -> Callable[[Array], Array]:
+    """``tau -> residual`` of the payload fit ``a`` (rows, 4) to ``tau - own`` (K, n)."""
+    sw = np.ones(a.shape[0]) if w is None else np.sqrt(w)
+    q, _ = np.linalg.qr(a * sw[:, None])
+
+    def residual(tau: Array) -> Array:
+        e = (tau - own).reshape(-1) * sw
+        r = e - q @ (q.T @ e)
+        out: Array = np.where(sw > 0, r / np.where(sw > 0, sw, 1.0), 0.0).reshape(tau.shape)
+        return out
+
+    return residual
+
+
 def identify_payload(
     robot: Model,
     q: ArrayLike,
@@ -234,21 +255,42 @@ def identify_payload(
         raise _payload_failure(robot, index, qa, g0, cols, fit)
     _require_dof(fit, "unknowns (4)")
     mass = float(fit.x[0])
+    unit = " " + "/".join(sorted(set(effort_units(robot.joint_type))))
+    found = _checks.residual_checks(
+        robot.joint_names,
+        fit.residual.reshape(ta.shape),
+        ta,
+        unit,
+        None if w is None else w.reshape(ta.shape),
+    )
+    own = robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)
+    found += _checks.flipped_or_swapped(robot.joint_names, _refit(cols.reshape(-1, 4), own, w), ta)
     if not mass > 0.0:
+        hint = f"; {'; '.join(found)}" if found else ""
         raise IdentificationError(
             f"the payload mass on link {link!r} is estimated as {mass:.4g} kg "
             f"(± {math.sqrt(fit.covariance[0, 0]):.2g} kg), not positive: the efforts are not "
-            "those of the robot plus a payload (wrong model, link, gravity or sign?)",
+            f"those of the robot plus a payload (wrong model, link, gravity or sign?){hint}",
             undetermined=("mass", "com"),
         )
     moment = fit.x[1:]
     n_rows = fit.residual.size
+    com_cov = _com_covariance(mass, moment, fit.covariance)
+    found += _checks.few_rows(n_rows, 4, qa.shape[0])
+    found += _checks.uncertain(
+        f"the payload mass on link {link!r}", mass, math.sqrt(fit.covariance[0, 0]), " kg"
+    )
+    found += _checks.far_com(
+        f"the payload's centre of mass on link {link!r}", moment / mass, _checks.robot_extent(robot)
+    )
+    _checks.warn_all(found)
     return PayloadEstimate(
         link=link,
         centroid=Centroid(mass, moment / mass),
         covariance=fit.covariance,
-        com_covariance=_com_covariance(mass, moment, fit.covariance),
+        com_covariance=com_cov,
         residual_rms=float(np.sqrt(fit.residual @ fit.residual / n_rows)),
         condition_number=fit.condition_number,
         n_samples=qa.shape[0],
+        warnings=tuple(found),
     )

@@ -158,6 +158,7 @@ def from_mujoco(
         )
 
     builder = Builder(name, source=where)
+    builder.source_file = source
     gravity = np.asarray(m.opt.gravity, dtype=float)
     if int(m.opt.disableflags) & _DISABLE_GRAVITY:
         gravity = np.zeros(3)

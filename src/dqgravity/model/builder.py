@@ -139,6 +139,8 @@ class Builder:
         self.source = source
         #: The model's ``default_gravity`` [m/s^2] in the world frame (a loader may set it).
         self.default_gravity: tuple[float, float, float] = DEFAULT_GRAVITY
+        #: The model's ``source_file``: the robot file it was read from (a loader sets it).
+        self.source_file: str | None = None
         self._links: dict[str, _Link] = {}
         self._joints: dict[str, _Joint] = {}
 
@@ -424,6 +426,7 @@ class Builder:
             link_placement=np.array(link_placement, dtype=float).reshape(-1, 8),
             link_centroid=np.array(link_centroid, dtype=float).reshape(-1, 4),
             default_gravity=self.default_gravity,
+            source_file=self.source_file,
         )
 
 

@@ -98,6 +98,9 @@ class Model:
     default_gravity : tuple (3,)
         Gravity in the world frame [m/s^2] when a call passes none: ``(0, 0, -9.81)``, or
         what the robot file says (MJCF ``<option gravity>``; zero when gravity is disabled).
+    source_file : str or None
+        The robot file the model was read from (URDF or MJCF), ``None`` for a model built
+        in code; :meth:`dqgravity.Calibration.write_urdf` edits a copy of it.
     body_centroid : float64 (n, 4)
         ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
     base_centroid : float64 (4,)
@@ -120,6 +123,7 @@ class Model:
     link_placement: Array
     link_centroid: Array
     default_gravity: Any = DEFAULT_GRAVITY
+    source_file: str | None = None
     body_centroid: Array = field(init=False)
     base_centroid: Array = field(init=False)
     _link_index: dict[str, int] = field(init=False, repr=False)

@@ -85,6 +85,7 @@ class _Reader:
     def __init__(self, path: str) -> None:
         self.path = path
         self.builder = Builder(os.path.splitext(os.path.basename(path))[0])
+        self.builder.source_file = path
         parser = expat.ParserCreate()
         self.parser = parser
         for handler, method in zip(

@@ -1,0 +1,205 @@
+"""``dqgravity calibrate MODEL data.csv``: the real robot from its own signals.
+
+Exit status: 0 when the fit is plausible, 1 when it ran but a plausibility check warned
+(the warnings are on stderr, and under ``warnings`` with ``--json``), 2 for an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+
+import numpy as np
+
+from .._errors import InputError
+from ..algebra.centroid import Centroid
+from ..identification.calibration import Calibration, calibrate
+from ..model.joint_types import effort_units
+from ..model.validate import as_number
+from ._common import add_json_option, add_pose_options, load_model, model_command
+from ._samples import read_table
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = model_command(
+        sub,
+        "calibrate",
+        """calibrate link masses, drive gains, offsets and friction from a robot's signals
+
+        Fit the model signal = (gravity + c sign(qd) + v qd) / gain + offset to the drive
+        signals recorded at many poses (a motor current, a raw register or a torque), and
+        write the corrected link masses and centres of mass back as a URDF (a copy of the
+        model's file with only those values changed; JSON for other models). DATA is a CSV
+        file with a header naming q_<joint>, tau_<joint> (the signal) and optionally
+        qd_<joint> (velocities, for friction) and payload (1 on the rows recorded with the
+        known payload mounted, 0 on the others). The known payload fixes the gains' scale.
+        Exit status 1 when a plausibility check warns.""",
+    )
+    p.add_argument("data", metavar="DATA", help="CSV file of poses, signals and velocities")
+    p.add_argument(
+        "--known-payload",
+        nargs=5,
+        action="append",
+        metavar=("LINK", "M", "X", "Y", "Z"),
+        help="a load of known mass M [kg] and centre (X, Y, Z) [m] in LINK's frame, "
+        "mounted on the rows whose payload column is 1; repeat for more loads",
+    )
+    p.add_argument("--no-gains", action="store_true", help="the signals are efforts: gains 1")
+    p.add_argument("--no-offsets", action="store_true", help="do not fit signal offsets")
+    p.add_argument("--no-friction", action="store_true", help="do not fit friction")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE",
+        default=None,
+        help="write the corrected model here (URDF for a URDF model, else JSON)",
+    )
+    add_pose_options(p, payload=False)
+    add_json_option(p)
+    p.set_defaults(handler=run)
+
+
+def _known_payload(values: list[list[str]] | None) -> dict[str, list[Centroid]] | None:
+    if not values:
+        return None
+    out: dict[str, list[Centroid]] = {}
+    for link, *fields in values:
+        what = f"--known-payload {' '.join([link, *fields])}"
+        mass, x, y, z = (as_number(f, what) for f in fields)
+        if not 0.0 < mass < math.inf:
+            raise InputError(f"{what}: the mass must be a positive number of kg")
+        out.setdefault(link, []).append(Centroid(mass, [x, y, z]))
+    return out
+
+
+def _by_joint(cal: Calibration, values: np.ndarray, std: np.ndarray) -> dict[str, float | None]:
+    """Values keyed by joint name, ``None`` where not estimated from the data."""
+    return {
+        name: (None if math.isnan(s) else float(v))
+        for name, v, s in zip(cal.model.joint_names, values, std, strict=True)
+    }
+
+
+def _std_by_joint(cal: Calibration, std: np.ndarray) -> dict[str, float | None]:
+    return {
+        name: (None if math.isnan(s) else float(s))
+        for name, s in zip(cal.model.joint_names, std, strict=True)
+    }
+
+
+def _cell(value: float, std: float) -> str:
+    if math.isnan(std):
+        return "-" if math.isnan(value) else f"({value:.4g})"
+    return f"{value:.4g} ± {std:.2g}"
+
+
+def run(args: argparse.Namespace) -> int:
+    robot = load_model(args.model, args.root)
+    payload = _known_payload(args.known_payload)
+    if payload is not None:
+        for link in payload:
+            robot.link_index(link)  # an unknown link is reported before the file is read
+    table = read_table(args.data, robot)
+    if table.payload is not None and payload is None:
+        raise InputError(
+            f"{args.data}: the column 'payload' marks rows recorded with a payload, but no "
+            "--known-payload LINK M X Y Z says what it is"
+        )
+    cal = calibrate(
+        robot,
+        table.q,
+        table.tau,
+        qd=table.qd,
+        known_payload=payload,
+        payload_mounted=table.payload,
+        gains=not args.no_gains,
+        offsets=not args.no_offsets,
+        friction=not args.no_friction,
+        gravity=tuple(args.gravity),
+        base_orientation=tuple(args.base_quat),
+    )
+    written: tuple[str, ...] = ()
+    if args.output is not None:
+        written = cal.write_urdf(args.output)
+    changes = cal.link_changes()
+    if args.json:
+        doc = {
+            "model": robot.name,
+            "n_samples": cal.n_samples,
+            "gains": _by_joint(cal, cal.gains, cal.gains_std),
+            "offsets": _by_joint(cal, cal.offsets, cal.offsets_std),
+            "coulomb": _by_joint(cal, cal.coulomb, cal.coulomb_std),
+            "viscous": _by_joint(cal, cal.viscous, cal.viscous_std),
+            "gains_std": _std_by_joint(cal, cal.gains_std),
+            "offsets_std": _std_by_joint(cal, cal.offsets_std),
+            "coulomb_std": _std_by_joint(cal, cal.coulomb_std),
+            "viscous_std": _std_by_joint(cal, cal.viscous_std),
+            "residual_rms": {
+                name: float(v) for name, v in zip(robot.joint_names, cal.residual_rms, strict=True)
+            },
+            "links": {
+                c.link: {
+                    "prior_mass": c.prior_mass,
+                    "mass": c.mass,
+                    "prior_com": list(c.prior_com),
+                    "com": list(c.com),
+                    "changed": c.changed,
+                }
+                for c in changes
+            },
+            "undetermined": dict(cal.undetermined),
+            "notes": list(cal.notes),
+            "warnings": list(cal.warnings),
+            "consistent": cal.consistent,
+            "output": None if args.output is None else os.fspath(args.output),
+        }
+        print(json.dumps(doc))
+        return 1 if cal.warnings else 0
+    print(
+        f"calibration of model {robot.name!r} from {cal.n_samples} poses in {args.data} "
+        "(signal = (gravity + coulomb sign(qd) + viscous qd) / gain + offset)"
+    )
+    units = effort_units(robot.joint_type)
+    header = ("joint", "gain", "offset", "coulomb", "viscous", "residual rms")
+    rows = [header]
+    for j, name in enumerate(robot.joint_names):
+        rows.append(
+            (
+                name,
+                _cell(cal.gains[j], cal.gains_std[j]),
+                _cell(cal.offsets[j], cal.offsets_std[j]),
+                _cell(cal.coulomb[j], cal.coulomb_std[j]),
+                _cell(cal.viscous[j], cal.viscous_std[j]),
+                f"{cal.residual_rms[j]:.3g}",
+            )
+        )
+    widths = [max(len(r[k]) for r in rows) for k in range(len(header))]
+    for row in rows:
+        print("  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)))
+    print(
+        f"  gain [{'/'.join(sorted(set(units)))} per unit of signal], offset and residual "
+        "[signal units], coulomb [N m or N], viscous [N m s/rad or N s/m]; "
+        "(x): a prior, not fitted; -: not determined"
+    )
+    changed = [c for c in changes if c.changed]
+    if changed:
+        print("links changed by more than 10 % in mass or 1 cm in centre of mass:")
+        for c in changed:
+            com = ", ".join(f"{v:.4f}" for v in c.com)
+            print(
+                f"  {c.link}: mass {c.prior_mass:.4g} -> {c.mass:.4g} kg, "
+                f"com ({com}) m, moved {math.dist(c.com, c.prior_com) * 1000:.1f} mm"
+            )
+    else:
+        print("no link changed by more than 10 % in mass or 1 cm in centre of mass")
+    for key, why in cal.undetermined.items():
+        print(f"not determined: {key}: {why}")
+    for note in cal.notes:
+        print(f"note: {note}")
+    if args.output is not None:
+        print(f"wrote {args.output} ({len(written)} links with new values)")
+    return 1 if cal.warnings else 0

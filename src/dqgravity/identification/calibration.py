@@ -1,0 +1,584 @@
+"""Calibration of a real robot: link centroids, drive gains, offsets and friction together.
+
+The signal a drive reports for joint ``i`` (a motor current, a raw register, a torque
+sensor's reading) at pose ``q`` and velocity ``qd`` is modelled as
+
+    s_i = (tau_i(q; theta, P) + c_i sign(qd_i) + v_i qd_i) / g_i + o_i
+
+with ``tau(q; theta, P)`` the gravity efforts of the link centroids ``theta`` (through the
+base parameters ``beta``, :func:`identify_robot`) and of a known payload ``P`` where it is
+mounted, ``g_i`` the drive gain [N m or N per unit of signal], ``o_i`` the offset [signal
+units], ``c_i`` the Coulomb friction [N m or N] and ``v_i`` the viscous friction [N m s/rad
+or N s/m]. Multiplied through by ``g_i`` and with ``b_i = g_i o_i``, every unknown enters
+linearly:
+
+    Y_1(q) beta + c_i sign(qd_i) + v_i qd_i + b_i - g_i s_i = -Y_P(q) P     (rows with P)
+
+one least-squares problem over all joints and poses (residuals in effort units). Without a
+known payload the right side is zero and the problem is homogeneous: nothing fixes the
+scale, so the gains keep their prior values. A gain is also kept when the payload exerts no
+effort on its joint (a first axis along gravity); then the data give only ``c_i / g_i``,
+``v_i / g_i`` and ``o_i``, and the friction of that joint is expressed with the prior gain.
+Coulomb friction needs velocities of both signs (else it acts like the offset), viscous
+friction varied speeds.
+
+The corrected model is the physically consistent one nearest the prior that reproduces
+``beta`` (:mod:`.consistent`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._errors import InputError
+from .._typing import Array
+from ..algebra.centroid import Centroid
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.joint_types import effort_units
+from ..model.motors import Motor, motors_from_gains
+from ..model.validate import as_float_array, check_base_orientation, check_gravity
+from ..reference.gravity import checked_base_gravity
+from ..reference.regressor import link_columns
+from . import plausibility as _checks
+from .consistent import COM_BOX, nearest_consistent
+from .drives import fit_signals
+from .leastsq import (
+    IdentificationError,
+    _check_like,
+    _check_samples,
+    _check_weights,
+    _fit,
+    _require_dof,
+)
+from .robot import _structure
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = ["Calibration", "LinkChange", "calibrate"]
+
+#: A link's change is reported when its mass changes by more than this fraction ...
+MASS_CHANGE = 0.10
+#: ... or its centre of mass moves by more than this [m].
+COM_CHANGE = 0.01
+
+# Parameter kinds, in the order in which an undetermined one is given up (kept at its prior).
+_GAIN, _COULOMB, _VISCOUS, _OFFSET = "gain", "coulomb", "viscous", "offset"
+_KINDS = (_GAIN, _COULOMB, _VISCOUS, _OFFSET)
+
+
+@dataclass(frozen=True)
+class LinkChange:
+    """A link's mass and centre of mass before (the prior) and after calibration."""
+
+    link: str
+    prior_mass: float
+    mass: float
+    prior_com: tuple[float, float, float]
+    com: tuple[float, float, float]
+
+    @property
+    def changed(self) -> bool:
+        """More than :data:`MASS_CHANGE` in mass or :data:`COM_CHANGE` in centre."""
+        dm = abs(self.mass - self.prior_mass)
+        moved = math.dist(self.com, self.prior_com)
+        return dm > MASS_CHANGE * max(self.prior_mass, 1e-12) or moved > COM_CHANGE
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """A robot calibrated from its own signals (:func:`calibrate`).
+
+    Every per-joint array is (n,) in the order of ``model.joint_names``; a value the data
+    do not determine is its prior (gains: the prior given, 1 by default; offsets and
+    friction that were not asked for: 0) or NaN (friction asked for but not determined),
+    and ``undetermined`` says which and why. Standard errors are NaN for values not fitted.
+
+    Attributes
+    ----------
+    model : Model
+        The corrected robot (link centroids); kinematics as the prior's.
+    prior : Model
+        The robot given to :func:`calibrate`.
+    gains : array (n,)
+        Drive gains ``g_i``: effort per unit of signal [N m or N per unit].
+    offsets : array (n,)
+        Signal offsets ``o_i`` [signal units].
+    coulomb, viscous : array (n,)
+        Friction ``c_i`` [N m or N] and ``v_i`` [N m s/rad or N s/m].
+    gains_std, offsets_std, coulomb_std, viscous_std : array (n,)
+        Their standard errors.
+    residual_rms : array (n,)
+        Root mean square of each joint's signal not explained [signal units].
+    undetermined : dict[str, str]
+        ``"gain 'joint'"``, ``"coulomb 'joint'"``, ... -> why the data do not determine it.
+    notes : tuple of str
+        What the result rests on (e.g. that without a known payload no gain is fitted).
+    warnings : tuple of str
+        Plausibility warnings (:mod:`.plausibility`), also emitted as
+        :class:`PlausibilityWarning`.
+    base_parameters, base_std : array (r,)
+        The identified base parameters and their standard errors; ``base_matrix`` (r, 4 L)
+        maps centroid parameters to them.
+    consistent : bool
+        The corrected model reproduces the base parameters exactly (else it is the
+        consistent model nearest to them, and a warning says so).
+    """
+
+    model: Model
+    prior: Model
+    gains: Array
+    offsets: Array
+    coulomb: Array
+    viscous: Array
+    gains_std: Array
+    offsets_std: Array
+    coulomb_std: Array
+    viscous_std: Array
+    residual_rms: Array
+    undetermined: dict[str, str]
+    notes: tuple[str, ...]
+    warnings: tuple[str, ...]
+    base_parameters: Array
+    base_std: Array
+    base_matrix: Array
+    consistent: bool
+    gravity: Array
+    base_orientation: Array
+    n_samples: int
+    condition_number: float
+
+    def _pose(self) -> dict[str, Any]:
+        return {"gravity": self.gravity, "base_orientation": self.base_orientation}
+
+    def _friction(self, qd: ArrayLike | None, shape: tuple[int, ...]) -> Array:
+        if qd is None:
+            return np.zeros(shape)
+        v = as_float_array(qd, "qd")
+        if v.shape[-1:] != (self.model.n,):
+            raise InputError(f"qd has shape {v.shape}; its last axis must be {self.model.n}")
+        c = np.nan_to_num(self.coulomb)
+        visc = np.nan_to_num(self.viscous)
+        out: Array = c * np.sign(v) + visc * v
+        return out
+
+    def torque(self, signal: ArrayLike, qd: ArrayLike | None = None) -> Array:
+        """Joint efforts (..., n) from drive signals (..., n): ``g_i (s_i - o_i)``.
+
+        With ``qd``, the friction ``c_i sign(qd_i) + v_i qd_i`` is taken off: the result is
+        then the effort that reaches the links (gravity and external forces).
+        """
+        s = as_float_array(signal, "signal")
+        if s.shape[-1:] != (self.model.n,):
+            raise InputError(f"signal has shape {s.shape}; its last axis must be {self.model.n}")
+        out: Array = self.gains * (s - self.offsets) - self._friction(qd, s.shape)
+        return out
+
+    def signal(
+        self, q: ArrayLike, qd: ArrayLike | None = None, payload: Mapping[str, Any] | None = None
+    ) -> Array:
+        """The signals (..., n) the corrected model predicts at poses ``q`` (..., n).
+
+        ``s_i = (tau_i(q) + c_i sign(qd_i) + v_i qd_i) / g_i + o_i`` with ``tau`` the
+        corrected model's gravity efforts carrying ``payload`` ({link: Centroid}).
+        """
+        tau = self.model.gravity_torques(q, payload=payload, **self._pose())
+        out: Array = (tau + self._friction(qd, tau.shape)) / self.gains + self.offsets
+        return out
+
+    def motors(self) -> tuple[Motor | None, ...]:
+        """A :class:`~dqgravity.Motor` per joint from the identified gains and offsets:
+        ``current(tau) = tau / g_i + o_i`` in the signal's units (``None`` for a joint whose
+        gain is zero). :func:`dqgravity.write_motors` saves them as a motors file."""
+        return motors_from_gains(self.gains, self.offsets)
+
+    def link_changes(self) -> tuple[LinkChange, ...]:
+        """Every link with mass, before and after (``.changed`` flags the large changes)."""
+        out = []
+        for index, name in enumerate(self.model.link_names):
+            old, new = self.prior.link_centroid[index], self.model.link_centroid[index]
+            if old[0] <= 0.0 and new[0] <= 0.0:
+                continue
+            c_old = tuple(float(x) for x in old[1:] / old[0]) if old[0] > 0 else (0.0,) * 3
+            c_new = tuple(float(x) for x in new[1:] / new[0]) if new[0] > 0 else (0.0,) * 3
+            out.append(LinkChange(name, float(old[0]), float(new[0]), c_old, c_new))  # type: ignore[arg-type]
+        return tuple(out)
+
+    def write_urdf(self, path: str | os.PathLike[str]) -> tuple[str, ...]:
+        """Write the corrected model: a copy of the robot's URDF with the new values.
+
+        Only the ``<mass value>`` and the inertial ``<origin xyz>`` of the links that
+        changed are edited; every other byte stays (rotational inertia included). A model
+        that did not come from a URDF (MJCF, DH, built in code) is written as JSON:
+        ``{"model", "source", "links": {name: {"mass", "com"}}}``. Returns the names of the
+        links written.
+        """
+        from ..io.urdf.writer import write_link_centroids
+
+        source = self.prior.source_file
+        if source is not None and _is_urdf(source):
+            return write_link_centroids(
+                self.model, source, path, prior=np.asarray(self.prior.link_centroid)
+            )
+        links = {}
+        for change in self.link_changes():
+            links[change.link] = {"mass": change.mass, "com": list(change.com)}
+        doc = {"model": self.model.name, "source": source, "links": links}
+        with open(os.fspath(path), "w", encoding="utf-8") as f:
+            json.dump(doc, f, indent=2)
+            f.write("\n")
+        return tuple(links)
+
+
+def _is_urdf(path: str) -> bool:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+    except OSError:
+        return False
+    return b"<robot" in head
+
+
+# -- the fit -----------------------------------------------------------------------------
+def _payload_efforts(robot: Model, q: Array, g0: Array, payload: Mapping[str, Any] | None) -> Array:
+    """Efforts (K, n) of the known payload at every pose (as if mounted on every row)."""
+    out = np.zeros(q.shape)
+    if payload is None:
+        return out
+    if not isinstance(payload, Mapping):
+        raise InputError(
+            f"known_payload must be a mapping {{link: Centroid}}, got {type(payload).__name__}"
+        )
+    for link, value in payload.items():
+        index = robot.link_index(link)
+        for c in value if isinstance(value, (list, tuple)) else [value]:
+            if not isinstance(c, Centroid):
+                raise InputError(f"known_payload[{link!r}] must be a Centroid, got {c!r}")
+            cols = link_columns(robot, q, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
+            out += cols @ c.as_compact()
+    return out
+
+
+def _mounted(value: ArrayLike | None, k: int, has_payload: bool) -> Array:
+    if value is None:
+        return np.full(k, 1.0 if has_payload else 0.0)
+    m = as_float_array(value, "payload_mounted")
+    if m.shape != (k,):
+        raise InputError(f"payload_mounted has shape {m.shape}, expected ({k},): one per pose")
+    if not np.all((m == 0.0) | (m == 1.0)):
+        bad = int(np.flatnonzero((m != 0.0) & (m != 1.0))[0])
+        raise InputError(f"payload_mounted[{bad}] is {float(m[bad])!r}; expected 0/1 or False/True")
+    return m
+
+
+def _gain_prior(gains: bool | ArrayLike, n: int) -> tuple[Array, bool]:
+    if isinstance(gains, (bool, np.bool_)):
+        return np.ones(n), bool(gains)
+    g = as_float_array(gains, "gains")
+    if g.shape != (n,):
+        raise InputError(f"gains has shape {g.shape}, expected ({n},) (a prior per joint)")
+    if not np.all(np.isfinite(g)) or np.any(g == 0.0):
+        raise InputError("prior gains must be finite and non-zero")
+    return g, True
+
+
+def calibrate(
+    robot: Model,
+    q: ArrayLike,
+    signal: ArrayLike,
+    *,
+    qd: ArrayLike | None = None,
+    known_payload: Mapping[str, Any] | None = None,
+    payload_mounted: ArrayLike | None = None,
+    gains: bool | ArrayLike = True,
+    offsets: bool = True,
+    friction: bool = True,
+    weights: ArrayLike | None = None,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    com_box: float = COM_BOX,
+) -> Calibration:
+    """Calibrate ``robot`` from the signals its drives report (model: module docstring).
+
+    Parameters
+    ----------
+    robot : Model
+        The robot's kinematics and prior link centroids (its robot file).
+    q, signal : array (K, n)
+        Poses [rad or m] and the drive signals there, joints in ``robot.joint_names``
+        order.
+    qd : array (K, n), optional
+        Joint velocities at the samples; without them friction is not fitted.
+    known_payload : {link: Centroid}, optional
+        A load of known mass and centre of mass (in the link's frame); it fixes the scale
+        of the gains.
+    payload_mounted : array (K,) of 0/1, optional
+        Where the known payload was mounted; default: on every row (which fixes no gain:
+        mount it on some rows only).
+    gains : bool or array (n,)
+        Fit the drive gains (``True``; prior 1), keep them at 1 (``False``: the signal is
+        an effort already), or fit them with these prior values (kept where the data do
+        not determine them).
+    offsets, friction : bool
+        Fit signal offsets, and Coulomb and viscous friction.
+    weights : array broadcastable to (K, n), optional
+        Relative weights (inverse variances) of the efforts.
+    gravity, base_orientation
+        As in :meth:`Model.gravity_torques`.
+    com_box : float
+        Half-width [m] of the box around each prior centre of mass the corrected one stays
+        in (:mod:`dqgravity.identification.consistent`).
+
+    Raises
+    ------
+    IdentificationError
+        When the poses do not determine the base parameters of the link centroids.
+    InputError
+        For bad shapes, non-finite values, unknown links.
+    """
+    qa, sa = _check_samples(robot, q, signal, "signal")
+    k_rows, n = qa.shape
+    qda = None if qd is None else _check_like(robot, qd, "qd", qa.shape)
+    w = _check_weights(weights, sa.shape)
+    if not (isinstance(com_box, (int, float)) and 0.0 < float(com_box) < math.inf):
+        raise InputError(f"com_box must be a positive length in metres, got {com_box!r}")
+    g_world = model_gravity(robot, gravity)
+    g0 = checked_base_gravity(g_world, base_orientation)
+    structure = _structure(robot, g0)
+    r = len(structure.columns)
+    if r == 0:
+        raise IdentificationError(
+            "no joint effort depends on any link centroid", undetermined=("all",)
+        )
+    mounted = _mounted(payload_mounted, k_rows, known_payload is not None)
+    y_payload = _payload_efforts(robot, qa, g0, known_payload) * mounted[:, None]
+    prior_gain, fit_gains = _gain_prior(gains, n)
+    names = robot.joint_names
+    undetermined: dict[str, str] = {}
+    notes: list[str] = []
+    units = effort_units(robot.joint_type)
+
+    # columns: beta, then per joint [coulomb, viscous, offset, gain]
+    n_links = len(robot.link_names)
+    y = link_columns(robot, qa, g0, np.arange(n_links, dtype=np.int64))
+    y1 = y.reshape(k_rows, n, 4 * n_links)[..., structure.columns]
+    eye = np.eye(n)
+    blocks = {
+        _COULOMB: np.sign(qda)[..., None] * eye if qda is not None else None,
+        _VISCOUS: qda[..., None] * eye if qda is not None else None,
+        _OFFSET: np.broadcast_to(eye, (k_rows, n, n)),
+        _GAIN: -sa[..., None] * eye,
+    }
+    wanted = {_COULOMB: friction, _VISCOUS: friction, _OFFSET: offsets, _GAIN: fit_gains}
+    active = {
+        kind: np.array(wanted[kind] and blocks[kind] is not None).repeat(n) for kind in _KINDS
+    }
+    if friction and qda is None:
+        for j in range(n):
+            undetermined[f"coulomb {names[j]!r}"] = "no velocities (qd) given"
+            undetermined[f"viscous {names[j]!r}"] = "no velocities (qd) given"
+    if (fit_gains and not np.any(mounted)) or (fit_gains and np.all(mounted)):
+        why = (
+            "no known payload: nothing in the data fixes the scale of the signals"
+            if not np.any(mounted)
+            else "the known payload is mounted on every row: mount it on some rows only"
+        )
+        notes.append(f"gains not fitted: {why}; they keep their prior values")
+        for j in range(n):
+            undetermined[f"gain {names[j]!r}"] = why
+        active[_GAIN][:] = False
+    elif fit_gains:
+        # Rows of a joint the payload exerts no effort on are homogeneous in that joint's
+        # own unknowns (g_i s_i = friction + b_i): zero fits them exactly, so its gain is
+        # kept at the prior instead of being fitted.
+        size = np.sqrt(np.mean(y_payload**2, axis=0))
+        for j in np.flatnonzero(size <= 1e-6 * float(size.max())).tolist():
+            active[_GAIN][j] = False
+            undetermined[f"gain {names[j]!r}"] = _why(_GAIN, True)
+
+    def columns() -> tuple[Array, list[tuple[str, int]]]:
+        parts, labels = [y1], [("beta", i) for i in range(r)]
+        for kind in (_COULOMB, _VISCOUS, _OFFSET, _GAIN):
+            block = blocks[kind]
+            if block is None:
+                continue
+            keep = np.flatnonzero(active[kind])
+            parts.append(block[..., keep])
+            labels += [(kind, int(j)) for j in keep]
+        return np.concatenate(parts, axis=-1).reshape(k_rows * n, -1), labels
+
+    a, labels = columns()
+    if a.shape[0] <= a.shape[1]:
+        raise IdentificationError(
+            f"{k_rows} poses give {a.shape[0]} signals, fewer than the {a.shape[1]} unknowns "
+            f"({r} base parameters of the link centroids and the drives' gains, offsets and "
+            f"friction): record at least {a.shape[1] // n + 2} poses, e.g. from "
+            "dqgravity suggest-poses --calibration",
+            undetermined=("all",),
+        )
+    while True:
+        a, labels = columns()
+        fixed = np.where(active[_GAIN], 0.0, prior_gain) if fit_gains else prior_gain
+        rhs = (fixed * sa - y_payload).reshape(-1)
+        norms = np.linalg.norm(a, axis=0)
+        scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+        dead = [labels[c] for c in np.flatnonzero(norms == 0.0) if labels[c][0] != "beta"]
+        if dead:
+            for kind, j in dead:
+                active[kind][j] = False
+                undetermined[f"{kind} {names[j]!r}"] = _why(kind, False)
+            continue
+        fit = _fit(a, rhs, w, scale)
+        if not len(fit.null):
+            break
+        weight = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
+        weight = (weight / weight.max(axis=1, keepdims=True)).max(axis=0)
+        involved = [labels[c] for c in np.flatnonzero(weight > 1e-3)]
+        for kind in _KINDS:
+            chosen = [(kd, j) for kd, j in involved if kd == kind]
+            if chosen:
+                for kd, j in chosen:
+                    active[kd][j] = False
+                    undetermined[f"{kd} {names[j]!r}"] = _why(kd, False)
+                break
+        else:
+            raise IdentificationError(
+                f"these {k_rows} poses do not determine the link centroids' base parameters "
+                f"(condition number {fit.condition_number:.3g}): add varied poses, e.g. from "
+                "dqgravity suggest-poses --calibration",
+                undetermined=("base parameters",),
+            )
+
+    _require_dof(fit, f"unknowns ({a.shape[1]})")
+    # -- the linear solution starts the fit in signal units -----------------------------
+    index = {label: c for c, label in enumerate(labels)}
+
+    def start(kind: str, default: Array) -> Array:
+        v: Array = default.copy()
+        for j in range(n):
+            c = index.get((kind, j))
+            if c is not None:
+                v[j] = fit.x[c]
+        return v
+
+    gain0 = start(_GAIN, prior_gain)
+    refined = fit_signals(
+        y1,
+        y_payload,
+        sa,
+        qda,
+        {kind: np.array([(kind, j) in index for j in range(n)]) for kind in _KINDS},
+        {
+            "beta": fit.x[:r],
+            "gain": gain0,
+            "coulomb": start(_COULOMB, np.zeros(n)),
+            "viscous": start(_VISCOUS, np.zeros(n)),
+            "offset": start(_OFFSET, np.zeros(n)) / gain0,
+        },
+        w,
+    )
+    gain = refined.gain
+    undetermined_friction = np.array(
+        [friction and (_COULOMB, j) not in index for j in range(n)], dtype=bool
+    )
+    coulomb = np.where(undetermined_friction, math.nan, refined.coulomb)
+    undetermined_friction = np.array(
+        [friction and (_VISCOUS, j) not in index for j in range(n)], dtype=bool
+    )
+    viscous = np.where(undetermined_friction, math.nan, refined.viscous)
+    for j in range(n):
+        if f"gain {names[j]!r}" in undetermined and not math.isnan(coulomb[j]):
+            notes.append(
+                f"the friction of joint {names[j]!r} is in units of its prior gain "
+                f"{prior_gain[j]:g}, as its own gain is not determined"
+            )
+    residual = refined.residual
+    residual_rms = np.sqrt(np.mean(residual**2, axis=0))
+    beta, beta_std = refined.beta, refined.beta_std
+
+    consistent = nearest_consistent(
+        np.asarray(robot.link_centroid), structure.base_matrix, beta, beta_std, box=float(com_box)
+    )
+    corrected = replace(robot, link_centroid=consistent.theta.reshape(-1, 4))
+
+    found: list[str] = []
+    # in effort units, so that joints with different gains compare
+    measured = gain * (sa - refined.offset)
+    unit = " " + "/".join(sorted(set(units)))
+    found += _checks.residual_checks(
+        names, residual * np.abs(gain), measured, unit, None if w is None else w.reshape(sa.shape)
+    )
+    found += _checks.few_rows(k_rows * n, refined.unknowns, k_rows)
+    for j in range(n):
+        if index.get((_GAIN, j)) is None:
+            continue
+        found += _checks.uncertain(
+            f"the gain of joint {names[j]!r}", gain[j], refined.gain_std[j], ""
+        )
+        if gain[j] < 0:
+            found.append(
+                f"the gain of joint {names[j]!r} is negative ({gain[j]:.4g}): its signal runs "
+                "against the joint (direction -1 in a motors file) or its column's sign is "
+                "flipped"
+            )
+    if not consistent.exact:
+        worst = float(np.max(np.abs(consistent.misfit) / np.maximum(beta_std, 1e-300)))
+        found.append(
+            "no physically consistent model (masses >= 0, centres within "
+            f"{com_box:g} m of the prior's) reproduces the identified base parameters; the "
+            f"nearest misses them by up to {worst:.3g} standard errors"
+        )
+    _checks.warn_all(found)
+    return Calibration(
+        model=corrected,
+        prior=robot,
+        gains=gain,
+        offsets=refined.offset,
+        coulomb=coulomb,
+        viscous=viscous,
+        gains_std=refined.gain_std,
+        offsets_std=refined.offset_std,
+        coulomb_std=refined.coulomb_std,
+        viscous_std=refined.viscous_std,
+        residual_rms=residual_rms,
+        undetermined=undetermined,
+        notes=tuple(notes),
+        warnings=tuple(found),
+        base_parameters=beta,
+        base_std=beta_std,
+        base_matrix=structure.base_matrix,
+        consistent=consistent.exact,
+        gravity=check_gravity(g_world),
+        base_orientation=check_base_orientation(base_orientation),
+        n_samples=k_rows,
+        condition_number=refined.condition_number,
+    )
+
+
+def _why(kind: str, unloaded: bool) -> str:
+    """Why the data do not determine parameter ``kind`` of a joint (``unloaded``: the known
+    payload exerts no effort on it)."""
+    if kind == _GAIN:
+        if unloaded:
+            return (
+                "the known payload exerts no effort on this joint in these poses (an axis "
+                "along gravity, or the load on its axis), so nothing fixes its scale; kept "
+                "at its prior"
+            )
+        return "the data do not separate it from the joint's offset and friction"
+    if kind == _COULOMB:
+        return (
+            "the velocity never changes sign (or is zero): Coulomb friction acts like the "
+            "offset; move the joint both ways"
+        )
+    if kind == _VISCOUS:
+        return "the speeds are too little varied (or zero) to tell viscous friction apart"
+    return "the data do not separate the offset from gravity and friction"

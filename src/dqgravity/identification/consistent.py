@@ -1,0 +1,159 @@
+"""The physically consistent model nearest the prior that reproduces identified base parameters.
+
+Identification determines only the base parameters ``beta = B theta`` (r,) of the link
+centroids ``theta = (m_l, h_l = m_l c_l)`` (4 L,) (:mod:`.robot`); every ``theta`` with
+``B theta = beta`` predicts the same efforts. Among them this module picks the one nearest
+the prior ``theta_0`` (the robot file's values) that is physically consistent:
+
+* every link mass ``m_l >= 0``;
+* every centre of mass inside the box ``|c_l - c0_l| <= d`` per axis around its prior
+  (:data:`COM_BOX`, ``d = 0.1 m`` by default), which for ``h = m c`` is the pair of linear
+  inequalities ``h - m (c0 - d) >= 0`` and ``m (c0 + d) - h >= 0`` (together they give
+  ``m >= 0``);
+* a link the prior gives no mass keeps none (a robot file's massless frame links stay
+  massless, and a URDF without ``<inertial>`` needs no new element).
+
+"Nearest" is in relative units: ``sum_l ((m_l - m0_l) / m0_l)^2 + |h_l - h0_l|^2 /
+(m0_l d)^2``, so a 10 % change of a link's mass weighs as much as moving its centre by a
+tenth of the box. Components no effort depends on keep their prior values.
+
+The problem is a least-distance program ``min |w|`` subject to ``E w >= f`` once the
+equality is solved (``theta = theta_p + D^-1 N w`` over the null space ``N`` of
+``B D^-1``), solved exactly through non-negative least squares (Lawson and Hanson,
+*Solving Least Squares Problems*, ch. 23) with SciPy's ``nnls``. When no consistent model
+reproduces ``beta`` (noise, or a prior far off), the equality is relaxed to a least-squares
+fit weighted by the base parameters' standard errors, and the result says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._typing import Array, BoolArray
+
+__all__ = ["COM_BOX", "ConsistentModel", "nearest_consistent"]
+
+#: Half-width [m] of the box around each prior centre of mass that a corrected centre must
+#: stay in, per axis.
+COM_BOX = 0.1
+
+# Weight of the base parameters (per standard error) against the distance to the prior
+# when they cannot be met exactly.
+_RELAXED_WEIGHT = 1e4
+
+
+@dataclass(frozen=True, eq=False)
+class ConsistentModel:
+    """Result of :func:`nearest_consistent`."""
+
+    theta: Array  # (4 L,) corrected centroid parameters
+    exact: bool  # B theta == beta (to round-off or a thousandth of a standard error)
+    misfit: Array  # (r,) B theta - beta
+
+
+def _nnls(a: Array, b: Array) -> Array:
+    from scipy.optimize import nnls  # type: ignore[import-untyped]
+
+    x, _ = nnls(a, b, maxiter=50 * a.shape[1] + 100)
+    return np.asarray(x, dtype=float)
+
+
+def _ldp(e: Array, f: Array) -> Array | None:
+    """``argmin |w|`` subject to ``e w >= f``, or ``None`` when infeasible (Lawson-Hanson).
+
+    With ``u >= 0`` minimising ``|[e^T; f^T] u - (0, ..., 0, 1)|`` and residual ``r``,
+    the solution is ``w = -r[:-1] / r[-1]``; ``r = 0`` means no ``w`` is feasible.
+    """
+    p = e.shape[1]
+    if e.shape[0] == 0:
+        return np.zeros(p)
+    scale = np.maximum(np.linalg.norm(e, axis=1), 1e-300)
+    e_s, f_s = e / scale[:, None], f / scale
+    big = np.vstack([e_s.T, f_s[None, :]])
+    target = np.zeros(p + 1)
+    target[-1] = 1.0
+    u = _nnls(big, target)
+    r = big @ u - target
+    if abs(r[-1]) < 1e-12:
+        return None
+    w: Array = -r[:-1] / r[-1]
+    if np.any(e_s @ w < f_s - 1e-7 * (1.0 + np.abs(f_s))):  # pragma: no cover - round-off
+        return None
+    return w
+
+
+def _constraints(prior: Array, free: BoolArray, box: float) -> tuple[Array, Array]:
+    """``(g, h)`` with ``g theta_free >= h``: the centre-of-mass box of every free link."""
+    links = np.flatnonzero(free)
+    c0 = prior[links, 1:] / prior[links, :1]
+    k = len(links)
+    g = np.zeros((6 * k, 4 * k))
+    for j in range(k):
+        for axis in range(3):
+            low, high = 6 * j + 2 * axis, 6 * j + 2 * axis + 1
+            g[low, 4 * j + 1 + axis] = 1.0  # h - m (c0 - d) >= 0
+            g[low, 4 * j] = -(c0[j, axis] - box)
+            g[high, 4 * j + 1 + axis] = -1.0  # m (c0 + d) - h >= 0
+            g[high, 4 * j] = c0[j, axis] + box
+    return g, np.zeros(6 * k)
+
+
+def nearest_consistent(
+    prior: Array,
+    base_matrix: Array,
+    beta: Array,
+    beta_std: Array,
+    *,
+    box: float = COM_BOX,
+) -> ConsistentModel:
+    """The consistent centroids nearest ``prior`` (L, 4) with ``base_matrix @ theta = beta``.
+
+    ``beta_std`` (r,) weighs the base parameters when they cannot be met exactly. See the
+    module documentation for the constraints and the metric.
+    """
+    n_links = prior.shape[0]
+    theta0 = prior.reshape(-1).astype(float)
+    free = prior[:, 0] > 0.0
+    cols = (np.flatnonzero(free)[:, None] * 4 + np.arange(4)[None, :]).reshape(-1)
+    m0 = prior[free, 0]
+    scale = np.repeat(m0, 4) * np.tile(np.array([1.0, box, box, box]), len(m0))  # D^-1
+    b_free = base_matrix[:, cols] * scale[None, :]  # B D^-1
+    gap = beta - base_matrix @ theta0
+    g, h = _constraints(prior, free, box)
+    g_z = g * scale[None, :]  # constraints on z = D (theta_free - theta0_free)
+    h_z = h - g @ theta0[cols]
+
+    u, s, vt = np.linalg.svd(b_free, full_matrices=True)
+    rank = int(np.count_nonzero(s > s[0] * 1e-10)) if s.size else 0
+    z_p = vt[:rank].T @ ((u[:, :rank].T @ gap) / s[:rank])
+    null = vt[rank:].T  # (p, p - rank)
+    w = _ldp(g_z @ null, h_z - g_z @ z_p)
+    if w is not None:
+        z = z_p + null @ w
+        exact = True
+    else:
+        # relaxed: min |W (B D^-1 z - gap)|^2 + |z|^2 subject to g_z z >= h_z, as an LDP
+        weight = _RELAXED_WEIGHT / np.maximum(beta_std, 1e-12 * (1.0 + np.abs(beta)))
+        c = np.vstack([b_free * weight[:, None], np.eye(b_free.shape[1])])
+        e = np.concatenate([gap * weight, np.zeros(b_free.shape[1])])
+        q, r = np.linalg.qr(c)
+        r_inv = np.linalg.inv(r)
+        qte = q.T @ e
+        y = _ldp(g_z @ r_inv, h_z - g_z @ (r_inv @ qte))
+        z = r_inv @ (qte + (y if y is not None else np.zeros(len(qte))))
+        exact = False
+    theta = theta0.copy()
+    theta[cols] += scale * z
+    theta = theta.reshape(n_links, 4)
+    theta[~free] = prior[~free]
+    # links no effort depends on keep their prior exactly (not up to round-off)
+    unreached = np.all(np.abs(base_matrix) <= 1e-12, axis=0).reshape(n_links, 4).all(axis=1)
+    theta[unreached] = prior[unreached]
+    flat = theta.reshape(-1)
+    misfit = base_matrix @ flat - beta
+    # met when within round-off of beta, or far inside its uncertainty
+    tolerance = np.maximum(1e-8 * (1.0 + np.abs(beta)), 1e-3 * beta_std)
+    exact = bool(np.all(np.abs(misfit) <= tolerance))
+    return ConsistentModel(flat, exact, misfit)

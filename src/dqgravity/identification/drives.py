@@ -1,0 +1,157 @@
+"""The calibration fit in signal units: maximum likelihood for noise in the drive signals.
+
+Multiplied through by the gains, the calibration model is linear (:mod:`.calibration`),
+but its residuals ``g_i s_i - ...`` carry the signal's noise on the side of an unknown:
+least squares then shrinks a gain that the payload determines weakly towards zero (the
+errors-in-variables bias, about ``(noise / informative signal)^2``; 5 % on a UR5 wrist
+with a 2 kg load in simulation). The noise is in the signal, so this fit minimises the
+signal residuals themselves,
+
+    r_ki = s_ki - kappa_i (Y_1(q_k) beta + y_ki) - c'_i sign(qd_ki) - v'_i qd_ki - o_i
+
+with ``kappa_i = 1 / g_i``, ``c'_i = c_i / g_i`` and ``v'_i = v_i / g_i``, by Gauss-Newton
+from the linear solution (``kappa_i beta`` is the only product of unknowns, so a few steps
+converge). The covariance comes from the last step's Jacobian and is carried to ``(g, c,
+v)`` to first order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._typing import Array, BoolArray
+from .leastsq import _fit
+
+__all__ = ["SignalFit", "fit_signals"]
+
+_STEPS = 30
+_TOLERANCE = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class SignalFit:
+    """Estimates (each (n,), prior or 0 where not fitted) and standard errors (NaN there)."""
+
+    beta: Array
+    beta_std: Array
+    gain: Array
+    gain_std: Array
+    coulomb: Array
+    coulomb_std: Array
+    viscous: Array
+    viscous_std: Array
+    offset: Array
+    offset_std: Array
+    residual: Array  # (K, n) signal units
+    condition_number: float
+    unknowns: int
+
+
+def fit_signals(
+    y1: Array,
+    y_payload: Array,
+    s: Array,
+    qd: Array | None,
+    active: dict[str, BoolArray],
+    start: dict[str, Array],
+    w: Array | None,
+) -> SignalFit:
+    """Minimise the signal residuals (module docstring) from the linear solution ``start``.
+
+    ``y1`` (K, n, r) are the base-parameter columns, ``y_payload`` (K, n) the known
+    payload's efforts where mounted, ``s`` (K, n) the signals; ``active[kind]`` (n,) says
+    which ``"gain"``, ``"coulomb"``, ``"viscous"``, ``"offset"`` are fitted; ``start``
+    holds ``"beta"`` (r,) and per joint ``"gain"`` (prior where not fitted), ``"coulomb"``,
+    ``"viscous"``, ``"offset"`` (0 where not fitted).
+    """
+    k_rows, n, r = y1.shape
+    eye = np.eye(n)
+    free = {kind: np.flatnonzero(mask) for kind, mask in active.items()}
+    zero = np.zeros((k_rows, n))
+    sign = np.sign(qd) if qd is not None else zero
+    speed = qd if qd is not None else zero
+    kappa = 1.0 / start["gain"]
+    beta = start["beta"].copy()
+    c1 = start["coulomb"] * kappa
+    v1 = start["viscous"] * kappa
+    offset = start["offset"].copy()
+    sizes = [r, len(free["gain"]), len(free["coulomb"]), len(free["viscous"]), len(free["offset"])]
+    cuts = np.cumsum([0, *sizes])
+
+    def split(x: Array) -> list[Array]:
+        return [x[cuts[i] : cuts[i + 1]] for i in range(5)]
+
+    fit = None
+    for _ in range(_STEPS):
+        effort = y1 @ beta + y_payload  # (K, n)
+        pred = kappa * effort + c1 * sign + v1 * speed + offset
+        jac = np.concatenate(
+            [
+                kappa[None, :, None] * y1,
+                effort[..., None] * eye[:, free["gain"]],
+                sign[..., None] * eye[:, free["coulomb"]],
+                speed[..., None] * eye[:, free["viscous"]],
+                np.broadcast_to(eye[:, free["offset"]], (k_rows, n, sizes[4])),
+            ],
+            axis=-1,
+        ).reshape(k_rows * n, -1)
+        norms = np.linalg.norm(jac, axis=0)
+        scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+        fit = _fit(jac, (s - pred).reshape(-1), w, scale)
+        d_beta, d_kappa, d_c, d_v, d_o = split(fit.x)
+        beta += d_beta
+        kappa[free["gain"]] += d_kappa
+        c1[free["coulomb"]] += d_c
+        v1[free["viscous"]] += d_v
+        offset[free["offset"]] += d_o
+        if float(np.max(np.abs(fit.x / np.where(scale > 0, scale, 1.0)), initial=0.0)) < (
+            _TOLERANCE * (1.0 + float(np.linalg.norm(s)))
+        ):
+            break
+    assert fit is not None
+    effort = y1 @ beta + y_payload
+    residual = s - (kappa * effort + c1 * sign + v1 * speed + offset)
+
+    # first-order covariance of (beta, g, c, v, o) from that of (beta, kappa, c', v', o)
+    p = int(cuts[-1])
+    t = np.eye(p)
+    gain = 1.0 / kappa
+    for a, j in enumerate(free["gain"]):
+        t[cuts[1] + a, cuts[1] + a] = -(gain[j] ** 2)
+    for kind, block, values in (("coulomb", 2, c1), ("viscous", 3, v1)):
+        for a, j in enumerate(free[kind]):
+            row = cuts[block] + a
+            t[row, row] = gain[j]
+            b = np.flatnonzero(free["gain"] == j)
+            if len(b):
+                t[row, cuts[1] + int(b[0])] = -values[j] * gain[j] ** 2
+    cov = t @ fit.covariance @ t.T
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    std_parts = split(std)
+
+    def per_joint(kind: str, block: int, values: Array) -> tuple[Array, Array]:
+        out_std = np.full(n, np.nan)
+        out_std[free[kind]] = std_parts[block]
+        return values, out_std
+
+    g, g_std = per_joint("gain", 1, gain)
+    c, c_std = per_joint("coulomb", 2, c1 * gain)
+    v, v_std = per_joint("viscous", 3, v1 * gain)
+    o, o_std = per_joint("offset", 4, offset)
+    return SignalFit(
+        beta=beta,
+        beta_std=std_parts[0],
+        gain=g,
+        gain_std=g_std,
+        coulomb=c,
+        coulomb_std=c_std,
+        viscous=v,
+        viscous_std=v_std,
+        offset=o,
+        offset_std=o_std,
+        residual=residual,
+        condition_number=fit.condition_number,
+        unknowns=p,
+    )

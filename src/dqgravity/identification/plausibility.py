@@ -1,0 +1,212 @@
+"""Plausibility checks of a fit: is this data what the model says it is?
+
+A least-squares fit always returns numbers; these checks say when they cannot be trusted.
+Each check gives a one-line message naming the joint or parameter; :func:`warn_all` emits
+them as :class:`PlausibilityWarning` and the results keep them in ``warnings``.
+
+* A joint whose residual stands out: its root mean square residual is more than
+  :data:`STANDOUT` times the median over the joints (and above
+  :data:`NEGLIGIBLE` of the efforts' size). The usual causes are a column with the wrong
+  sign, two columns swapped, or a joint the model describes wrongly.
+* A column with the wrong sign or two columns swapped, found directly: the data fit
+  more than :data:`IMPROVES` times better (in residual) with that column negated or that
+  pair exchanged (:func:`flipped_or_swapped`).
+* A poor fit overall: the residual is more than :data:`UNEXPLAINED` of the measured
+  efforts' root mean square.
+* Few measurements: fewer than :data:`MIN_ROWS_PER_UNKNOWN` efforts per unknown, so the
+  noise (and with it every standard error) is estimated from little data.
+* An uncertain value: a mass (or a drive gain) whose standard error exceeds
+  :data:`MAX_RELATIVE_STD` of it.
+* A centre of mass far away: farther from its link's origin than the robot's extent
+  (the largest distance of a link origin from the base at ``q = 0``, at least 0.5 m).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._typing import Array
+from ..algebra.dual_quaternion import dqtranslation
+from ..reference.gravity import joint_transforms
+from ..reference.kinematics import base_from_link
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = [
+    "MAX_RELATIVE_STD",
+    "MIN_ROWS_PER_UNKNOWN",
+    "NEGLIGIBLE",
+    "STANDOUT",
+    "UNEXPLAINED",
+    "PlausibilityWarning",
+    "far_com",
+    "few_rows",
+    "flipped_or_swapped",
+    "residual_checks",
+    "robot_extent",
+    "uncertain",
+    "warn_all",
+]
+
+#: A joint's residual stands out above this multiple of the median over the joints.
+STANDOUT = 5.0
+#: ... and only when it is above this fraction of the measured efforts' root mean square
+#: (round-off: exact data leave residuals of 1e-15 that may differ a hundredfold).
+NEGLIGIBLE = 1e-6
+#: A flip or swap is reported when it divides the residual by more than this.
+IMPROVES = 3.0
+#: Most joints for which every pair is tried as swapped.
+MAX_SWAP_JOINTS = 64
+#: The fit is poor when the residual exceeds this fraction of the measured efforts.
+UNEXPLAINED = 0.1
+#: Fewer efforts per unknown than this leave the noise estimate weak.
+MIN_ROWS_PER_UNKNOWN = 3
+#: A value is uncertain when its standard error exceeds this fraction of it.
+MAX_RELATIVE_STD = 0.1
+
+
+class PlausibilityWarning(UserWarning):
+    """The data fit the model badly or determine a value poorly; the message says which."""
+
+
+def _rms(a: Array, axis: int | None = None) -> Array:
+    out: Array = np.sqrt(np.mean(np.square(a), axis=axis))
+    return out
+
+
+def residual_checks(
+    joint_names: Sequence[str],
+    residual: Array,
+    measured: Array,
+    unit: str = "",
+    weights: Array | None = None,
+) -> list[str]:
+    """Messages for joints whose residual stands out and for a poor fit overall.
+
+    ``residual`` and ``measured`` (K, n) are in the same units (efforts, N m or N). With
+    ``weights`` (K, n) (relative inverse variances) both are compared weighted, so a
+    joint known to be noisy does not stand out, and entries of weight 0 are left out.
+    """
+    out: list[str] = []
+    if residual.size == 0:
+        return out
+    if weights is not None:
+        sw = np.sqrt(weights / max(float(np.max(weights)), 1e-300))
+        residual, measured, unit = residual * sw, measured * sw, f"{unit} (weighted)"
+        counts = np.maximum(np.count_nonzero(weights > 0, axis=0), 1)
+        per_joint = np.sqrt(np.sum(np.square(residual), axis=0) / counts)
+        size = float(np.sqrt(np.sum(np.square(measured)) / max(np.count_nonzero(weights), 1)))
+        overall = float(np.sqrt(np.sum(np.square(residual)) / max(np.count_nonzero(weights), 1)))
+    else:
+        per_joint = _rms(residual, axis=0)
+        size = float(_rms(measured))
+        overall = float(_rms(residual))
+    if size == 0.0:
+        return out
+    median = float(np.median(per_joint))
+    for j in np.flatnonzero(
+        (per_joint > STANDOUT * median) & (per_joint > NEGLIGIBLE * size)
+    ).tolist():
+        ratio = per_joint[j] / median if median > 0 else np.inf
+        times = f"{ratio:.3g} times" if np.isfinite(ratio) else "far above"
+        out.append(
+            f"joint {joint_names[j]!r}: residual {per_joint[j]:.3g}{unit} is {times} the "
+            "median of the joints: is its column's sign flipped, two columns swapped, or the "
+            "joint described wrongly?"
+        )
+    if overall > UNEXPLAINED * size:
+        out.append(
+            f"the fit leaves {100 * overall / size:.3g} % of the measured efforts unexplained "
+            f"(residual {overall:.3g}{unit} against {size:.3g}{unit}): the data are not those "
+            "of this model (wrong model, joint order, units, gravity or base orientation?)"
+        )
+    return out
+
+
+def flipped_or_swapped(
+    joint_names: Sequence[str], residual_of: Callable[[Array], Array], measured: Array
+) -> list[str]:
+    """Messages for a column whose sign, or a pair of columns whose order, is likely wrong.
+
+    ``residual_of(tau)`` (K, n) refits the same model to efforts ``tau`` (K, n). Each
+    column negated, and each pair exchanged (up to :data:`MAX_SWAP_JOINTS` joints), is
+    refitted; one that divides the root mean square residual by more than
+    :data:`IMPROVES` is reported.
+    """
+    base = float(_rms(residual_of(measured)))
+    if not base > 0.0:
+        return []
+    n = measured.shape[1]
+    out: list[str] = []
+    for j in range(n):
+        flipped = measured.copy()
+        flipped[:, j] *= -1.0
+        r = float(_rms(residual_of(flipped)))
+        if r * IMPROVES < base:
+            out.append(
+                f"joint {joint_names[j]!r}: the data fit {base / r:.3g} times better with its "
+                f"column's sign flipped (residual {base:.3g} -> {r:.3g}): is its sign wrong?"
+            )
+    if n <= MAX_SWAP_JOINTS:
+        for i in range(n):
+            for j in range(i + 1, n):
+                swapped = measured.copy()
+                swapped[:, [i, j]] = swapped[:, [j, i]]
+                r = float(_rms(residual_of(swapped)))
+                if r * IMPROVES < base:
+                    out.append(
+                        f"joints {joint_names[i]!r} and {joint_names[j]!r}: the data fit "
+                        f"{base / r:.3g} times better with their columns swapped (residual "
+                        f"{base:.3g} -> {r:.3g}): are they exchanged?"
+                    )
+    return out
+
+
+def few_rows(rows: int, unknowns: int, samples: int) -> list[str]:
+    """A message when there are fewer than :data:`MIN_ROWS_PER_UNKNOWN` rows per unknown."""
+    if rows >= MIN_ROWS_PER_UNKNOWN * unknowns:
+        return []
+    return [
+        f"only {samples} poses ({rows} efforts) for {unknowns} unknowns: the noise and every "
+        f"standard error are estimated from little data; record at least "
+        f"{-(-MIN_ROWS_PER_UNKNOWN * unknowns * samples // max(rows, 1))} poses"
+    ]
+
+
+def uncertain(name: str, value: float, std: float, unit: str) -> list[str]:
+    """A message when ``std`` exceeds :data:`MAX_RELATIVE_STD` of ``|value|``."""
+    if np.isfinite(std) and std > MAX_RELATIVE_STD * abs(value):
+        return [
+            f"{name} {value:.4g}{unit} has a standard error of {std:.2g}{unit}, more than "
+            f"{100 * MAX_RELATIVE_STD:g} % of it: the data barely determine it"
+        ]
+    return []
+
+
+def far_com(name: str, com: Array, extent: float) -> list[str]:
+    """A message when a centre of mass lies farther than ``extent`` from its link origin."""
+    distance = float(np.linalg.norm(com))
+    limit = max(extent, 0.5)
+    if distance > limit:
+        return [
+            f"{name} lies {distance:.3g} m from its link's origin, beyond the robot's extent "
+            f"({limit:.3g} m): not a load the robot carries"
+        ]
+    return []
+
+
+def warn_all(messages: Sequence[str], stacklevel: int = 3) -> None:
+    """Emit every message as a :class:`PlausibilityWarning`."""
+    for message in messages:
+        warnings.warn(message, PlausibilityWarning, stacklevel=stacklevel)
+
+
+def robot_extent(robot: Model) -> float:
+    """Largest distance [m] of a link origin from the base at ``q = 0``."""
+    x = base_from_link(robot, joint_transforms(robot, np.zeros(robot.n)))
+    return float(np.max(np.linalg.norm(dqtranslation(x), axis=-1), initial=0.0))

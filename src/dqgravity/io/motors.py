@@ -1,0 +1,255 @@
+"""Motors files: one :class:`~dqgravity.model.motors.Motor` per joint, from TOML or JSON.
+
+A motors file is TOML (``.toml``) or JSON (``.json``; a file of any other name is read as
+JSON when its first character is ``{``, else as TOML) holding one table per joint, keyed by
+the joint's name in the model; a joint the file does not name has no motor. The keys of a
+table, with the meaning of equations (M1)-(M5) of :mod:`dqgravity.model.motors`::
+
+    gear_ratio       N > 0                        required, unless gain is given
+    torque_constant  k_t > 0 [N m/A; or N/A]      required, unless gain is given
+    efficiency       0 < eta <= 1                 default 1
+    direction        +1 or -1                     default 1
+    gain             d N k_t eta, nonzero         instead of the four above (identified)
+    offset           i_0 [A]                      default 0
+    current_limit    > 0 [A]                      default none
+    torque_limit     > 0 [N m; or N], joint side  default none
+    units_per_amp    s > 0 [command units per A]  default 1 (the command is the current)
+
+For example, in TOML (quote a joint name that is not made of ASCII letters, digits, ``_``
+and ``-``)::
+
+    [shoulder_lift_joint]
+    gear_ratio = 100
+    torque_constant = 0.1      # N m/A
+    efficiency = 0.9
+    direction = -1
+    current_limit = 4.0        # A
+    torque_limit = 30.0        # N m at the joint
+    units_per_amp = 1000       # the driver takes mA
+
+    ["wrist 1"]
+    gain = 12.5                # N m per unit of the signal (identified)
+    offset = 0.02
+
+and in JSON ``{"shoulder_lift_joint": {"gear_ratio": 100, "torque_constant": 0.1},
+"wrist 1": {"gain": 12.5}}``. Every value is a finite number (not a string, not a
+boolean) in range: positive values within ``[1e-12, 1e12]``, efficiency in ``(0, 1]``,
+direction +1 or -1. The file is at most ``MAX_MOTORS_FILE`` bytes of UTF-8. Anything wrong
+is a :class:`~dqgravity.ParseError` naming the file, the joint, the key and the bad value;
+an unknown joint or key also names the closest known one. Reading TOML needs Python 3.11
+(``tomllib``); on 3.10, write the same tables as JSON. :func:`write_motors` writes either.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import json
+import os
+import stat
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+from .._errors import InputError, ParseError
+from ..model.motors import Motor, check_motors
+from ..model.validate import quoted
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = ["KEYS", "MAX_MOTORS_FILE", "load_motors", "motors_from_mapping", "write_motors"]
+
+#: Largest motors file read [bytes]: thousands of joints fit many times over.
+MAX_MOTORS_FILE = 1 << 20
+#: The keys of a joint's table in a motors file, in the order they are written.
+KEYS = (
+    "gear_ratio",
+    "torque_constant",
+    "efficiency",
+    "direction",
+    "gain",
+    "offset",
+    "current_limit",
+    "torque_limit",
+    "units_per_amp",
+)
+_DRIVE_KEYS = ("gear_ratio", "torque_constant", "efficiency", "direction")
+
+
+def _close(name: str, names: Sequence[str]) -> str:
+    close = difflib.get_close_matches(name, list(names), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _joint_motor(entry: Any, joint: str, source: str) -> Motor:
+    """One joint's table of a motors file as a :class:`Motor`, or ParseError."""
+    where = f"joint {quoted(joint)}"
+    if not isinstance(entry, Mapping):
+        raise ParseError(
+            f"must be a table of motor values (gear_ratio = ..., ...), got {quoted(entry)}",
+            path=source,
+            element=where,
+        )
+    values: dict[str, Any] = {}
+    for key, value in entry.items():
+        if key not in KEYS:
+            raise ParseError(
+                f"unknown key {quoted(key)}{_close(str(key), KEYS)}; keys: {', '.join(KEYS)}",
+                path=source,
+                element=where,
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParseError(
+                f"{key} must be a number, got {quoted(value)}", path=source, element=where
+            )
+        values[key] = value
+    try:
+        if "gain" in values:
+            clash = [k for k in _DRIVE_KEYS if k in values]
+            if clash:
+                raise InputError(
+                    f"gain is d N k_t eta in one number: give it or {', '.join(clash)}, not both"
+                )
+            gain = values.pop("gain")
+            return Motor.from_gain(gain, **values)
+        missing = [k for k in ("gear_ratio", "torque_constant") if k not in values]
+        if missing:
+            raise InputError(f"missing {' and '.join(missing)} (or give gain instead)")
+        return Motor(**values)
+    except InputError as exc:
+        raise ParseError(str(exc), path=source, element=where) from None
+
+
+def motors_from_mapping(
+    doc: Mapping[str, Any], model: Model, *, source: str = "motors"
+) -> tuple[Motor | None, ...]:
+    """Motors (one per movable joint, None where absent) from ``{joint: {key: value}}``,
+    the contents of a motors file (see the module); ``source`` names it in errors."""
+    if not isinstance(doc, Mapping):
+        raise ParseError(
+            f"must be a table keyed by joint name, got {type(doc).__name__}", path=source
+        )
+    out: list[Motor | None] = [None] * model.n
+    indices = {name: i for i, name in enumerate(model.joint_names)}
+    for joint, entry in doc.items():
+        index = indices.get(joint) if isinstance(joint, str) else None
+        if index is None:
+            shown = ", ".join(model.joint_names[:12]) + (", ..." if model.n > 12 else "")
+            raise ParseError(
+                f"unknown joint {quoted(joint)} in model {model.name!r}"
+                f"{_close(str(joint), model.joint_names)}; movable joints: {shown or 'none'}",
+                path=source,
+            )
+        out[index] = _joint_motor(entry, joint, source)
+    return tuple(out)
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {quoted(key)}")
+        out[key] = value
+    return out
+
+
+def _read_text(path: str) -> str:
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise ParseError(f"cannot read it: {exc.strerror}", path=path) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ParseError("not a regular file (a device, a pipe or a directory)", path=path)
+    if info.st_size > MAX_MOTORS_FILE:
+        raise ParseError(
+            f"{info.st_size:,} bytes, more than the {MAX_MOTORS_FILE:,} a motors file may have",
+            path=path,
+        )
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_MOTORS_FILE + 1)
+    except OSError as exc:
+        raise ParseError(f"cannot read it: {exc.strerror}", path=path) from None
+    if len(raw) > MAX_MOTORS_FILE:
+        raise ParseError(
+            f"more than the {MAX_MOTORS_FILE:,} bytes a motors file may have", path=path
+        )
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParseError(
+            f"not UTF-8 text (byte {raw[exc.start]:#04x} at offset {exc.start})", path=path
+        ) from None
+
+
+def _is_json(path: str, text: str) -> bool:
+    lower = path.lower()
+    if lower.endswith(".json"):
+        return True
+    if lower.endswith(".toml"):
+        return False
+    return text.lstrip("\ufeff \t\r\n").startswith("{")
+
+
+def load_motors(path: str | os.PathLike[str], model: Model) -> tuple[Motor | None, ...]:
+    """The motors of ``model``'s movable joints from a TOML or JSON motors file (see the
+    module for the format): a tuple in the order of ``model.joint_names``, None for a joint
+    the file does not name. :class:`~dqgravity.ParseError` naming the file, the joint, the
+    key and the bad value for anything wrong; reading TOML needs Python 3.11 (``tomllib``).
+    """
+    name = os.fspath(path)
+    text = _read_text(name)
+    if _is_json(name, text):
+        try:
+            doc = json.loads(text.lstrip("\ufeff"), object_pairs_hook=_no_duplicates)
+        except json.JSONDecodeError as exc:
+            raise ParseError(f"not valid JSON: {exc.msg}", path=name, line=exc.lineno) from None
+        except (ValueError, RecursionError) as exc:
+            what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+            raise ParseError(f"not a valid motors file: {what}", path=name) from None
+    else:
+        try:
+            tomllib = importlib.import_module("tomllib")
+        except ImportError:
+            raise ParseError(
+                "reading TOML needs Python 3.11 or newer (tomllib); write the motors file as "
+                'JSON instead, {"joint": {"gear_ratio": 100, ...}}, named .json',
+                path=name,
+            ) from None
+        try:
+            doc = tomllib.loads(text.lstrip("\ufeff"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ParseError(f"not valid TOML: {exc}", path=name) from None
+        except RecursionError:
+            raise ParseError("not a valid motors file: nested too deeply", path=name) from None
+    return motors_from_mapping(doc, model, source=name)
+
+
+def _toml_string(text: str) -> str:
+    """``text`` as a TOML basic string (JSON's escapes, plus DEL, which TOML forbids raw)."""
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
+def write_motors(
+    path: str | os.PathLike[str], model: Model, motors: Sequence[Motor | None]
+) -> None:
+    """Write ``motors`` (one per movable joint, None for none) as a motors file that
+    :func:`load_motors` reads back: TOML when ``path`` ends in ``.toml``, else JSON."""
+    name = os.fspath(path)
+    check_motors(motors, model.n)
+    tables = {
+        joint: m.as_dict()
+        for joint, m in zip(model.joint_names, motors, strict=True)
+        if m is not None
+    }
+    if name.lower().endswith(".toml"):
+        parts = []
+        for joint, values in tables.items():
+            lines = [f"[{_toml_string(joint)}]"]
+            lines += [f"{key} = {value!r}" for key, value in values.items()]
+            parts.append("\n".join(lines) + "\n")
+        text = "\n".join(parts)
+    else:
+        text = json.dumps(tables, indent=2) + "\n"
+    with open(name, "w", encoding="utf-8") as f:
+        f.write(text)
