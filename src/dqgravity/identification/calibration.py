@@ -69,6 +69,8 @@ __all__ = ["Calibration", "LinkChange", "calibrate"]
 MASS_CHANGE = 0.10
 #: ... or its centre of mass moves by more than this [m].
 COM_CHANGE = 0.01
+#: A fitted gain whose standard error exceeds this fraction of it is kept at its prior.
+WEAK_GAIN = 0.5
 
 # Parameter kinds, in the order in which an undetermined one is given up (kept at its prior).
 _GAIN, _COULOMB, _VISCOUS, _OFFSET = "gain", "coulomb", "viscous", "offset"
@@ -395,13 +397,19 @@ def calibrate(
         for j in range(n):
             undetermined[f"gain {names[j]!r}"] = why
         active[_GAIN][:] = False
-    elif fit_gains:
+    unloaded: list[int] = []
+    if fit_gains and np.any(active[_GAIN]):
         # Rows of a joint the payload exerts no effort on are homogeneous in that joint's
-        # own unknowns (g_i s_i = friction + b_i): zero fits them exactly, so its gain is
-        # kept at the prior instead of being fitted.
+        # own unknowns here (g_i s_i = friction + b_i), which zero fits exactly: its gain
+        # starts at the prior and is left to the fit in signal units, where the link
+        # centroids seen by other joints may fix it.
         size = np.sqrt(np.mean(y_payload**2, axis=0))
-        for j in np.flatnonzero(size <= 1e-6 * float(size.max())).tolist():
-            active[_GAIN][j] = False
+        unloaded = np.flatnonzero(size <= 1e-6 * float(size.max())).tolist()
+        active[_GAIN][unloaded] = False
+        # a joint on which no gravity effort acts at all (an axis along gravity) has none
+        seen = np.abs(y1).max(axis=(0, 2))
+        for j in [j for j in unloaded if seen[j] <= 1e-9 * float(seen.max())]:
+            unloaded.remove(j)
             undetermined[f"gain {names[j]!r}"] = _why(_GAIN, True)
 
     def columns() -> tuple[Array, list[tuple[str, int]]]:
@@ -470,21 +478,48 @@ def calibrate(
         return v
 
     gain0 = start(_GAIN, prior_gain)
-    refined = fit_signals(
-        y1,
-        y_payload,
-        sa,
-        qda,
-        {kind: np.array([(kind, j) in index for j in range(n)]) for kind in _KINDS},
-        {
-            "beta": fit.x[:r],
-            "gain": gain0,
-            "coulomb": start(_COULOMB, np.zeros(n)),
-            "viscous": start(_VISCOUS, np.zeros(n)),
-            "offset": start(_OFFSET, np.zeros(n)) / gain0,
-        },
-        w,
-    )
+    fitted = {kind: np.array([(kind, j) in index for j in range(n)]) for kind in _KINDS}
+    fitted[_GAIN][unloaded] = True
+    starts = {
+        "beta": fit.x[:r],
+        "gain": gain0,
+        "coulomb": start(_COULOMB, np.zeros(n)),
+        "viscous": start(_VISCOUS, np.zeros(n)),
+        "offset": start(_OFFSET, np.zeros(n)) / gain0,
+    }
+    while True:
+        refined = fit_signals(y1, y_payload, sa, qda, fitted, starts, w)
+        # a gain the data do not fix, or know to worse than WEAK_GAIN of itself, is no
+        # calibration: keep the prior
+        weak = [
+            j
+            for j in np.flatnonzero(fitted[_GAIN]).tolist()
+            if j in refined.null_gains or refined.gain_std[j] > WEAK_GAIN * abs(refined.gain[j])
+        ]
+        if not weak:
+            break
+        starts = {
+            "beta": refined.beta,
+            "gain": refined.gain.copy(),
+            "coulomb": refined.coulomb.copy(),
+            "viscous": refined.viscous.copy(),
+            "offset": refined.offset.copy(),
+        }
+        for j in weak:
+            g, std = refined.gain[j], refined.gain_std[j]
+            fitted[_GAIN][j] = False
+            for kind in (_COULOMB, _VISCOUS):  # what the data give is c / g: keep it
+                starts[kind][j] *= prior_gain[j] / g
+            starts["gain"][j] = prior_gain[j]
+            if j in refined.null_gains:
+                why = _why(_GAIN, j in unloaded)
+            else:
+                why = (
+                    f"too weakly determined (estimate {g:.4g} with a standard error of "
+                    f"{std:.2g}): the known payload barely loads this joint in these poses; "
+                    "kept at its prior"
+                )
+            undetermined[f"gain {names[j]!r}"] = why
     gain = refined.gain
     undetermined_friction = np.array(
         [friction and (_COULOMB, j) not in index for j in range(n)], dtype=bool
@@ -518,7 +553,7 @@ def calibrate(
     )
     found += _checks.few_rows(k_rows * n, refined.unknowns, k_rows)
     for j in range(n):
-        if index.get((_GAIN, j)) is None:
+        if not fitted[_GAIN][j]:
             continue
         found += _checks.uncertain(
             f"the gain of joint {names[j]!r}", gain[j], refined.gain_std[j], ""
@@ -570,8 +605,8 @@ def _why(kind: str, unloaded: bool) -> str:
         if unloaded:
             return (
                 "the known payload exerts no effort on this joint in these poses (an axis "
-                "along gravity, or the load on its axis), so nothing fixes its scale; kept "
-                "at its prior"
+                "along gravity, or the load on its axis), and no link the other joints "
+                "weigh fixes its scale; kept at its prior"
             )
         return "the data do not separate it from the joint's offset and friction"
     if kind == _COULOMB:

@@ -27,7 +27,7 @@ from .leastsq import _fit
 __all__ = ["SignalFit", "fit_signals"]
 
 _STEPS = 30
-_TOLERANCE = 1e-12
+_TOLERANCE = 1e-10  # relative fall of the cost below which the fit has converged
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +47,7 @@ class SignalFit:
     residual: Array  # (K, n) signal units
     condition_number: float
     unknowns: int
+    null_gains: tuple[int, ...]  # joints whose gain lies in a direction the data leave free
 
 
 def fit_signals(
@@ -83,7 +84,14 @@ def fit_signals(
     def split(x: Array) -> list[Array]:
         return [x[cuts[i] : cuts[i + 1]] for i in range(5)]
 
+    w_rows = np.ones(k_rows * n) if w is None else w
+
+    def cost(b: Array, kap: Array, c: Array, v: Array, o: Array) -> float:
+        r = s - (kap * (y1 @ b + y_payload) + c * sign + v * speed + o)
+        return float(np.sum(w_rows * r.reshape(-1) ** 2))
+
     fit = None
+    current = cost(beta, kappa, c1, v1, offset)
     for _ in range(_STEPS):
         effort = y1 @ beta + y_payload  # (K, n)
         pred = kappa * effort + c1 * sign + v1 * speed + offset
@@ -98,19 +106,36 @@ def fit_signals(
             axis=-1,
         ).reshape(k_rows * n, -1)
         norms = np.linalg.norm(jac, axis=0)
-        scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+        # a column of round-off (a gain of a joint no effort reaches) is no column
+        live = norms > 1e-9 * float(norms.max(initial=0.0))
+        scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
         fit = _fit(jac, (s - pred).reshape(-1), w, scale)
-        d_beta, d_kappa, d_c, d_v, d_o = split(fit.x)
-        beta += d_beta
-        kappa[free["gain"]] += d_kappa
-        c1[free["coulomb"]] += d_c
-        v1[free["viscous"]] += d_v
-        offset[free["offset"]] += d_o
-        if float(np.max(np.abs(fit.x / np.where(scale > 0, scale, 1.0)), initial=0.0)) < (
-            _TOLERANCE * (1.0 + float(np.linalg.norm(s)))
-        ):
+        # Gauss-Newton with backtracking: halve the step until the cost does not rise
+        step = 1.0
+        for _halving in range(30):
+            d_beta, d_kappa, d_c, d_v, d_o = split(step * fit.x)
+            trial = (beta + d_beta, kappa.copy(), c1.copy(), v1.copy(), offset.copy())
+            trial[1][free["gain"]] += d_kappa
+            trial[2][free["coulomb"]] += d_c
+            trial[3][free["viscous"]] += d_v
+            trial[4][free["offset"]] += d_o
+            new = cost(*trial)
+            if new <= current * (1.0 + 1e-12):
+                break
+            step /= 2.0
+        beta, kappa, c1, v1, offset = trial
+        done = current - new <= _TOLERANCE * current
+        current = new
+        if done:  # the cost no longer falls: converged
             break
     assert fit is not None
+    null_gains: tuple[int, ...] = ()
+    if len(fit.null):
+        # the directions in scaled units: a gain takes part when its share is not round-off
+        unit = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
+        unit /= unit.max(axis=1, keepdims=True)
+        share = unit.max(axis=0)[cuts[1] : cuts[2]]
+        null_gains = tuple(int(free["gain"][a]) for a in np.flatnonzero(share > 1e-3))
     effort = y1 @ beta + y_payload
     residual = s - (kappa * effort + c1 * sign + v1 * speed + offset)
 
@@ -154,4 +179,5 @@ def fit_signals(
         residual=residual,
         condition_number=fit.condition_number,
         unknowns=p,
+        null_gains=null_gains,
     )
