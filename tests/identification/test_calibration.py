@@ -355,3 +355,16 @@ def test_non_finite_signals_are_named(ur5_urdf: dqg.Model) -> None:
     s[3, 4] = np.nan
     with pytest.raises(dqg.InputError, match=r"signal\[3, 4\] \(joint 'wrist_2_joint'\)"):
         dqg.calibrate(ur5_urdf, np.zeros((10, 6)), s)
+
+
+def test_a_calibration_gives_motors_in_the_signal_units(ur5_urdf: dqg.Model) -> None:
+    sim = simulate(ur5_urdf, "tool0", k=60, noise=0.0, seed=13)
+    cal = _calibrate(sim)
+    motors = cal.motors()
+    tau = sim.real.gravity_torques(sim.q[1::2])  # rows without the payload, no friction
+    amps = dqg.torques_to_currents(tau, motors)
+    np.testing.assert_allclose(amps, tau / cal.gains + cal.offsets, rtol=1e-12, atol=1e-12)
+    determined = _determined(cal, "gain")
+    np.testing.assert_allclose(
+        amps[:, determined], (tau / sim.gains + sim.offsets)[:, determined], atol=1e-8
+    )

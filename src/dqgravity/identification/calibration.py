@@ -28,11 +28,9 @@ The corrected model is the physically consistent one nearest the prior that repr
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -43,11 +41,11 @@ from .._typing import Array
 from ..algebra.centroid import Centroid
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import effort_units
-from ..model.motors import Motor, motors_from_gains
 from ..model.validate import as_float_array, check_base_orientation, check_gravity
 from ..reference.gravity import checked_base_gravity
 from ..reference.regressor import link_columns
 from . import plausibility as _checks
+from .calibrated import Calibration, LinkChange
 from .consistent import COM_BOX, nearest_consistent
 from .drives import fit_signals
 from .leastsq import (
@@ -65,188 +63,12 @@ if TYPE_CHECKING:
 
 __all__ = ["Calibration", "LinkChange", "calibrate"]
 
-#: A link's change is reported when its mass changes by more than this fraction ...
-MASS_CHANGE = 0.10
-#: ... or its centre of mass moves by more than this [m].
-COM_CHANGE = 0.01
 #: A fitted gain whose standard error exceeds this fraction of it is kept at its prior.
 WEAK_GAIN = 0.5
 
 # Parameter kinds, in the order in which an undetermined one is given up (kept at its prior).
 _GAIN, _COULOMB, _VISCOUS, _OFFSET = "gain", "coulomb", "viscous", "offset"
 _KINDS = (_GAIN, _COULOMB, _VISCOUS, _OFFSET)
-
-
-@dataclass(frozen=True)
-class LinkChange:
-    """A link's mass and centre of mass before (the prior) and after calibration."""
-
-    link: str
-    prior_mass: float
-    mass: float
-    prior_com: tuple[float, float, float]
-    com: tuple[float, float, float]
-
-    @property
-    def changed(self) -> bool:
-        """More than :data:`MASS_CHANGE` in mass or :data:`COM_CHANGE` in centre."""
-        dm = abs(self.mass - self.prior_mass)
-        moved = math.dist(self.com, self.prior_com)
-        return dm > MASS_CHANGE * max(self.prior_mass, 1e-12) or moved > COM_CHANGE
-
-
-@dataclass(frozen=True, eq=False)
-class Calibration:
-    """A robot calibrated from its own signals (:func:`calibrate`).
-
-    Every per-joint array is (n,) in the order of ``model.joint_names``; a value the data
-    do not determine is its prior (gains: the prior given, 1 by default; offsets and
-    friction that were not asked for: 0) or NaN (friction asked for but not determined),
-    and ``undetermined`` says which and why. Standard errors are NaN for values not fitted.
-
-    Attributes
-    ----------
-    model : Model
-        The corrected robot (link centroids); kinematics as the prior's.
-    prior : Model
-        The robot given to :func:`calibrate`.
-    gains : array (n,)
-        Drive gains ``g_i``: effort per unit of signal [N m or N per unit].
-    offsets : array (n,)
-        Signal offsets ``o_i`` [signal units].
-    coulomb, viscous : array (n,)
-        Friction ``c_i`` [N m or N] and ``v_i`` [N m s/rad or N s/m].
-    gains_std, offsets_std, coulomb_std, viscous_std : array (n,)
-        Their standard errors.
-    residual_rms : array (n,)
-        Root mean square of each joint's signal not explained [signal units].
-    undetermined : dict[str, str]
-        ``"gain 'joint'"``, ``"coulomb 'joint'"``, ... -> why the data do not determine it.
-    notes : tuple of str
-        What the result rests on (e.g. that without a known payload no gain is fitted).
-    warnings : tuple of str
-        Plausibility warnings (:mod:`.plausibility`), also emitted as
-        :class:`PlausibilityWarning`.
-    base_parameters, base_std : array (r,)
-        The identified base parameters and their standard errors; ``base_matrix`` (r, 4 L)
-        maps centroid parameters to them.
-    consistent : bool
-        The corrected model reproduces the base parameters exactly (else it is the
-        consistent model nearest to them, and a warning says so).
-    """
-
-    model: Model
-    prior: Model
-    gains: Array
-    offsets: Array
-    coulomb: Array
-    viscous: Array
-    gains_std: Array
-    offsets_std: Array
-    coulomb_std: Array
-    viscous_std: Array
-    residual_rms: Array
-    undetermined: dict[str, str]
-    notes: tuple[str, ...]
-    warnings: tuple[str, ...]
-    base_parameters: Array
-    base_std: Array
-    base_matrix: Array
-    consistent: bool
-    gravity: Array
-    base_orientation: Array
-    n_samples: int
-    condition_number: float
-
-    def _pose(self) -> dict[str, Any]:
-        return {"gravity": self.gravity, "base_orientation": self.base_orientation}
-
-    def _friction(self, qd: ArrayLike | None, shape: tuple[int, ...]) -> Array:
-        if qd is None:
-            return np.zeros(shape)
-        v = as_float_array(qd, "qd")
-        if v.shape[-1:] != (self.model.n,):
-            raise InputError(f"qd has shape {v.shape}; its last axis must be {self.model.n}")
-        c = np.nan_to_num(self.coulomb)
-        visc = np.nan_to_num(self.viscous)
-        out: Array = c * np.sign(v) + visc * v
-        return out
-
-    def torque(self, signal: ArrayLike, qd: ArrayLike | None = None) -> Array:
-        """Joint efforts (..., n) from drive signals (..., n): ``g_i (s_i - o_i)``.
-
-        With ``qd``, the friction ``c_i sign(qd_i) + v_i qd_i`` is taken off: the result is
-        then the effort that reaches the links (gravity and external forces).
-        """
-        s = as_float_array(signal, "signal")
-        if s.shape[-1:] != (self.model.n,):
-            raise InputError(f"signal has shape {s.shape}; its last axis must be {self.model.n}")
-        out: Array = self.gains * (s - self.offsets) - self._friction(qd, s.shape)
-        return out
-
-    def signal(
-        self, q: ArrayLike, qd: ArrayLike | None = None, payload: Mapping[str, Any] | None = None
-    ) -> Array:
-        """The signals (..., n) the corrected model predicts at poses ``q`` (..., n).
-
-        ``s_i = (tau_i(q) + c_i sign(qd_i) + v_i qd_i) / g_i + o_i`` with ``tau`` the
-        corrected model's gravity efforts carrying ``payload`` ({link: Centroid}).
-        """
-        tau = self.model.gravity_torques(q, payload=payload, **self._pose())
-        out: Array = (tau + self._friction(qd, tau.shape)) / self.gains + self.offsets
-        return out
-
-    def motors(self) -> tuple[Motor | None, ...]:
-        """A :class:`~dqgravity.Motor` per joint from the identified gains and offsets:
-        ``current(tau) = tau / g_i + o_i`` in the signal's units (``None`` for a joint whose
-        gain is zero). :func:`dqgravity.write_motors` saves them as a motors file."""
-        return motors_from_gains(self.gains, self.offsets)
-
-    def link_changes(self) -> tuple[LinkChange, ...]:
-        """Every link with mass, before and after (``.changed`` flags the large changes)."""
-        out = []
-        for index, name in enumerate(self.model.link_names):
-            old, new = self.prior.link_centroid[index], self.model.link_centroid[index]
-            if old[0] <= 0.0 and new[0] <= 0.0:
-                continue
-            c_old = tuple(float(x) for x in old[1:] / old[0]) if old[0] > 0 else (0.0,) * 3
-            c_new = tuple(float(x) for x in new[1:] / new[0]) if new[0] > 0 else (0.0,) * 3
-            out.append(LinkChange(name, float(old[0]), float(new[0]), c_old, c_new))  # type: ignore[arg-type]
-        return tuple(out)
-
-    def write_urdf(self, path: str | os.PathLike[str]) -> tuple[str, ...]:
-        """Write the corrected model: a copy of the robot's URDF with the new values.
-
-        Only the ``<mass value>`` and the inertial ``<origin xyz>`` of the links that
-        changed are edited; every other byte stays (rotational inertia included). A model
-        that did not come from a URDF (MJCF, DH, built in code) is written as JSON:
-        ``{"model", "source", "links": {name: {"mass", "com"}}}``. Returns the names of the
-        links written.
-        """
-        from ..io.urdf.writer import write_link_centroids
-
-        source = self.prior.source_file
-        if source is not None and _is_urdf(source):
-            return write_link_centroids(
-                self.model, source, path, prior=np.asarray(self.prior.link_centroid)
-            )
-        links = {}
-        for change in self.link_changes():
-            links[change.link] = {"mass": change.mass, "com": list(change.com)}
-        doc = {"model": self.model.name, "source": source, "links": links}
-        with open(os.fspath(path), "w", encoding="utf-8") as f:
-            json.dump(doc, f, indent=2)
-            f.write("\n")
-        return tuple(links)
-
-
-def _is_urdf(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            head = f.read(1 << 16)
-    except OSError:
-        return False
-    return b"<robot" in head
 
 
 # -- the fit -----------------------------------------------------------------------------
