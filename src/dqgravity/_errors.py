@@ -81,3 +81,26 @@ def check_robot_file(path: str) -> None:
         raise RobotFileNotFoundError("no such file", path=path)
     if not os.access(path, os.R_OK):
         raise RobotFileNotFoundError("cannot be read (permission denied)", path=path)
+
+
+def check_data_file(path: str, limit: int, what: str) -> int:
+    """The size [bytes] of the regular file ``path``, after checks that cost no memory.
+
+    Raises :class:`ParseError` naming the file when it cannot be read, is not a regular
+    file (a device, a pipe or a directory) or has more than ``limit`` bytes (``what`` names
+    the kind of file in the message, e.g. ``"a sample file"``).
+    """
+    import os
+    import stat
+
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise ParseError(f"cannot read it: {exc.strerror}", path=path) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ParseError("not a regular file (a device, a pipe or a directory)", path=path)
+    if info.st_size > limit:
+        raise ParseError(
+            f"{info.st_size:,} bytes, more than the {limit:,} {what} may have", path=path
+        )
+    return int(info.st_size)

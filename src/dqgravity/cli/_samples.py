@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import math
 import os
-import stat
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._errors import InputError, ParseError
+from .._errors import InputError, ParseError, check_data_file
 from .._typing import Array
 from ..model.model import Model
 from ..model.validate import as_number
@@ -47,17 +46,7 @@ MAX_SAMPLE_LINE = 1 << 20
 
 def _read_lines(name: str) -> list[str]:
     """The lines of a UTF-8 sample file, after checks that cost no memory."""
-    try:
-        info = os.stat(name)
-    except OSError as exc:
-        raise ParseError(f"cannot read it: {exc.strerror}", path=name) from None
-    if not stat.S_ISREG(info.st_mode):
-        raise ParseError("not a regular file (a device, a pipe or a directory)", path=name)
-    if info.st_size > MAX_SAMPLE_FILE:
-        raise ParseError(
-            f"{info.st_size:,} bytes, more than the {MAX_SAMPLE_FILE:,} a sample file may have",
-            path=name,
-        )
+    check_data_file(name, MAX_SAMPLE_FILE, "a sample file")
     lines: list[str] = []
     try:
         with open(name, encoding="utf-8", newline="") as f:

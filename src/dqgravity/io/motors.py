@@ -46,11 +46,10 @@ import difflib
 import importlib
 import json
 import os
-import stat
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from .._errors import InputError, ParseError
+from .._errors import InputError, ParseError, check_data_file
 from ..model.motors import Motor, check_motors
 from ..model.validate import quoted
 
@@ -154,17 +153,7 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def _read_text(path: str) -> str:
-    try:
-        info = os.stat(path)
-    except OSError as exc:
-        raise ParseError(f"cannot read it: {exc.strerror}", path=path) from None
-    if not stat.S_ISREG(info.st_mode):
-        raise ParseError("not a regular file (a device, a pipe or a directory)", path=path)
-    if info.st_size > MAX_MOTORS_FILE:
-        raise ParseError(
-            f"{info.st_size:,} bytes, more than the {MAX_MOTORS_FILE:,} a motors file may have",
-            path=path,
-        )
+    check_data_file(path, MAX_MOTORS_FILE, "a motors file")
     try:
         with open(path, "rb") as f:
             raw = f.read(MAX_MOTORS_FILE + 1)

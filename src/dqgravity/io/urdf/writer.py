@@ -20,7 +20,7 @@ from xml.parsers import expat
 
 import numpy as np
 
-from ..._errors import ParseError
+from ..._errors import ParseError, check_data_file
 from ..._typing import Array
 from .prolog import late_declaration
 
@@ -172,10 +172,8 @@ def write_link_centroids(
         has no ``<inertial>`` (or ``<mass>``) for it to hold it.
     """
     src = os.fspath(source)
+    check_data_file(src, MAX_URDF_BYTES, "a URDF file to rewrite")
     try:
-        size = os.path.getsize(src)
-        if size > MAX_URDF_BYTES:
-            raise ParseError(f"{size:,} bytes, more than {MAX_URDF_BYTES:,}", path=src)
         with open(src, "rb") as f:
             data = f.read()
     except OSError as exc:
