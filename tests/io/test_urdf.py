@@ -286,15 +286,23 @@ def test_meshes_and_packages_are_never_opened(tmp_path: Path) -> None:
 
 
 # -- scale --------------------------------------------------------------------------------
+# The peak is this process's own: on Linux VmHWM of /proc/self/status, which starts afresh
+# at exec, while ru_maxrss keeps the high-water mark of the forked parent (a test process
+# that has grown, e.g. by compiling JAX functions, would count).
 _MEASURE = """
 import json, resource, sys, time
 import dqgravity as dqg
 start = time.perf_counter()
 robot = dqg.load(sys.argv[1])
 seconds = time.perf_counter() - start
+try:
+    status = open("/proc/self/status").read().split("VmHWM:")[1]
+    peak = int(status.split()[0])
+except (OSError, IndexError, ValueError):
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({
     "n": robot.n, "links": len(robot.link_names), "last": robot.joint_names[-1],
-    "peak_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "seconds": seconds,
+    "peak_kib": peak, "seconds": seconds,
 }))
 """
 
@@ -313,5 +321,5 @@ def test_100000_joint_chain_loads_in_bounded_memory(tmp_path: Path) -> None:
     result = json.loads(run.stdout)
     assert result["n"] == 100_000 and result["links"] == 100_001
     assert result["last"] == "joint100000"
-    # ru_maxrss is in KiB on Linux: the whole process, interpreter and NumPy included
+    # in KiB: the whole process, interpreter and NumPy included
     assert result["peak_kib"] < 1024 * 1024, result

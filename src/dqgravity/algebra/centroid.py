@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from .._bounds import MAX_LENGTH, MAX_MASS
 from .._errors import InputError
 from .._typing import Array
+from ..arrays.dispatch import check_centroid_arrays, is_foreign, namespace
 from .dual_quaternion import dqconj_neg_dual, dqmul
 
 __all__ = [
@@ -104,6 +105,11 @@ class Centroid:
     must be finite and non-negative and ``com`` a finite 3-vector; anything else raises
     :class:`~dqgravity.InputError`.
 
+    Given as arrays of JAX, PyTorch or another array API library (``mass`` shape (),
+    ``com`` shape (3,)), the fields stay arrays of that library (:attr:`is_array`), so
+    that a payload is a differentiable input of the array-API calls; the value checks
+    are then skipped while the arrays are traced (see :mod:`dqgravity.arrays.checks`).
+
     >>> Centroid(2.0, (0, 0, 0.1)).as_compact()
     array([2. , 0. , 0. , 0.2])
     """
@@ -112,6 +118,9 @@ class Centroid:
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __init__(self, mass: float, com: Sequence[float] | ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        if is_foreign(mass) or is_foreign(com):
+            self._set_arrays(mass, com)
+            return
         m = _finite_float(mass, "centroid mass")
         if m < 0:
             raise InputError(f"centroid mass must be >= 0, got {m!r}")
@@ -126,12 +135,44 @@ class Centroid:
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "com", c)
 
+    def _set_arrays(self, mass: Any, com: Any) -> None:
+        """Keep ``mass`` () and ``com`` (3,) as arrays of their library, checked."""
+        xp = namespace(mass, com)
+        like = mass if is_foreign(mass) else com
+        dtype = like.dtype if xp.isdtype(like.dtype, "real floating") else None
+        device = getattr(like, "device", None)
+        m = mass if is_foreign(mass) else xp.asarray(float(mass), dtype=dtype, device=device)
+        if is_foreign(com):
+            c = com
+        else:
+            c = xp.asarray(np.asarray(com, dtype=float), dtype=m.dtype, device=device)
+        check_centroid_arrays(xp, m, c)
+        object.__setattr__(self, "mass", m)
+        object.__setattr__(self, "com", c)
+
+    @property
+    def is_array(self) -> bool:
+        """True when ``mass`` and ``com`` are arrays of another library than NumPy."""
+        return type(self.mass) is not float
+
     def as_compact(self) -> Array:
-        """``(m, m cx, m cy, m cz)``, shape (4,)."""
+        """``(m, m cx, m cy, m cz)``, shape (4,) (an array of the fields' library when
+        :attr:`is_array`)."""
+        if self.is_array:
+            xp = namespace(self.mass, self.com)
+            mass: Any = self.mass
+            out: Array = xp.concat([xp.reshape(mass, (1,)), mass * self.com])
+            return out
         return np.array([self.mass, *(self.mass * np.asarray(self.com))])
 
     def as_dual_quaternion(self) -> Array:
         """``m + eps m c`` as a dual quaternion, shape (8,)."""
+        if self.is_array:
+            xp = namespace(self.mass, self.com)
+            m = xp.reshape(self.mass, (1,))
+            zeros = xp.zeros((4,), dtype=m.dtype, device=getattr(m, "device", None))
+            out: Array = xp.concat([m, zeros, m * self.com])
+            return out
         return centroid_dq(self.mass, self.com)
 
     @classmethod
@@ -144,4 +185,11 @@ class Centroid:
         """Merge two centroids in the same frame (eq. 19-20)."""
         if not isinstance(other, Centroid):
             return NotImplemented
+        if self.is_array or other.is_array:
+            a, b = self.as_compact(), other.as_compact()
+            xp = namespace(a, b)
+            total = a + b
+            m = total[0]
+            safe = xp.where(m == 0.0, xp.ones_like(m), m)
+            return Centroid(m, xp.where(m == 0.0, xp.zeros_like(total[1:]), total[1:] / safe))
         return Centroid.from_compact(self.as_compact() + other.as_compact())

@@ -6,6 +6,9 @@ arguments at the boundary and hand the model's plan (:attr:`dqgravity.Model.plan
 passes of the paper written out in C99, batches split over the CPUs with the GIL released.
 Without the core (no C compiler at install time) the same calls run the NumPy reference
 of :mod:`dqgravity.reference.gravity` and warn once (:mod:`dqgravity.fast.core`).
+Arrays of JAX, PyTorch or another array API library (in any argument) go to
+:mod:`dqgravity.arrays.api` instead, and come back as arrays of that library; NumPy
+arrays and lists are recognised by their type first, so they pay nothing for it.
 
 :class:`CompiledGravity`, returned by :meth:`Model.compile`, is for control loops: gravity,
 base orientation and payload are fixed on the object (and validated when set), so that a
@@ -22,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from .._errors import InputError
 from .._typing import Array
+from ..arrays.dispatch import foreign_call
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
     PayloadLike,
@@ -113,23 +117,37 @@ def gravity_torques(
     payload : mapping or None
         ``{link_name: Centroid}`` (or a list of centroids per link), each com in that
         link's frame, added to the robot for this call.
+
+    Arrays of JAX, PyTorch or another array API library (``q``, ``gravity``,
+    ``base_orientation``, or centroids with array fields) run
+    :func:`dqgravity.arrays.api.gravity_torques`: the result is an array of that library
+    with ``q``'s dtype and device, differentiable and traceable (``jax.jit``, ``vmap``,
+    ``grad``; ``torch.compile``).
     """
-    if core is None:
-        warn_missing()
-        return _reference.gravity_torques(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
     if (
         payload is None
         and gravity is DEFAULT_GRAVITY
         and base_orientation is DEFAULT_BASE_ORIENTATION
         and type(q) is np.ndarray
         and 0 < q.ndim < 3
+        and core is not None
     ):
         # the common call: the model's own kernel, which checks the shape and counts NaN
         # and infinity in C; anything it does not take goes to its careful path
         result: Array = model.default_kernel(q)
         return result
+    if foreign_call(q, gravity, base_orientation, payload):
+        from ..arrays import api
+
+        out: Array = api.gravity_torques(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return out
+    if core is None:
+        warn_missing()
+        return _reference.gravity_torques(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
     g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
     plan = _payload_plan(model, payload)
     qa, batch = _as_batch(model, q)
@@ -148,8 +166,16 @@ def passes(
 ) -> tuple[Array, Array, Array]:
     """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3), in one run.
 
-    Arguments as for :func:`gravity_torques`.
+    Arguments as for :func:`gravity_torques`; other libraries' arrays run
+    :func:`dqgravity.arrays.api.passes`.
     """
+    if foreign_call(q, gravity, base_orientation, payload):
+        from ..arrays import api
+
+        found: tuple[Array, Array, Array] = api.passes(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return found
     if core is None:
         warn_missing()
         return _reference.passes(
@@ -180,6 +206,13 @@ def centroids(
     included. ``gravity`` and ``base_orientation`` do not change the result; they are
     accepted so the same keyword arguments work for every call.
     """
+    if foreign_call(q, gravity, base_orientation, payload):
+        from ..arrays import api
+
+        found: Array = api.centroids(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return found
     return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
 
 
@@ -192,6 +225,13 @@ def local_gravity(
     payload: PayloadLike = None,
 ) -> Array:
     """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
+    if foreign_call(q, gravity, base_orientation, payload):
+        from ..arrays import api
+
+        found: Array = api.local_gravity(
+            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return found
     return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]
 
 

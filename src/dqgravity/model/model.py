@@ -27,6 +27,7 @@ from .._typing import Array, IntArray
 from ..algebra.centroid import centroid_transform
 from ..analysis import envelope as _envelope
 from ..analysis import sweep as _sweep
+from ..arrays.levels import Levels, make_levels
 from ..fast import compiled as _fast
 from ..fast.compiled import CompiledGravity
 from ..fast.plan import Plan, make_plan
@@ -243,6 +244,16 @@ class Model:
         arrays, so that a call needs no look-up beyond an attribute.
         """
         return make_plan(self)
+
+    @cached_property
+    def levels(self) -> Levels:
+        """The joints grouped by depth for the array-API passes, computed on first use.
+
+        A :class:`dqgravity.arrays.levels.Levels`: the compact and padded slot layouts, their
+        constants, and those constants as arrays of each namespace, dtype and device met
+        (what JAX, PyTorch and other array-API calls run on; see :mod:`dqgravity.arrays`).
+        """
+        return make_levels(self)
 
     @cached_property
     def default_kernel(self) -> CompiledGravity:

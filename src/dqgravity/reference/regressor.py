@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._typing import Array, BoolArray
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
+from ..arrays.dispatch import foreign_call
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import joint_rates
 from ..model.validate import check_q
@@ -110,8 +111,16 @@ def gravity_regressor(
     per unit of component ``k`` of link ``link_names[l]``. Links fixed to the base give
     zero columns. Derived from the backward pass (eq. 32-33) in
     :mod:`dqgravity.reference.regressor`; ``gravity`` and ``base_orientation`` as in
-    :meth:`gravity_torques`.
+    :meth:`gravity_torques`. Arrays of JAX, PyTorch or another array API library run
+    :func:`dqgravity.arrays.api.gravity_regressor` (same library out).
     """
+    if foreign_call(q, gravity, base_orientation, None):
+        from ..arrays import api
+
+        found: Array = api.gravity_regressor(
+            model, q, gravity=gravity, base_orientation=base_orientation
+        )
+        return found
     qa = check_q(model, q)
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)

@@ -1,0 +1,391 @@
+"""The two passes of the paper in any array API namespace, one depth level at a time.
+
+The same functions run on JAX, PyTorch, ``array_api_strict`` and NumPy arrays: they use
+only the standard's elementwise arithmetic, ``sin``/``cos``, ``take``, ``concat``,
+``reshape`` and ``sum`` of the namespace ``xp`` they are given. Vectors are tuples of
+component arrays ``(x, y, z)``, compact centroids ``(m, m cx, m cy, m cz)``, rotations
+3 x 3 matrices row by row ``(R00, R01, ..., R22)``; each component has shape
+``(S, *batch)``: the slot axis first (:mod:`dqgravity.arrays.levels`), then the batch,
+so that a level is a contiguous block of rows. A rotation matrix costs 15 operations to
+apply where the quaternion product ``r v r^*`` costs 27, and it is made once per joint
+from ``sin q`` and ``cos q`` (Rodrigues' formula), not once per level.
+
+With ``R_i, t_i`` the rotation and translation of ``B_i = N_i J_i(q_i)`` (eq. 35-36):
+
+- :func:`gravity_pass`, root to leaves: ``g_i = R_i^T g_parent`` (eq. 34:
+  ``r_i^* g r_i``) from ``g_0``;
+- :func:`centroid_pass`, leaves to root: ``A_i = C_i + sum_c B_c A_c B_c^{-*}``
+  (eq. 32-33), where ``B (m, h) B^{-*} = (m, R h + m t)`` (eq. 24 on the compact form);
+- :func:`pose_pass`, root to leaves: ``X_i = X_parent B_i`` (eq. 12) in ``O_0``;
+- :func:`efforts`: ``turn (-(dual(A_i) x g_i) . u_i) + slide (-direct(A_i) g_i . u_i)``
+  (eq. 28-29 and the joint-type rule of :mod:`dqgravity.model.joint_types`).
+
+Each pass is one *step* function applied level after level: by a Python loop over the
+compact layout (a trace of ``O(depth)`` operations), or, for JAX and deep trees, by one
+``jax.lax.scan`` over the padded layout (a trace of ``O(1)`` operations, whatever the
+depth).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
+
+from .levels import Layout
+
+__all__ = [
+    "Constants",
+    "add",
+    "centroid_pass",
+    "cross",
+    "dot",
+    "efforts",
+    "gravity_pass",
+    "joint_motion",
+    "matmul",
+    "matvec",
+    "matvec_t",
+    "move",
+    "pose_pass",
+    "rotate_inverse",
+    "to_joints",
+]
+
+#: A tuple of component arrays: a vector (3), a compact centroid (4), a rotation (9).
+Parts = tuple[Any, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Constants:
+    """The per-slot constants of one layout as arrays of ``xp``, each (S, 1, ..., 1).
+
+    ``RN, RNK, RNK2, tN, RNu, u, body`` are tuples of component arrays
+    (:func:`dqgravity.arrays.levels._slot_constants`); ``turn`` and ``slide`` arrays;
+    ``revolute`` is true when every joint is revolute (``turn = 1, slide = 0``: the
+    translation of ``B_i`` is then the constant ``t_N``). ``up`` and ``down`` are the
+    layout's gathers with their index arrays in ``xp``; ``up_index``, ``down_index`` the
+    padded layout's (D, W) and (D, W k) arrays; ``joint_of_slot``, ``slot_of_joint`` the
+    reorderings (None when they are the identity). ``per_level`` holds the same constants
+    cut level by level (each (w_d, 1, ..., 1)), for the loop over the compact layout.
+    """
+
+    xp: ModuleType
+    layout: Layout
+    RN: Parts
+    RNK: Parts
+    RNK2: Parts
+    tN: Parts
+    RNu: Parts
+    u: Parts
+    body: Parts
+    turn: Any
+    slide: Any
+    revolute: bool
+    up: tuple[Any, ...]
+    down: tuple[Any, ...]
+    up_index: Any
+    down_index: Any
+    joint_of_slot: Any
+    slot_of_joint: Any
+    per_level: tuple[dict[str, Any], ...]
+
+
+# -- vectors, rotations, centroids on component tuples -------------------------------------
+
+
+def add(a: Parts, b: Parts) -> Parts:
+    """Componentwise ``a + b``."""
+    return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+def cross(a: Parts, b: Parts) -> Parts:
+    """``a x b`` of 3-vectors."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def dot(a: Parts, b: Parts) -> Any:
+    """``a . b`` of 3-vectors."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def matvec(m: Parts, v: Parts) -> Parts:
+    """``M v`` for a 3 x 3 matrix given row by row."""
+    return tuple(m[3 * i] * v[0] + m[3 * i + 1] * v[1] + m[3 * i + 2] * v[2] for i in range(3))
+
+
+def matvec_t(m: Parts, v: Parts) -> Parts:
+    """``M^T v``: the inverse rotation for a rotation matrix."""
+    return tuple(m[i] * v[0] + m[3 + i] * v[1] + m[6 + i] * v[2] for i in range(3))
+
+
+def matmul(a: Parts, b: Parts) -> Parts:
+    """``A B`` of 3 x 3 matrices given row by row."""
+    return tuple(
+        a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j]
+        for i in range(3)
+        for j in range(3)
+    )
+
+
+def rotate_inverse(r: Parts, v: Parts) -> Parts:
+    """``r^* v r`` for a unit quaternion ``r = (w, x, y, z)``: ``v - w t + u x t`` with
+    ``t = 2 u x v`` and ``u = (x, y, z)`` (gravity in the base frame, eq. 34)."""
+    u = (-r[1], -r[2], -r[3])
+    t = cross(u, v)
+    t = (t[0] + t[0], t[1] + t[1], t[2] + t[2])
+    c = cross(u, t)
+    return tuple(v[k] + r[0] * t[k] + c[k] for k in range(3))
+
+
+def move(rot: Parts, t: Parts, a: Parts) -> Parts:
+    """``B A B^{-*}`` of a compact centroid ``(m, h)``: ``(m, R h + m t)`` (eq. 24)."""
+    h = matvec(rot, a[1:])
+    return (a[0], h[0] + a[0] * t[0], h[1] + a[0] * t[1], h[2] + a[0] * t[2])
+
+
+# -- gathers and segment sums ------------------------------------------------------------
+
+
+def _up(xp: ModuleType, values: Parts, spec: Any) -> Parts:
+    """The parents' values of a level: ``spec`` None (the same rows), a slice or indices."""
+    if spec is None:
+        return values
+    if isinstance(spec, slice):
+        return tuple(v[spec, ...] for v in values)
+    return tuple(xp.take(v, spec, axis=0) for v in values)
+
+
+def _down(xp: ModuleType, values: Parts, spec: Any) -> Parts:
+    """Segment sums of the children's values per parent: ``spec`` None (one child each,
+    the same rows) or ``(index, k)`` (a zero row appended, gathered, ``k`` rows summed)."""
+    if spec is None:
+        return values
+    index, k = spec
+    out = []
+    for v in values:
+        padded = xp.concat([v, xp.zeros_like(v[:1, ...])], axis=0)
+        picked = xp.take(padded, index, axis=0)
+        if k > 1:
+            rows = picked.shape[0] // k
+            picked = xp.sum(xp.reshape(picked, (rows, k, *picked.shape[1:])), axis=1)
+        out.append(picked)
+    return tuple(out)
+
+
+def _full(xp: ModuleType, values: Parts, batch: tuple[int, ...]) -> Parts:
+    return tuple(xp.broadcast_to(v, (v.shape[0], *batch)) for v in values)
+
+
+def _join(xp: ModuleType, parts: list[Parts], batch: tuple[int, ...]) -> Parts:
+    """Levels (each a tuple of components) back into one tuple of (S, *batch) arrays."""
+    if len(parts) == 1:
+        return _full(xp, parts[0], batch)
+    count = len(parts[0])
+    return tuple(
+        xp.concat([xp.broadcast_to(p[k], (p[k].shape[0], *batch)) for p in parts], axis=0)
+        for k in range(count)
+    )
+
+
+def _levels(values: Parts | list[Parts], layout: Layout) -> list[Parts]:
+    """Values per level: as given when they are per level already, else cut by slots."""
+    if isinstance(values, list):
+        return values
+    return [tuple(v[a:b, ...] for v in values) for a, b in layout.bounds]
+
+
+def _stacked(xp: ModuleType, values: Parts, layout: Layout) -> Parts:
+    """(S, ...) arrays of the padded layout as (D, W, ...): the scan's inputs per level."""
+    d, w = layout.depth, layout.width
+    return tuple(xp.reshape(v, (d, w, *v.shape[1:])) for v in values)
+
+
+def _flat(xp: ModuleType, values: Parts) -> Parts:
+    return tuple(xp.reshape(v, (v.shape[0] * v.shape[1], *v.shape[2:])) for v in values)
+
+
+def _scan() -> Any:
+    from jax import lax
+
+    return lax.scan
+
+
+# -- the passes --------------------------------------------------------------------------
+
+
+def _motion(
+    xp: ModuleType, k: Any, revolute: bool, q: Any, trig: Any = None
+) -> tuple[Parts, Parts]:
+    if trig is None:
+        angle = q if revolute else k["turn"] * q
+        trig = xp.sin(angle), 1.0 - xp.cos(angle)
+    sin, versed = trig
+    rot = tuple(
+        a + sin * b + versed * m for a, b, m in zip(k["RN"], k["RNK"], k["RNK2"], strict=True)
+    )
+    if revolute:
+        return rot, k["tN"]
+    shift = k["slide"] * q
+    return rot, tuple(a + shift * b for a, b in zip(k["tN"], k["RNu"], strict=True))
+
+
+def joint_motion(c: Constants, q: Any, scan: bool) -> tuple[Any, Any]:
+    """``R_i, t_i`` of ``B_i = N_i J_i(q_i)`` (eq. 35-36) for slot positions ``q`` (S, *batch).
+
+    ``R_i = R_N + sin(a) R_N K + (1 - cos(a)) R_N K^2`` with ``a = turn q`` (Rodrigues'
+    formula about ``u``, ``K = [u]_x``) and ``t_i = t_N + (slide q) R_N u``. For the
+    scan, component tuples over all slots; for the loop, lists of them level by level
+    (each level's constants cut beforehand, so that only ``q`` and the sines are sliced).
+    JAX always takes the all-slots form, which XLA runs faster.
+    """
+    xp = c.xp
+    # XLA runs the all-slots form faster (it keeps each R_i in one buffer); PyTorch and
+    # the others run the per-level form faster (each level's small products stay small)
+    if scan or xp.__name__.partition(".")[0] == "jax":
+        full = {"RN": c.RN, "RNK": c.RNK, "RNK2": c.RNK2, "tN": c.tN, "RNu": c.RNu}
+        return _motion(xp, {**full, "turn": c.turn, "slide": c.slide}, c.revolute, q)
+    rots, shifts = [], []
+    angle = q if c.revolute else c.turn * q
+    sin, versed = xp.sin(angle), 1.0 - xp.cos(angle)  # once for every level
+    for (a, b), k in zip(c.layout.bounds, c.per_level, strict=True):
+        trig = (sin[a:b, ...], versed[a:b, ...])
+        rot, t = _motion(xp, k, c.revolute, q[a:b, ...], trig)
+        rots.append(rot)
+        shifts.append(t)
+    return rots, shifts
+
+
+def _batch(r: Any) -> tuple[int, ...]:
+    first = r[0][0] if isinstance(r, list) else r[0]
+    return tuple(first.shape[1:])
+
+
+def gravity_pass(c: Constants, r: Any, g0: Parts, scan: bool) -> Parts:
+    """``g_i = R_i^T g_parent`` (3 components, each (S, *batch)) in every ``O_i``, root to
+    leaves (eq. 34), from ``g_0`` (3 components, each ())."""
+    xp, layout = c.xp, c.layout
+
+    def step(above: Parts, rd: Parts, spec: Any) -> Parts:
+        return matvec_t(rd, _up(xp, above, spec))
+
+    if scan:
+        rs = _stacked(xp, r, layout)
+        first = step(g0, tuple(v[0, ...] for v in rs), None)
+
+        def body(above: Parts, xs: Any) -> tuple[Parts, Parts]:
+            g = step(above, xs[0], xs[1])
+            return g, g
+
+        _, rest = _scan()(body, first, (tuple(v[1:, ...] for v in rs), c.up_index[1:, ...]))
+        return _flat(
+            xp,
+            tuple(xp.concat([f[None, ...], s], axis=0) for f, s in zip(first, rest, strict=True)),
+        )
+    parts: list[Parts] = []
+    above = g0
+    for rd, spec in zip(_levels(r, layout), c.up, strict=True):
+        above = step(above, rd, spec)
+        parts.append(above)
+    return _join(xp, parts, _batch(r))
+
+
+def centroid_pass(c: Constants, r: Any, t: Any, body: Any, scan: bool) -> tuple[Parts, Parts]:
+    """Accumulated centroids ``A_i`` (4 components, each (S, *batch)), leaves to root
+    (eq. 32-33), and ``sum_roots B_i A_i B_i^{-*}`` (4 components, each (*batch)): the
+    robot's centroid in ``O_0`` without the bodies fixed to the base.
+
+    ``body`` holds the body centroids ``C_i`` (4 components, each (S, 1, ...) or
+    (S, *batch)).
+    """
+    xp, layout = c.xp, c.layout
+    batch = _batch(r)
+
+    def step(below: Parts, cd: Parts, rd: Parts, td: Parts, spec: Any) -> tuple[Parts, Parts]:
+        a = cd if spec == () else add(cd, _down(xp, below, spec))
+        return move(rd, td, a), a
+
+    if scan:
+        k = layout.children
+        init = tuple(xp.zeros((layout.width, *batch), dtype=r[0].dtype) for _ in range(4))
+
+        def body_fn(below: Parts, xs: Any) -> tuple[Parts, Parts]:
+            cd, rd, td, index = xs
+            moved, a = step(below, cd, rd, td, (index, k))
+            return moved, a
+
+        xs = (
+            _stacked(xp, body, layout),
+            _stacked(xp, r, layout),
+            _stacked(xp, t, layout),
+            c.down_index,
+        )
+        moved, a = _scan()(body_fn, init, xs, reverse=True)
+        return _flat(xp, a), tuple(xp.sum(v, axis=0) for v in moved)
+    parts: list[Parts] = []
+    below: Parts = ()
+    levels = list(
+        zip(_levels(body, layout), _levels(r, layout), _levels(t, layout), c.down, strict=True)
+    )
+    for cd, rd, td, spec in reversed(levels):
+        below, a = step(below, cd, rd, td, spec)
+        parts.append(a)
+    parts.reverse()
+    return _join(xp, parts, batch), tuple(xp.sum(v, axis=0) for v in _full(xp, below, batch))
+
+
+def pose_pass(c: Constants, r: Any, t: Any, scan: bool) -> tuple[Parts, Parts]:
+    """``base_from_joint`` poses ``X_i = X_parent B_i`` (eq. 12): rotations (9 components)
+    and translations (3 components), each (S, *batch), root to leaves."""
+    xp, layout = c.xp, c.layout
+    batch = _batch(r)
+    t = [_full(xp, v, batch) for v in t] if isinstance(t, list) else _full(xp, t, batch)
+
+    def step(above: Parts, rd: Parts, td: Parts, spec: Any) -> Parts:
+        x = _up(xp, above, spec)
+        rp, tp = x[:9], x[9:]
+        return matmul(rp, rd) + add(tp, matvec(rp, td))
+
+    if scan:
+        rs, ts = _stacked(xp, r, layout), _stacked(xp, t, layout)
+        first = tuple(v[0, ...] for v in rs) + tuple(v[0, ...] for v in ts)
+
+        def body(above: Parts, xs: Any) -> tuple[Parts, Parts]:
+            x = step(above, xs[0], xs[1], xs[2])
+            return x, x
+
+        _, rest = _scan()(
+            body,
+            first,
+            (tuple(v[1:, ...] for v in rs), tuple(v[1:, ...] for v in ts), c.up_index[1:, ...]),
+        )
+        x = _flat(
+            xp,
+            tuple(xp.concat([f[None, ...], s], axis=0) for f, s in zip(first, rest, strict=True)),
+        )
+        return x[:9], x[9:]
+    parts: list[Parts] = []
+    above: Parts = ()
+    for d, (rd, td, spec) in enumerate(
+        zip(_levels(r, layout), _levels(t, layout), c.up, strict=True)
+    ):
+        above = rd + td if d == 0 else step(above, rd, td, spec)
+        parts.append(above)
+    x = _join(xp, parts, batch)
+    return x[:9], x[9:]
+
+
+def efforts(c: Constants, a: Parts, g: Parts) -> Any:
+    """Efforts (S, *batch): ``turn torque + slide force`` (eq. 28-29), per slot."""
+    torque = -dot(c.u, cross(a[1:], g))
+    if c.revolute:
+        return torque
+    force = -a[0] * dot(g, c.u)
+    return c.turn * torque + c.slide * force
+
+
+def to_joints(c: Constants, x: Any) -> Any:
+    """Slot values (S, ...) in the order of the model's joints (n, ...)."""
+    if c.slot_of_joint is None:
+        return x
+    return c.xp.take(x, c.slot_of_joint, axis=0)
