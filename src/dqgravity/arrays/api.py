@@ -336,11 +336,10 @@ def gravity_torques(
     return _last(call.xp, P.to_joints(call.c, P.efforts(call.c, a, g)))
 
 
-def centroids(model: Model, q: Any, **pose: Any) -> Any:
-    """Accumulated centroids ``A_i`` (..., n, 4) (eq. 32-33); ``pose`` as for :func:`passes`."""
-    if model.n == 0 and is_foreign(q):
-        return _empty(model, q, (0, 4))
-    call = _setup(
+def _pose_call(model: Model, q: Any, pose: dict[str, Any]) -> _Call:
+    """:func:`_setup` with the keyword arguments ``gravity``, ``base_orientation``,
+    ``payload`` of ``pose`` (the defaults where absent)."""
+    return _setup(
         model,
         q,
         pose.get("gravity", DEFAULT_GRAVITY),
@@ -348,6 +347,13 @@ def centroids(model: Model, q: Any, **pose: Any) -> Any:
         pose.get("payload"),
         limits=True,
     )
+
+
+def centroids(model: Model, q: Any, **pose: Any) -> Any:
+    """Accumulated centroids ``A_i`` (..., n, 4) (eq. 32-33); ``pose`` as for :func:`passes`."""
+    if model.n == 0 and is_foreign(q):
+        return _empty(model, q, (0, 4))
+    call = _pose_call(model, q, pose)
     a, _ = P.centroid_pass(call.c, call.r, call.t, call.body, call.scan)
     return _stack(call, a)
 
@@ -356,14 +362,7 @@ def local_gravity(model: Model, q: Any, **pose: Any) -> Any:
     """Gravity ``g_i`` (..., n, 3) in each ``O_i`` (eq. 34); ``pose`` as for :func:`passes`."""
     if model.n == 0 and is_foreign(q):
         return _empty(model, q, (0, 3))
-    call = _setup(
-        model,
-        q,
-        pose.get("gravity", DEFAULT_GRAVITY),
-        pose.get("base_orientation", DEFAULT_BASE_ORIENTATION),
-        pose.get("payload"),
-        limits=True,
-    )
+    call = _pose_call(model, q, pose)
     return _stack(call, P.gravity_pass(call.c, call.r, call.g0, call.scan))
 
 
