@@ -15,9 +15,11 @@ dqgravity computes, and the two are checked to agree before anything is timed. T
 - a vmap batch: ``jax.jit(jax.vmap(...))`` of both over N configurations (100,000), per
   configuration, and the *compile* of that batch: the first call (trace, compile, run
   once) minus one run;
-- PyTorch: ``robot.gravity_torques(Q)`` on a float64 CPU tensor of the same N (eager:
-  no compile), per configuration, against adam's JAX batch (the target of the issue) and,
-  when it runs, adam's own PyTorch ``gravity_term`` on the same batch;
+- PyTorch: ``robot.gravity_torques(Q)`` on a float64 CPU tensor of the same N, per
+  configuration, against adam's JAX batch (the target of the issue) and, when it runs,
+  adam's own PyTorch ``gravity_term`` on the same batch. A CPU tensor that nothing
+  differentiates runs the C core; the row "torch batch, autograd" is the same batch with
+  ``requires_grad`` (the level passes in eager PyTorch, building the autograd graph);
 - on a GPU (JAX or PyTorch sees one): the same batches there, in configurations per second.
 
 adam's JAX factory records the device of its reference array, which JAX 0.7 and later
@@ -178,6 +180,12 @@ def bench_robot(label: str, args: argparse.Namespace, rows: list[Row]) -> None:
         except Exception as error:  # adam's PyTorch batch is optional here
             print(f"  adam PyTorch batch did not run: {type(error).__name__}: {error}"[:200])
     rows.append(Row(label, "torch batch vs adam torch", t_torch / n, t_adam_torch / n, "us"))
+    # a tensor with requires_grad takes the level passes (autograd); forward only timed
+    qg = torch.asarray(configs).requires_grad_()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t_grad = best(lambda: robot.gravity_torques(qg), args.repeats, 1)
+    rows.append(Row(label, "torch batch, autograd", t_grad / n, r_adam / n, "us"))
 
     if args.gpu:
         gpu_rows(label, robot, configs, rows)
@@ -246,7 +254,9 @@ def main() -> None:
         )
     print(
         "\nvmap batch, torch batch: per configuration; torch batch is compared with adam's JAX "
-        "vmap batch (the issue's target), the next row with adam's own PyTorch batch."
+        "vmap batch (the issue's target), the next row with adam's own PyTorch batch; "
+        "'torch batch' runs the C core (a CPU tensor without requires_grad), 'torch batch, "
+        "autograd' the level passes."
     )
 
 

@@ -71,3 +71,29 @@ def test_torch_compile(ur5: dqg.Model) -> None:
     q = _tensor(random_q(np.random.default_rng(2), ur5, (16,)))
     compiled = torch.compile(ur5.gravity_torques)
     assert_close(compiled(q).numpy(), ur5.gravity_torques(q.numpy()))
+
+
+@pytest.mark.parametrize("robot", [dqg.load("ur5"), *tree_robots((0, 2))], ids=lambda r: r.name)
+def test_plain_cpu_tensors_take_the_c_core_with_the_level_passes_result(robot: dqg.Model) -> None:
+    """A CPU tensor nothing differentiates runs the C core; the level passes (which a
+    tensor with requires_grad takes) give the same efforts, centroids and gravity."""
+    from dqgravity.arrays import api
+    from dqgravity.arrays.dispatch import plain_cpu_tensor
+
+    q = random_q(np.random.default_rng(3), robot, (4,))
+    plain = _tensor(q)
+    assert plain_cpu_tensor(plain, None, None, None)
+    assert not plain_cpu_tensor(_tensor(q).requires_grad_(), None, None, None)
+    assert not plain_cpu_tensor(plain, _tensor([0.0, 0.0, -9.81]), None, None)
+    for name in ("gravity_torques", "centroids", "local_gravity"):
+        fast = getattr(robot, name)(plain)
+        level = getattr(api, name)(robot, plain)
+        assert type(fast) is torch.Tensor and fast.dtype == torch.float64
+        assert_close(fast.numpy(), level.numpy(), rtol=1e-12, what=name)
+        assert_close(fast.numpy(), getattr(robot, name)(q), rtol=1e-12, what=name)
+    single = robot.gravity_torques(plain.to(torch.float32))
+    assert single.dtype == torch.float32
+    assert_close(single.numpy(), robot.gravity_torques(q), rtol=1e-5)
+    # under torch.func the tensors are wrapped: the level passes run, and differentiate
+    jac = torch.func.jacrev(robot.gravity_torques)(plain[0])
+    assert_close(jac.numpy(), robot.gravity_jacobian(q[0]), rtol=1e-10)

@@ -22,11 +22,14 @@ from .._errors import InputError
 
 __all__ = [
     "check_centroid_arrays",
+    "cpu_values",
     "foreign_call",
     "is_foreign",
     "is_traced",
     "namespace",
     "payload_is_foreign",
+    "plain_cpu_tensor",
+    "tensor_like",
     "to_numpy",
 ]
 
@@ -66,6 +69,43 @@ def foreign_call(q: Any, gravity: Any, base_orientation: Any, payload: Any) -> b
         or is_foreign(base_orientation)
         or (payload is not None and payload_is_foreign(payload))
     )
+
+
+def plain_cpu_tensor(q: Any, gravity: Any, base_orientation: Any, payload: Any) -> bool:
+    """True for a call the C core can serve with the same result: ``q`` a concrete PyTorch
+    CPU tensor of float64 or float32 that nothing differentiates (no ``requires_grad``,
+    not traced, not wrapped by ``torch.func``), and every other argument plain (NumPy,
+    lists, numbers, Centroids of numbers). The C core agrees with the level passes to
+    round-off (1e-12) and runs a batch many times faster than eager PyTorch; anything
+    that needs autograd, another device or a trace takes the level passes."""
+    if type(q).__module__.partition(".")[0] != "torch":
+        return False
+    import torch
+
+    if type(q) is not torch.Tensor or q.device.type != "cpu" or q.requires_grad:
+        return False
+    if q.dtype not in (torch.float64, torch.float32) or is_traced(q):
+        return False
+    wrapped = getattr(getattr(torch._C, "_functorch", None), "is_functorch_wrapped_tensor", None)
+    if wrapped is not None and wrapped(q):
+        return False
+    return not (
+        is_foreign(gravity)
+        or is_foreign(base_orientation)
+        or (payload is not None and payload_is_foreign(payload))
+    )
+
+
+def cpu_values(q: Any) -> np.ndarray[Any, Any]:
+    """The values of a :func:`plain_cpu_tensor` as float64 NumPy (no copy for float64)."""
+    return np.asarray(q.detach().numpy(), dtype=np.float64)
+
+
+def tensor_like(q: Any, out: np.ndarray[Any, Any]) -> Any:
+    """``out`` as a CPU tensor of ``q``'s dtype (sharing memory when that is float64)."""
+    import torch
+
+    return torch.from_numpy(out).to(q.dtype)
 
 
 def namespace(*values: Any) -> ModuleType:

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from .._errors import InputError
 from .._typing import Array
-from ..arrays.dispatch import foreign_call
+from ..arrays.dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
     PayloadLike,
@@ -137,6 +137,15 @@ def gravity_torques(
         result: Array = model.default_kernel(q)
         return result
     if foreign_call(q, gravity, base_orientation, payload):
+        if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
+            found = gravity_torques(
+                model,
+                cpu_values(q),
+                gravity=gravity,
+                base_orientation=base_orientation,
+                payload=payload,
+            )
+            return tensor_like(q, found)  # type: ignore[no-any-return]
         from ..arrays import api
 
         out: Array = api.gravity_torques(
@@ -170,6 +179,15 @@ def passes(
     :func:`dqgravity.arrays.api.passes`.
     """
     if foreign_call(q, gravity, base_orientation, payload):
+        if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
+            values = passes(
+                model,
+                cpu_values(q),
+                gravity=gravity,
+                base_orientation=base_orientation,
+                payload=payload,
+            )
+            return tuple(tensor_like(q, v) for v in values)
         from ..arrays import api
 
         found: tuple[Array, Array, Array] = api.passes(
@@ -206,7 +224,9 @@ def centroids(
     included. ``gravity`` and ``base_orientation`` do not change the result; they are
     accepted so the same keyword arguments work for every call.
     """
-    if foreign_call(q, gravity, base_orientation, payload):
+    if foreign_call(q, gravity, base_orientation, payload) and not (
+        core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload)
+    ):
         from ..arrays import api
 
         found: Array = api.centroids(
@@ -225,7 +245,9 @@ def local_gravity(
     payload: PayloadLike = None,
 ) -> Array:
     """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
-    if foreign_call(q, gravity, base_orientation, payload):
+    if foreign_call(q, gravity, base_orientation, payload) and not (
+        core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload)
+    ):
         from ..arrays import api
 
         found: Array = api.local_gravity(
