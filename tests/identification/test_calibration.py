@@ -368,3 +368,24 @@ def test_a_calibration_gives_motors_in_the_signal_units(ur5_urdf: dqg.Model) -> 
     np.testing.assert_allclose(
         amps[:, determined], (tau / sim.gains + sim.offsets)[:, determined], atol=1e-8
     )
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4])
+def test_on_branching_trees_the_joints_with_known_gains_are_predicted(seed: int) -> None:
+    """Random trees with every joint kind and the payload on one leaf: joints of branches
+    the payload does not load may keep undetermined gains (and say so); the efforts of the
+    joints whose gains are determined are predicted from the corrected model."""
+    from tests._trees import movable_tree
+
+    _, robot = movable_tree(np.random.default_rng(seed), 8)
+    sim = simulate(robot, robot.link_names[-1], k=150, seed=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dqg.PlausibilityWarning)
+        cal = _calibrate(sim)
+    determined = _determined(cal, "gain")
+    assert determined.any()
+    q = poses(robot, np.random.default_rng(9), 200)
+    real = sim.real.gravity_torques(q)[:, determined]
+    predicted = cal.model.gravity_torques(q)[:, determined]
+    size = np.sqrt(np.mean(real**2))
+    assert np.sqrt(np.mean((predicted - real) ** 2)) < 0.02 * size

@@ -309,8 +309,10 @@ def calibrate(
         "viscous": start(_VISCOUS, np.zeros(n)),
         "offset": start(_OFFSET, np.zeros(n)) / gain0,
     }
+    free_beta: list[Array] = []  # base-parameter directions that go with a free gain
     while True:
         refined = fit_signals(y1, y_payload, sa, qda, fitted, starts, w)
+        free_beta.append(refined.null_beta)
         # a gain the data do not fix, or know to worse than WEAK_GAIN of itself, is no
         # calibration: keep the prior
         weak = [
@@ -361,8 +363,15 @@ def calibrate(
     residual_rms = np.sqrt(np.mean(residual**2, axis=0))
     beta, beta_std = refined.beta, refined.beta_std
 
+    # the base parameters that trade off with a gain the data leave free are not
+    # determined either: the corrected model takes them from the prior
     consistent = nearest_consistent(
-        np.asarray(robot.link_centroid), structure.base_matrix, beta, beta_std, box=float(com_box)
+        np.asarray(robot.link_centroid),
+        structure.base_matrix,
+        beta,
+        beta_std,
+        box=float(com_box),
+        free_directions=np.vstack(free_beta),
     )
     corrected = replace(robot, link_centroid=consistent.theta.reshape(-1, 4))
 
@@ -387,7 +396,7 @@ def calibrate(
                 "flipped"
             )
     if not consistent.exact:
-        worst = float(np.max(np.abs(consistent.misfit) / np.maximum(beta_std, 1e-300)))
+        worst = consistent.worst
         found.append(
             "no physically consistent model (masses >= 0, centres within "
             f"{com_box:g} m of the prior's) reproduces the identified base parameters; the "

@@ -50,7 +50,8 @@ class ConsistentModel:
 
     theta: Array  # (4 L,) corrected centroid parameters
     exact: bool  # B theta == beta (to round-off or a thousandth of a standard error)
-    misfit: Array  # (r,) B theta - beta
+    misfit: Array  # (r,) B theta - beta (the met combinations only, with free directions)
+    worst: float  # largest |misfit| in standard errors
 
 
 def _nnls(a: Array, b: Array) -> Array:
@@ -107,12 +108,25 @@ def nearest_consistent(
     beta_std: Array,
     *,
     box: float = COM_BOX,
+    free_directions: Array | None = None,
 ) -> ConsistentModel:
     """The consistent centroids nearest ``prior`` (L, 4) with ``base_matrix @ theta = beta``.
 
-    ``beta_std`` (r,) weighs the base parameters when they cannot be met exactly. See the
-    module documentation for the constraints and the metric.
+    ``beta_std`` (r,) weighs the base parameters when they cannot be met exactly.
+    ``free_directions`` (k, r) spans combinations of the base parameters that the data
+    leave undetermined (they trade off with a drive gain no measurement fixes): only the
+    directions orthogonal to them are met, and along them the model stays nearest the
+    prior. See the module documentation for the constraints and the metric.
     """
+    if free_directions is not None and free_directions.size:
+        u, s, _ = np.linalg.svd(free_directions.T, full_matrices=False)
+        basis = u[:, s > s[0] * 1e-8]  # (r, k') orthonormal
+        keep = np.linalg.svd(np.eye(len(beta)) - basis @ basis.T)[0][
+            :, : len(beta) - basis.shape[1]
+        ]
+        base_matrix = keep.T @ base_matrix
+        beta = keep.T @ beta
+        beta_std = np.sqrt(np.maximum(np.einsum("rk,r->k", keep**2, beta_std**2), 0.0))
     n_links = prior.shape[0]
     theta0 = prior.reshape(-1).astype(float)
     free = prior[:, 0] > 0.0
@@ -156,4 +170,5 @@ def nearest_consistent(
     # met when within round-off of beta, or far inside its uncertainty
     tolerance = np.maximum(1e-8 * (1.0 + np.abs(beta)), 1e-3 * beta_std)
     exact = bool(np.all(np.abs(misfit) <= tolerance))
-    return ConsistentModel(flat, exact, misfit)
+    worst = float(np.max(np.abs(misfit) / np.maximum(beta_std, 1e-300), initial=0.0))
+    return ConsistentModel(flat, exact, misfit, worst)

@@ -48,6 +48,7 @@ class SignalFit:
     condition_number: float
     unknowns: int
     null_gains: tuple[int, ...]  # joints whose gain lies in a direction the data leave free
+    null_beta: Array  # (k, r) the base-parameter part of those directions
 
 
 def fit_signals(
@@ -130,12 +131,15 @@ def fit_signals(
             break
     assert fit is not None
     null_gains: tuple[int, ...] = ()
+    null_beta = np.zeros((0, r))
     if len(fit.null):
         # the directions in scaled units: a gain takes part when its share is not round-off
         unit = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
         unit /= unit.max(axis=1, keepdims=True)
         share = unit.max(axis=0)[cuts[1] : cuts[2]]
         null_gains = tuple(int(free["gain"][a]) for a in np.flatnonzero(share > 1e-3))
+        if null_gains:
+            null_beta = fit.null[:, :r]
     effort = y1 @ beta + y_payload
     residual = s - (kappa * effort + c1 * sign + v1 * speed + offset)
 
@@ -180,4 +184,5 @@ def fit_signals(
         condition_number=fit.condition_number,
         unknowns=p,
         null_gains=null_gains,
+        null_beta=null_beta,
     )
