@@ -312,11 +312,15 @@ def passes(
     if model.n == 0 and is_foreign(q):
         return _empty(model, q, (0,)), _empty(model, q, (0, 4)), _empty(model, q, (0, 3))
     call = _setup(model, q, gravity, base_orientation, payload, limits=True)
+    effort, a, g = _both_passes(call)
+    return effort, _stack(call, a), _stack(call, g)
+
+
+def _both_passes(call: _Call) -> tuple[Any, P.Parts, P.Parts]:
+    """The efforts (..., n) in joint order, and ``A_i``, ``g_i`` as slot components."""
     g = P.gravity_pass(call.c, call.r, call.g0, call.scan)
     a, _ = P.centroid_pass(call.c, call.r, call.t, call.body, call.scan)
-    xp = call.xp
-    effort = _last(xp, P.to_joints(call.c, P.efforts(call.c, a, g)))
-    return effort, _stack(call, a), _stack(call, g)
+    return _last(call.xp, P.to_joints(call.c, P.efforts(call.c, a, g))), a, g
 
 
 def gravity_torques(
@@ -331,9 +335,7 @@ def gravity_torques(
     if model.n == 0 and is_foreign(q):
         return _empty(model, q, (0,))
     call = _setup(model, q, gravity, base_orientation, payload, limits=True)
-    g = P.gravity_pass(call.c, call.r, call.g0, call.scan)
-    a, _ = P.centroid_pass(call.c, call.r, call.t, call.body, call.scan)
-    return _last(call.xp, P.to_joints(call.c, P.efforts(call.c, a, g)))
+    return _both_passes(call)[0]
 
 
 def _pose_call(model: Model, q: Any, pose: dict[str, Any]) -> _Call:

@@ -88,6 +88,21 @@ def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
     return np.ascontiguousarray(q.reshape(rows, model.n)), batch
 
 
+# Where a call that is not the common NumPy one runs: NumPy arrays and lists on the C core
+# (or the reference), a PyTorch CPU tensor nothing differentiates on the C core too (its
+# values in, a tensor out: dqgravity.arrays.dispatch.plain_cpu_tensor), other arrays in
+# dqgravity.arrays.
+_NUMPY, _TENSOR, _ARRAYS = "numpy", "tensor", "arrays"
+
+
+def _route(q: Any, gravity: Any, base_orientation: Any, payload: Any) -> str:
+    if not foreign_call(q, gravity, base_orientation, payload):
+        return _NUMPY
+    if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
+        return _TENSOR
+    return _ARRAYS
+
+
 def gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -136,16 +151,14 @@ def gravity_torques(
         # and infinity in C; anything it does not take goes to its careful path
         result: Array = model.default_kernel(q)
         return result
-    if foreign_call(q, gravity, base_orientation, payload):
-        if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
-            found = gravity_torques(
-                model,
-                cpu_values(q),
-                gravity=gravity,
-                base_orientation=base_orientation,
-                payload=payload,
-            )
-            return tensor_like(q, found)  # type: ignore[no-any-return]
+    route = _route(q, gravity, base_orientation, payload)
+    if route == _TENSOR:
+        qv = cpu_values(q)
+        found = gravity_torques(
+            model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return tensor_like(q, found)  # type: ignore[no-any-return]
+    if route == _ARRAYS:
         from ..arrays import api
 
         out: Array = api.gravity_torques(
@@ -178,16 +191,14 @@ def passes(
     Arguments as for :func:`gravity_torques`; other libraries' arrays run
     :func:`dqgravity.arrays.api.passes`.
     """
-    if foreign_call(q, gravity, base_orientation, payload):
-        if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
-            values = passes(
-                model,
-                cpu_values(q),
-                gravity=gravity,
-                base_orientation=base_orientation,
-                payload=payload,
-            )
-            return tuple(tensor_like(q, v) for v in values)
+    route = _route(q, gravity, base_orientation, payload)
+    if route == _TENSOR:
+        qv = cpu_values(q)
+        values = passes(
+            model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
+        )
+        return tuple(tensor_like(q, v) for v in values)
+    if route == _ARRAYS:
         from ..arrays import api
 
         found: tuple[Array, Array, Array] = api.passes(
@@ -224,9 +235,7 @@ def centroids(
     included. ``gravity`` and ``base_orientation`` do not change the result; they are
     accepted so the same keyword arguments work for every call.
     """
-    if foreign_call(q, gravity, base_orientation, payload) and not (
-        core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload)
-    ):
+    if _route(q, gravity, base_orientation, payload) == _ARRAYS:
         from ..arrays import api
 
         found: Array = api.centroids(
@@ -245,9 +254,7 @@ def local_gravity(
     payload: PayloadLike = None,
 ) -> Array:
     """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
-    if foreign_call(q, gravity, base_orientation, payload) and not (
-        core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload)
-    ):
+    if _route(q, gravity, base_orientation, payload) == _ARRAYS:
         from ..arrays import api
 
         found: Array = api.local_gravity(

@@ -174,10 +174,11 @@ class Calibration:
         ``{"model", "source", "links": {name: {"mass", "com"}}}``. Returns the names of the
         links written.
         """
+        from ..io.load import root_element
         from ..io.urdf.writer import write_link_centroids
 
         source = self.prior.source_file
-        if source is not None and _is_urdf(source):
+        if source is not None and root_element(source) == "robot":
             return write_link_centroids(
                 self.model, source, path, prior=np.asarray(self.prior.link_centroid)
             )
@@ -189,12 +190,3 @@ class Calibration:
             json.dump(doc, f, indent=2)
             f.write("\n")
         return tuple(links)
-
-
-def _is_urdf(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            head = f.read(1 << 16)
-    except OSError:
-        return False
-    return b"<robot" in head

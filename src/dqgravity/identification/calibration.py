@@ -255,7 +255,6 @@ def calibrate(
             undetermined=("all",),
         )
     while True:
-        a, labels = columns()
         fixed = np.where(active[_GAIN], 0.0, prior_gain) if fit_gains else prior_gain
         rhs = (fixed * sa - y_payload).reshape(-1)
         norms = np.linalg.norm(a, axis=0)
@@ -265,6 +264,7 @@ def calibrate(
             for kind, j in dead:
                 active[kind][j] = False
                 undetermined[f"{kind} {names[j]!r}"] = _why(kind, False)
+            a, labels = columns()
             continue
         fit = _fit(a, rhs, w, scale)
         if not len(fit.null):
@@ -278,6 +278,7 @@ def calibrate(
                 for kd, j in chosen:
                     active[kd][j] = False
                     undetermined[f"{kd} {names[j]!r}"] = _why(kd, False)
+                a, labels = columns()
                 break
         else:
             raise IdentificationError(
@@ -345,14 +346,9 @@ def calibrate(
                 )
             undetermined[f"gain {names[j]!r}"] = why
     gain = refined.gain
-    undetermined_friction = np.array(
-        [friction and (_COULOMB, j) not in index for j in range(n)], dtype=bool
-    )
-    coulomb = np.where(undetermined_friction, math.nan, refined.coulomb)
-    undetermined_friction = np.array(
-        [friction and (_VISCOUS, j) not in index for j in range(n)], dtype=bool
-    )
-    viscous = np.where(undetermined_friction, math.nan, refined.viscous)
+    # friction asked for but not determined is NaN; not asked for, it is 0
+    coulomb = np.where(friction & ~fitted[_COULOMB], math.nan, refined.coulomb)
+    viscous = np.where(friction & ~fitted[_VISCOUS], math.nan, refined.viscous)
     for j in range(n):
         if f"gain {names[j]!r}" in undetermined and not math.isnan(coulomb[j]):
             notes.append(

@@ -249,7 +249,8 @@ def identify_payload(
     g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     index = robot.link_index(link)
     cols = link_columns(robot, qa, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
-    excess = ta - robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)
+    own = robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)
+    excess = ta - own
     fit = _fit(cols.reshape(-1, 4), excess.reshape(-1), w, _payload_scale(robot, index))
     if len(fit.null):
         raise _payload_failure(robot, index, qa, g0, cols, fit)
@@ -263,7 +264,6 @@ def identify_payload(
         unit,
         None if w is None else w.reshape(ta.shape),
     )
-    own = robot.gravity_torques(qa, gravity=gravity, base_orientation=base_orientation)
     found += _checks.flipped_or_swapped(robot.joint_names, _refit(cols.reshape(-1, 4), own, w), ta)
     if not mass > 0.0:
         hint = f"; {'; '.join(found)}" if found else ""

@@ -9,12 +9,12 @@ from .._errors import InputError, UnknownModelError, check_robot_file
 from ..model.builtin import BUILTIN_MODELS
 from ..model.model import Model
 
-__all__ = ["load"]
+__all__ = ["load", "root_element"]
 
 _ROOT = re.compile(rb"<([A-Za-z_][\w.-]*)")
 
 
-def _root_element(path: str) -> str | None:
+def root_element(path: str) -> str | None:
     """The name of the first element of an XML file (from its first 64 KiB), if any."""
     try:
         with open(path, "rb") as f:
@@ -45,7 +45,7 @@ def load(name_or_path: str | os.PathLike[str], *, robot_root: str | None = None)
     )
     if builtin is not None:
         return builtin()
-    if key.lower().endswith(".xml") and _root_element(key) == "robot":
+    if key.lower().endswith(".xml") and root_element(key) == "robot":
         from .urdf.reader import load_urdf  # a URDF saved as .xml
 
         return load_urdf(key)
