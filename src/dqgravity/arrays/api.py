@@ -117,7 +117,7 @@ def _constants(
 ) -> P.Constants:
     """The per-slot constants of ``layout`` as ``xp`` arrays of shape (S, 1 x nb), kept."""
     key = (xp.__name__, str(dtype), str(device), layout.padded, nb)
-    found = levels.cache.get(key)
+    found: P.Constants | None = levels.cache.get(key)
     if found is None:
         with _eager(xp):
             found = levels.cache[key] = _make_constants(levels, xp, dtype, device, layout, nb)

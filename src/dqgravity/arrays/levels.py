@@ -20,11 +20,15 @@ by their parent's slot, so that siblings are neighbours. Two layouts are made:
   the same shapes, so one traced step serves all ``D`` of them.
 
 All of it is NumPy, computed once per model (:attr:`dqgravity.Model.levels`); the arrays
-of a namespace, dtype and device are made from it on first use and kept in ``cache``.
+of a namespace, dtype and device are made from it on first use and kept in ``cache``, a
+small bounded cache (:class:`ConstantCache`): a long-lived model met by many dtypes or
+devices keeps only the most recent ones.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -39,7 +43,7 @@ from ..model.joint_types import joint_rates
 if TYPE_CHECKING:
     from ..model.model import Model
 
-__all__ = ["Down", "Layout", "Levels", "Up", "carried_links", "make_levels"]
+__all__ = ["ConstantCache", "Down", "Layout", "Levels", "Up", "carried_links", "make_levels"]
 
 #: How level ``d`` reads its parents' values from level ``d - 1``: ``None`` (the same
 #: positions), a ``slice`` of them, or an index array; level 0 reads the base (``None``).
@@ -236,18 +240,47 @@ def _slot_constants(model: Model, layout: Layout) -> dict[str, Array]:
     return out
 
 
+class ConstantCache:
+    """Constants kept per (namespace, dtype, device, layout): at most ``size`` entries, the
+    least recently used dropped first; safe to share between threads."""
+
+    def __init__(self, size: int = 16) -> None:
+        self.size = size
+        self._items: OrderedDict[Any, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Any) -> Any:
+        """The value kept under ``key`` (now the most recent), or None."""
+        with self._lock:
+            found = self._items.get(key)
+            if found is not None:
+                self._items.move_to_end(key)
+            return found
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
 @dataclass(frozen=True, eq=False)
 class Levels:
     """A model's depth levels: the two layouts and their constants (NumPy, read-only).
 
-    ``cache`` keeps the constants as arrays of each (namespace, dtype, device, layout)
-    met so far, so that a call converts nothing after the first.
+    ``cache`` keeps the constants as arrays of the (namespace, dtype, device, layout)
+    met most recently (:class:`ConstantCache`), so that a call converts nothing after the
+    first.
     """
 
     model: Model
     compact: Layout
     groups: tuple[tuple[int, ...], ...]
-    cache: dict[Any, Any] = field(default_factory=dict, repr=False)
+    cache: ConstantCache = field(default_factory=ConstantCache, repr=False)
 
     @property
     def depth(self) -> int:
@@ -262,7 +295,7 @@ class Levels:
     def constants(self, layout: Layout) -> dict[str, Array]:
         """The per-slot constants of ``layout`` (see :func:`_slot_constants`)."""
         key = ("numpy", layout.padded)
-        found = self.cache.get(key)
+        found: dict[str, Array] | None = self.cache.get(key)
         if found is None:
             found = self.cache[key] = _slot_constants(self.model, layout)
         return found

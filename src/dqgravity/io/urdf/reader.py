@@ -37,7 +37,6 @@ and the bad value.
 
 from __future__ import annotations
 
-import gc
 import math
 import os
 import warnings
@@ -565,20 +564,7 @@ def load_urdf(path: str | os.PathLike[str]) -> Model:
         negative mass, a zero axis, an unknown or ``planar`` joint type, duplicate names,
         a joint whose parent or child link does not exist, a cycle, more than one root.
     """
-    p = os.fspath(path)
-    # A large file makes millions of small objects and no reference cycles; the cyclic
-    # garbage collector would scan the growing heap again and again (measured: a third of
-    # the load time of a 100,000-joint chain), so it is paused while the model is made.
-    paused = gc.isenabled()
-    gc.disable()
-    try:
-        return _load(p)
-    finally:
-        if paused:
-            gc.enable()
-
-
-def _load(path: str) -> Model:
+    path = os.fspath(path)
     check_robot_file(path)
     reader = _Reader(path)
     reader.read()
