@@ -1,10 +1,15 @@
-"""The package's layout rules: no import cycle at run time, modules readable in one sitting.
+"""The package's layout rules: no import cycle, no import that runs back up a floor,
+modules readable in one sitting.
 
 The import graph is read from the source with :mod:`ast`: every ``import`` and ``from ...
 import`` of a ``dqgravity`` module, at module level or inside a function (a lazy import
-is still a run-time edge), except those under ``if TYPE_CHECKING:``, which never run.
-Edges go to the module named (a package's ``__init__`` when the package is named), not to
-every enclosing package, whose ``__init__`` Python has already started.
+is still an edge). The *run-time* graph leaves out those under ``if TYPE_CHECKING:``, which
+never run; the *static* graph keeps them, since a reader (and a type checker) follows them
+too. Edges go to the module named (a package's ``__init__`` when the package is named), not
+to every enclosing package, whose ``__init__`` Python has already started.
+
+The floors, from the ground up (:data:`FLOORS`), are those of ``docs/architecture.md``:
+a module may import its own floor and the floors below, never one above.
 """
 
 from __future__ import annotations
@@ -29,15 +34,42 @@ def _is_type_checking(test: ast.expr) -> bool:
     )
 
 
-def _run_time_imports(path: Path, modules: set[str]) -> set[str]:
-    """The ``dqgravity`` modules that ``path`` imports when it runs."""
+#: The floors of the package, from the ground up: module-name prefixes (the first match
+#: of a module's longest prefix decides its floor).
+FLOORS: tuple[tuple[str, ...], ...] = (
+    ("dqgravity._errors", "dqgravity._bounds", "dqgravity._typing", "dqgravity._dispatch"),
+    ("dqgravity.algebra",),
+    ("dqgravity.model",),
+    ("dqgravity.arrays", "dqgravity.reference"),
+    ("dqgravity.fast", "dqgravity.io"),
+    ("dqgravity.analysis",),
+    ("dqgravity.identification",),
+    ("dqgravity.calls",),
+    ("dqgravity.loaders", "dqgravity"),
+    ("dqgravity.cli",),
+)
+
+
+def _floor(module: str) -> int:
+    best, floor = -1, -1
+    for k, prefixes in enumerate(FLOORS):
+        for prefix in prefixes:
+            if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > best:
+                best, floor = len(prefix), k
+    assert floor >= 0, module
+    return floor
+
+
+def _imports(path: Path, modules: set[str], *, static: bool = False) -> set[str]:
+    """The ``dqgravity`` modules that ``path`` imports when it runs (with ``static``, also
+    those imported for type checking only)."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
         for child in ast.iter_child_nodes(node):
-            if isinstance(child, ast.If) and _is_type_checking(child.test):
+            if not static and isinstance(child, ast.If) and _is_type_checking(child.test):
                 for other in child.orelse:
                     visit(other)
                 continue
@@ -59,10 +91,10 @@ def _run_time_imports(path: Path, modules: set[str]) -> set[str]:
     return {m for m in found if m in modules and m != name}
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph(*, static: bool = False) -> dict[str, set[str]]:
     files = {_module_name(p): p for p in SRC.rglob("*.py")}
     modules = set(files)
-    return {name: _run_time_imports(path, modules) for name, path in files.items()}
+    return {name: _imports(path, modules, static=static) for name, path in files.items()}
 
 
 def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -97,6 +129,33 @@ def test_the_run_time_import_graph_has_no_cycle() -> None:
     assert len(graph) > 30  # the walk found the package
     cycle = _cycle(graph)
     assert cycle is None, " -> ".join(cycle or [])
+
+
+def test_the_static_import_graph_has_no_cycle() -> None:
+    """Type-only imports included: the model does not import the algorithms that take it."""
+    cycle = _cycle(_graph(static=True))
+    assert cycle is None, " -> ".join(cycle or [])
+
+
+def test_no_import_runs_back_up_a_floor() -> None:
+    up = sorted(
+        f"{name} -> {target}"
+        for name, imports in _graph(static=True).items()
+        for target in imports
+        if _floor(target) > _floor(name)
+    )
+    assert not up, up
+
+
+def test_the_model_imports_no_algorithm() -> None:
+    imports = _graph(static=True)["dqgravity.model.model"]
+    assert all(_floor(m) <= _floor("dqgravity.model") for m in imports), imports
+
+
+def test_the_floor_check_sees_an_arrow_up() -> None:
+    assert _floor("dqgravity.model.model") < _floor("dqgravity.fast.compiled")
+    assert _floor("dqgravity.cli._torques") == len(FLOORS) - 1
+    assert _floor("dqgravity._dispatch") == 0
 
 
 def test_the_cycle_finder_finds_a_cycle() -> None:

@@ -5,6 +5,7 @@
 >>> tau = robot.gravity_torques([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
 """
 
+from . import calls  # noqa: F401 - binds the calls to Model (the front door), before any use
 from ._errors import (
     DQGravityError,
     InputError,

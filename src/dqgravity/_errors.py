@@ -14,6 +14,7 @@ __all__ = [
     "ParseError",
     "RobotFileNotFoundError",
     "UnknownModelError",
+    "quoted",
 ]
 
 
@@ -104,3 +105,9 @@ def check_data_file(path: str, limit: int, what: str) -> int:
             f"{info.st_size:,} bytes, more than the {limit:,} {what} may have", path=path
         )
     return int(info.st_size)
+
+
+def quoted(value: object, limit: int = 80) -> str:
+    """``repr(value)``, cut to about ``limit`` characters for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"

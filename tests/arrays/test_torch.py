@@ -77,8 +77,8 @@ def test_torch_compile(ur5: dqg.Model) -> None:
 def test_plain_cpu_tensors_take_the_c_core_with_the_level_passes_result(robot: dqg.Model) -> None:
     """A CPU tensor nothing differentiates runs the C core; the level passes (which a
     tensor with requires_grad takes) give the same efforts, centroids and gravity."""
+    from dqgravity._dispatch import plain_cpu_tensor
     from dqgravity.arrays import api
-    from dqgravity.arrays.dispatch import plain_cpu_tensor
 
     q = random_q(np.random.default_rng(3), robot, (4,))
     plain = _tensor(q)

@@ -19,9 +19,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._bounds import MAX_LENGTH, MAX_MASS
+from .._dispatch import check_centroid_arrays, is_foreign, namespace
 from .._errors import InputError
 from .._typing import Array
-from ..arrays.dispatch import check_centroid_arrays, is_foreign, namespace
 from .dual_quaternion import dqconj_neg_dual, dqmul
 
 __all__ = [

@@ -2,7 +2,7 @@
 
 ``Model.gravity_torques``, ``centroids``, ``local_gravity``, ``potential_energy``,
 ``center_of_mass`` and ``gravity_regressor`` come here when an argument is such an array
-(:func:`dqgravity.arrays.dispatch.foreign_call`); the results are arrays of that library,
+(:func:`dqgravity._dispatch.foreign_call`); the results are arrays of that library,
 with the dtype of ``q`` (float64 or float32; integers give the library's default float)
 on ``q``'s device. Every argument is differentiable: ``q``, ``gravity``,
 ``base_orientation`` and payload centroids made with array fields
@@ -28,13 +28,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._dispatch import is_foreign, is_traced, namespace
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import JOINT_REVOLUTE
 from . import passes as P
 from .checks import check_q, float_dtype, gravity_vector, payload_items, unit_quaternion
-from .dispatch import is_foreign, is_traced, namespace
 from .levels import Layout, Levels, carried_links
 
 if TYPE_CHECKING:

@@ -5,7 +5,7 @@ tracer too (a trace sees shapes and dtypes): ``q`` must be real of shape ``(...,
 gravity ``(3,)``, base orientation ``(4,)``, a payload mass ``()`` and its com ``(3,)``.
 What needs the values (finite numbers, gravity within its bound, a unit base
 orientation, a non-negative payload mass, the joint-limit warning) is checked only when
-the values exist: it is **skipped under a tracer** (:func:`dqgravity.arrays.dispatch.is_traced`:
+the values exist: it is **skipped under a tracer** (:func:`dqgravity._dispatch.is_traced`:
 ``jax.jit``, ``vmap``, ``grad``, ``torch.compile``), where reading a value would end the
 trace. Concrete arrays (eager JAX, PyTorch, ``array_api_strict``) are checked like NumPy
 ones, with one reduction read back per argument.
@@ -21,16 +21,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._bounds import MAX_GRAVITY
-from .._errors import InputError
+from .._dispatch import is_foreign, is_traced, to_numpy
+from .._errors import InputError, quoted
 from ..algebra.centroid import Centroid
 from ..model.validate import (
     UNIT_TOLERANCE,
     JointLimitWarning,
     as_float_array,
     outside_limits,
-    quoted,
 )
-from .dispatch import is_foreign, is_traced, to_numpy
 
 if TYPE_CHECKING:
     from ..model.model import Model

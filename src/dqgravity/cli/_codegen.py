@@ -6,9 +6,8 @@ import argparse
 import os
 import sys
 
-from .._errors import InputError
+from .._errors import InputError, quoted
 from ..fast.codegen import generate_c, generate_header
-from ..model.validate import quoted
 from ._common import (
     add_motors_option,
     add_pose_options,

@@ -7,12 +7,12 @@ import warnings
 from typing import Any
 
 from .._bounds import without_noise
-from .._errors import InputError
+from .._errors import InputError, quoted
 from ..algebra.centroid import Centroid
 from ..io.load import load
 from ..model.model import Model
 from ..model.motors import Motor
-from ..model.validate import as_number, quoted
+from ..model.validate import as_number
 
 __all__ = [
     "add_json_option",

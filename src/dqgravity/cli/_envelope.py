@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from .._errors import quoted
 from ..analysis.envelope import TorqueEnvelope, torque_envelope
 from ..analysis.plots import plot_envelope, plot_sweep
 from ..analysis.sweep import torque_sweep
 from ..model.motors import Motor, holding_limits
-from ..model.validate import quoted
 from ._common import (
     add_json_option,
     add_limits_option,

@@ -32,12 +32,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._errors import InputError
+from .._errors import InputError, quoted
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.joint_types import JOINT_PRISMATIC, JOINT_REVOLUTE
 from ..model.motors import Motor, check_motors
-from ..model.validate import PayloadLike, check_base_orientation, payload_bodies, quoted
+from ..model.validate import PayloadLike, check_base_orientation, payload_bodies
 
 if TYPE_CHECKING:
     from ..model.model import Model

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
 from .._errors import InputError
 from .._typing import Array
-from ..arrays.dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
     PayloadLike,
@@ -90,7 +90,7 @@ def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
 
 # Where a call that is not the common NumPy one runs: NumPy arrays and lists on the C core
 # (or the reference), a PyTorch CPU tensor nothing differentiates on the C core too (its
-# values in, a tensor out: dqgravity.arrays.dispatch.plain_cpu_tensor), other arrays in
+# values in, a tensor out: dqgravity._dispatch.plain_cpu_tensor), other arrays in
 # dqgravity.arrays.
 _NUMPY, _TENSOR, _ARRAYS = "numpy", "tensor", "arrays"
 

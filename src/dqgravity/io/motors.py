@@ -49,9 +49,8 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from .._errors import InputError, ParseError, check_data_file
+from .._errors import InputError, ParseError, check_data_file, quoted
 from ..model.motors import Motor, check_motors
-from ..model.validate import quoted
 
 if TYPE_CHECKING:
     from ..model.model import Model

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from .model import Model
+from typing import Any, Protocol
 
 __all__ = ["DEFAULT_BASE_ORIENTATION", "DEFAULT_GRAVITY", "model_gravity"]
 
@@ -15,7 +12,12 @@ DEFAULT_GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)
 DEFAULT_BASE_ORIENTATION: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
-def model_gravity(model: Model, gravity: Any) -> Any:
+class _HasGravity(Protocol):
+    @property
+    def default_gravity(self) -> Any: ...
+
+
+def model_gravity(model: _HasGravity, gravity: Any) -> Any:
     """``gravity`` as a call gave it, or the model's ``default_gravity`` when the call left
     the default: a robot file's own gravity (MJCF) is honoured unless overridden."""
     return model.default_gravity if gravity is DEFAULT_GRAVITY else gravity

@@ -14,29 +14,19 @@ along ``joint_axis[i]`` (a unit vector in ``O_i``), and ``B_i = N_i J_i`` (eq. 3
 from __future__ import annotations
 
 import difflib
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
-from typing import Any, NoReturn
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._bounds import MAX_GRAVITY
-from .._errors import InputError, ModelError
+from .._errors import InputError, ModelError, quoted
 from .._typing import Array, IntArray
 from ..algebra.centroid import centroid_transform
-from ..analysis import envelope as _envelope
-from ..analysis import sweep as _sweep
-from ..arrays.levels import Levels, make_levels
-from ..fast import compiled as _fast
-from ..fast.compiled import CompiledGravity
-from ..fast.plan import Plan, make_plan
-from ..reference import derivatives as _derivatives
-from ..reference import energy as _energy
-from ..reference import regressor as _regressor
 from .defaults import DEFAULT_GRAVITY
 from .joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, JOINT_TYPE_NAMES
-from .validate import quoted
 
 __all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
 
@@ -234,43 +224,6 @@ class Model:
     def __repr__(self) -> str:
         return f"Model({self.name!r}, joints={self.n}, links={len(self.link_names)})"
 
-    # -- the plan of the compiled kernels ----------------------------------------------
-    @cached_property
-    def plan(self) -> Plan:
-        """The compiled kernels' plan of this model, computed on first use, read-only.
-
-        A :data:`dqgravity.fast.plan.Plan`, shape (n + 1, PLAN_COLUMNS); see
-        :func:`dqgravity.fast.plan.make_plan`. Kept on the model, like the rest of its
-        arrays, so that a call needs no look-up beyond an attribute.
-        """
-        return make_plan(self)
-
-    @cached_property
-    def levels(self) -> Levels:
-        """The joints grouped by depth for the array-API passes, computed on first use.
-
-        A :class:`dqgravity.arrays.levels.Levels`: the compact and padded slot layouts, their
-        constants, and those constants as arrays of each namespace, dtype and device met
-        (what JAX, PyTorch and other array-API calls run on; see :mod:`dqgravity.arrays`).
-        """
-        return make_levels(self)
-
-    @cached_property
-    def default_kernel(self) -> CompiledGravity:
-        """``self.compile()`` with the default gravity and base orientation and no payload,
-        made on first use: what :meth:`gravity_torques` runs for its most common call."""
-        return _fast.default_kernel(self)
-
-    # -- algorithms: each method is the free function of the same name, ``f(model, ...)``
-    #    (the implementation and its documentation live there, as in MuJoCo's mj_* calls)
-    gravity_torques = _fast.gravity_torques
-    centroids = _fast.centroids
-    local_gravity = _fast.local_gravity
-    compile = _fast.compile_gravity
-
-    # -- identification ----------------------------------------------------------------
-    gravity_regressor = _regressor.gravity_regressor
-
     def centroid_parameters(self) -> Array:
         """Every link's compact centroid ``(m, m cx, m cy, m cz)`` concatenated, shape (4 L,).
 
@@ -278,12 +231,26 @@ class Model:
         """
         return np.array(self.link_centroid.reshape(-1))
 
-    # -- engineering tools: derivatives, energy, centre of mass, envelopes --------------
-    gravity_jacobian = _derivatives.gravity_jacobian
-    potential_energy = _energy.potential_energy
-    center_of_mass = _energy.center_of_mass
-    torque_envelope = _envelope.torque_envelope
-    torque_sweep = _sweep.torque_sweep
+    # -- the calls: each is the free function of the same name in dqgravity.calls,
+    #    ``f(model, ...)``, attached to the class there (as MuJoCo's mj_* calls take the
+    #    model first). The implementation and its documentation live in that function; the
+    #    model itself imports no algorithm.
+    plan: ClassVar[NDArray[np.float64]]
+    """The compiled kernels' plan, made on first use (:func:`dqgravity.fast.plan.make_plan`)."""
+    levels: ClassVar[Any]
+    """The depth levels of the array-API passes (:func:`dqgravity.arrays.levels.make_levels`)."""
+    default_kernel: ClassVar[Any]
+    """``compile()`` with the default pose arguments (:func:`dqgravity.calls.default_kernel`)."""
+    gravity_torques: ClassVar[Callable[..., Array]]
+    centroids: ClassVar[Callable[..., Array]]
+    local_gravity: ClassVar[Callable[..., Array]]
+    compile: ClassVar[Callable[..., Any]]
+    gravity_regressor: ClassVar[Callable[..., Array]]
+    gravity_jacobian: ClassVar[Callable[..., Array]]
+    potential_energy: ClassVar[Callable[..., Array]]
+    center_of_mass: ClassVar[Callable[..., Array]]
+    torque_envelope: ClassVar[Callable[..., Any]]
+    torque_sweep: ClassVar[Callable[..., Any]]
 
 
 def _unknown(model: Model, kind: str, name: str, names: tuple[str, ...]) -> NoReturn:

@@ -51,9 +51,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._errors import InputError
+from .._errors import InputError, quoted
 from .._typing import Array
-from .validate import as_float_array, quoted
+from .validate import as_float_array
 
 __all__ = [
     "MAX_VALUE",

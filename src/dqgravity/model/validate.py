@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._bounds import MAX_GRAVITY
-from .._errors import DQGravityError, InputError
+from .._errors import DQGravityError, InputError, quoted
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
 from .joint_types import JOINT_PRISMATIC
@@ -51,12 +51,6 @@ _ASCII_NUMBER = re.compile(
     r"[ \t\r\n]*",
     re.IGNORECASE,
 )
-
-
-def quoted(value: object, limit: int = 80) -> str:
-    """``repr(value)``, cut to about ``limit`` characters for an error message."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
 
 
 def as_number(value: Any, what: str, error: type[DQGravityError] = InputError) -> float:

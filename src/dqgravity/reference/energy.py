@@ -21,7 +21,6 @@ from numpy.typing import ArrayLike
 
 from .._typing import Array
 from ..algebra.centroid import centroid_location, centroid_transform
-from ..arrays.dispatch import foreign_call
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
 from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms
@@ -58,15 +57,9 @@ def center_of_mass(
     ``A_0 = C_0 + sum_roots B_i A_i B_i^{-*}`` (eq. 33 at the base), payload included;
     the base origin for a massless robot. ``gravity`` and ``base_orientation`` do not
     change it. Equals Pinocchio's ``centerOfMass``. Arrays of JAX, PyTorch or another
-    array API library run :func:`dqgravity.arrays.api.center_of_mass` (same library out).
+    array API library run :func:`dqgravity.arrays.api.center_of_mass` (same library out;
+    the router is :mod:`dqgravity.calls`).
     """
-    if foreign_call(q, gravity, base_orientation, payload):
-        from ..arrays import api
-
-        found: Array = api.center_of_mass(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return found
     check_gravity(gravity)
     check_base_orientation(base_orientation)
     return centroid_location(robot_centroid(model, q, payload))
@@ -86,15 +79,9 @@ def potential_energy(
     ``base_orientation`` with the same origin: ``V = 0`` when the centre of mass is at
     the base origin. ``gravity_torques == dV/dq`` (paper eq. 1). Equals Pinocchio's
     ``computePotentialEnergy`` (which omits bodies fixed to the base). Arrays of JAX,
-    PyTorch or another array API library run :func:`dqgravity.arrays.api.potential_energy`.
+    PyTorch or another array API library run :func:`dqgravity.arrays.api.potential_energy`
+    (the router is :mod:`dqgravity.calls`).
     """
-    if foreign_call(q, gravity, base_orientation, payload):
-        from ..arrays import api
-
-        found: Array = api.potential_energy(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return found
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     a0 = robot_centroid(model, q, payload)
     energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)

@@ -32,7 +32,6 @@ from numpy.typing import ArrayLike, NDArray
 from .._typing import Array, BoolArray
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
-from ..arrays.dispatch import foreign_call
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import joint_rates
 from ..model.validate import check_q
@@ -112,15 +111,9 @@ def gravity_regressor(
     zero columns. Derived from the backward pass (eq. 32-33) in
     :mod:`dqgravity.reference.regressor`; ``gravity`` and ``base_orientation`` as in
     :meth:`gravity_torques`. Arrays of JAX, PyTorch or another array API library run
-    :func:`dqgravity.arrays.api.gravity_regressor` (same library out).
+    :func:`dqgravity.arrays.api.gravity_regressor` (same library out; the router is
+    :mod:`dqgravity.calls`).
     """
-    if foreign_call(q, gravity, base_orientation, None):
-        from ..arrays import api
-
-        found: Array = api.gravity_regressor(
-            model, q, gravity=gravity, base_orientation=base_orientation
-        )
-        return found
     qa = check_q(model, q)
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)

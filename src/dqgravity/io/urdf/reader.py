@@ -43,10 +43,9 @@ import warnings
 from typing import Any, NoReturn
 from xml.parsers import expat
 
-from ..._errors import ModelError, ParseError, check_robot_file
+from ..._errors import ModelError, ParseError, check_robot_file, quoted
 from ...model.builder import Builder
 from ...model.model import Model
-from ...model.validate import quoted
 from .prolog import late_declaration
 
 __all__ = ["URDF_JOINT_TYPES", "load_urdf"]

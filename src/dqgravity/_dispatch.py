@@ -5,7 +5,8 @@ path: a NumPy array, a list, a tuple or a number is recognised by its type alone
 tens of nanoseconds), so NumPy callers pay nothing for the other backends, and
 ``array_api_compat`` is imported only when an argument really is a JAX array, a PyTorch
 tensor or another array-API object. This module imports nothing of the package but its
-errors, so that :mod:`dqgravity.algebra.centroid` may use it.
+errors and bounds: it sits on the ground floor with them, so that every layer (the
+algebra's :class:`~dqgravity.Centroid` included) may ask it.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .._bounds import MAX_LENGTH, MAX_MASS
-from .._errors import InputError
+from ._bounds import MAX_LENGTH, MAX_MASS
+from ._errors import InputError
 
 __all__ = [
     "check_centroid_arrays",
