@@ -12,6 +12,7 @@ from ._errors import (
     ParseError,
     RobotFileNotFoundError,
     UnknownModelError,
+    WriteError,
 )
 from .algebra.centroid import (
     Centroid,
@@ -159,5 +160,6 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "ParseError",
     "UnknownModelError",
     "RobotFileNotFoundError",
+    "WriteError",
     "__version__",
 ]

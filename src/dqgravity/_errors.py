@@ -14,6 +14,7 @@ __all__ = [
     "ParseError",
     "RobotFileNotFoundError",
     "UnknownModelError",
+    "WriteError",
 ]
 
 
@@ -66,6 +67,21 @@ class RobotFileNotFoundError(ParseError, FileNotFoundError):
     def __init__(self, message: str, *, path: str) -> None:
         super().__init__(message, path=path)
         self.filename = path
+
+    def __str__(self) -> str:  # the message, not OSError's "[Errno ...]" form
+        return BaseException.__str__(self)
+
+
+class WriteError(DQGravityError, OSError):
+    """A file cannot be written (a full disk, a missing folder, a directory or a device in
+    its place, no permission). The message names the file and the reason; the file itself
+    is left as it was. Both a :class:`DQGravityError` (so a ``ValueError``) and an
+    ``OSError``, so that either ``except`` catches it."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        super().__init__(f"{path}: cannot write it: {reason}; nothing was written")
+        self.filename = path
+        self.reason = reason
 
     def __str__(self) -> str:  # the message, not OSError's "[Errno ...]" form
         return BaseException.__str__(self)

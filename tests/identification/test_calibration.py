@@ -363,11 +363,17 @@ def test_a_calibration_gives_motors_in_the_signal_units(ur5_urdf: dqg.Model) -> 
     motors = cal.motors()
     tau = sim.real.gravity_torques(sim.q[1::2])  # rows without the payload, no friction
     amps = dqg.torques_to_currents(tau, motors)
-    np.testing.assert_allclose(amps, tau / cal.gains + cal.offsets, rtol=1e-12, atol=1e-12)
     determined = _determined(cal, "gain")
+    assert not determined.all()  # the shoulder pan turns about gravity
+    np.testing.assert_allclose(
+        amps[:, determined], (tau / cal.gains + cal.offsets)[:, determined], rtol=1e-12
+    )
     np.testing.assert_allclose(
         amps[:, determined], (tau / sim.gains + sim.offsets)[:, determined], atol=1e-8
     )
+    # a gain the data do not determine gives no motor: its prior is no measurement
+    assert [m is None for m in motors] == list(~determined)
+    assert np.all(np.isnan(amps[:, ~determined]))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 4])

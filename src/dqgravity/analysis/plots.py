@@ -12,6 +12,7 @@ if TYPE_CHECKING:
     pass
 
 from .._bounds import without_noise
+from .._files import write_file
 from .envelope import TorqueEnvelope
 from .sweep import TorqueSweep
 
@@ -28,6 +29,13 @@ def _figure(width: float = 7.0) -> Any:
     fig = Figure(figsize=(width, 4.2), dpi=120, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def _save(fig: Any, path: str | os.PathLike[str]) -> None:
+    """Save ``fig`` in the format of ``path``'s suffix (matplotlib's default without one),
+    complete or not at all (:mod:`dqgravity._files`)."""
+    suffix = os.path.splitext(os.fspath(path))[1].lstrip(".").lower()
+    write_file(path, lambda f: fig.savefig(f, format=suffix or None))
 
 
 def _unit_label(units: tuple[str, ...]) -> str:
@@ -72,7 +80,7 @@ def plot_envelope(
     ax.set_title(title or "Peak gravity effort over the joint ranges")
     ax.margins(y=0.12)
     ax.grid(axis="y", alpha=0.3)
-    fig.savefig(os.fspath(path))
+    _save(fig, path)
 
 
 def plot_sweep(
@@ -89,4 +97,4 @@ def plot_sweep(
     ax.set_title(title or f"Gravity efforts while {sweep.joint} sweeps its range")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncols=2 if len(sweep.joint_names) > 6 else 1)
-    fig.savefig(os.fspath(path))
+    _save(fig, path)

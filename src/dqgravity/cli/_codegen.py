@@ -7,6 +7,7 @@ import os
 import sys
 
 from .._errors import InputError
+from .._files import write_files
 from ..fast.codegen import generate_c, generate_header
 from ..model.validate import quoted
 from ._common import (
@@ -75,8 +76,6 @@ def run(args: argparse.Namespace) -> int:
     if os.path.abspath(header_path) == os.path.abspath(args.output):
         raise InputError(f"-o {quoted(args.output)}: the C file must not end in .h")
     header = generate_header(robot, float32=args.float, prefix=args.prefix, motors=motors)
-    with open(args.output, "w", encoding="utf-8") as f:
-        f.write(source)
-    with open(header_path, "w", encoding="utf-8") as f:
-        f.write(header)
+    # both complete, or neither changed
+    write_files([(args.output, source.encode()), (header_path, header.encode())])
     return 0

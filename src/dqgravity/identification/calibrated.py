@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._errors import InputError
+from .._files import write_file
 from .._typing import Array
 from ..model.motors import Motor, motors_from_gains
 from ..model.validate import as_float_array
@@ -149,9 +150,28 @@ class Calibration:
 
     def motors(self) -> tuple[Motor | None, ...]:
         """A :class:`~dqgravity.Motor` per joint from the identified gains and offsets:
-        ``current(tau) = tau / g_i + o_i`` in the signal's units (``None`` for a joint whose
-        gain is zero). :func:`dqgravity.write_motors` saves them as a motors file."""
-        return motors_from_gains(self.gains, self.offsets)
+        ``current(tau) = tau / g_i + o_i`` in the signal's units; ``None`` (no motor) for a
+        joint whose gain is zero or not determined by the data (listed in ``undetermined``:
+        its prior is no measurement). :meth:`write_motors` saves them as a motors file that
+        says why a joint has none; :func:`dqgravity.write_motors` saves them without."""
+        gains = [
+            math.nan if f"gain {name!r}" in self.undetermined else float(g)
+            for name, g in zip(self.model.joint_names, self.gains, strict=True)
+        ]
+        return motors_from_gains(gains, self.offsets)
+
+    def write_motors(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`motors` as a motors file (TOML for ``.toml``, else JSON; see
+        :func:`dqgravity.write_motors`). A joint left out because its gain is not
+        determined gets a comment saying why (in TOML; JSON has no comments)."""
+        from ..io.motors import write_motors
+
+        notes = {
+            name: f"no motor: the gain is not determined ({self.undetermined[key]})"
+            for name in self.model.joint_names
+            if (key := f"gain {name!r}") in self.undetermined
+        }
+        write_motors(path, self.model, self.motors(), notes=notes)
 
     def link_changes(self) -> tuple[LinkChange, ...]:
         """Every link with mass, before and after (``.changed`` flags the large changes)."""
@@ -186,7 +206,5 @@ class Calibration:
         for change in self.link_changes():
             links[change.link] = {"mass": change.mass, "com": list(change.com)}
         doc = {"model": self.model.name, "source": source, "links": links}
-        with open(os.fspath(path), "w", encoding="utf-8") as f:
-            json.dump(doc, f, indent=2)
-            f.write("\n")
+        write_file(path, (json.dumps(doc, indent=2) + "\n").encode())
         return tuple(links)

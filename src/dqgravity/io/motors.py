@@ -50,6 +50,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from .._errors import InputError, ParseError, check_data_file
+from .._files import write_file
 from ..model.motors import Motor, check_motors
 from ..model.validate import quoted
 
@@ -180,6 +181,18 @@ def _is_json(path: str, text: str) -> bool:
     return text.lstrip("\ufeff \t\r\n").startswith("{")
 
 
+def _formats(path: str) -> str:
+    """For a file not named ``.toml``: which formats a motors file may have."""
+    if path.lower().endswith(".toml"):
+        return ""
+    suffix = os.path.splitext(path)[1]
+    kind = f"a {quoted(suffix)} file is read as TOML" if suffix else "read as TOML"
+    return (
+        f" ({kind}: motors files are TOML, .toml, or JSON, .json; YAML and other formats "
+        "are not read)"
+    )
+
+
 def load_motors(path: str | os.PathLike[str], model: Model) -> tuple[Motor | None, ...]:
     """The motors of ``model``'s movable joints from a TOML or JSON motors file (see the
     module for the format): a tuple in the order of ``model.joint_names``, None for a joint
@@ -208,7 +221,7 @@ def load_motors(path: str | os.PathLike[str], model: Model) -> tuple[Motor | Non
         try:
             doc = tomllib.loads(text.lstrip("\ufeff"))
         except tomllib.TOMLDecodeError as exc:
-            raise ParseError(f"not valid TOML: {exc}", path=name) from None
+            raise ParseError(f"not valid TOML: {exc}{_formats(name)}", path=name) from None
         except RecursionError:
             raise ParseError("not a valid motors file: nested too deeply", path=name) from None
     return motors_from_mapping(doc, model, source=name)
@@ -220,25 +233,41 @@ def _toml_string(text: str) -> str:
 
 
 def write_motors(
-    path: str | os.PathLike[str], model: Model, motors: Sequence[Motor | None]
+    path: str | os.PathLike[str],
+    model: Model,
+    motors: Sequence[Motor | None],
+    *,
+    notes: Mapping[str, str] | None = None,
 ) -> None:
     """Write ``motors`` (one per movable joint, None for none) as a motors file that
-    :func:`load_motors` reads back: TOML when ``path`` ends in ``.toml``, else JSON."""
+    :func:`load_motors` reads back: TOML when ``path`` ends in ``.toml``, else JSON.
+
+    In TOML, every joint without a motor is named in a comment at the top (``# "joint":
+    no motor``), and ``notes`` ({joint name: text}) are comments too: in place of "no
+    motor" for a joint without one (a calibration says there why its gain is not
+    determined), above its table for a joint with one. JSON has no comments: the notes
+    are left out. The file is complete or not written at all (:class:`~dqgravity.WriteError`
+    naming it on failure).
+    """
     name = os.fspath(path)
-    check_motors(motors, model.n)
-    tables = {
-        joint: m.as_dict()
-        for joint, m in zip(model.joint_names, motors, strict=True)
-        if m is not None
-    }
+    checked = check_motors(motors, model.n)
+    notes = dict(notes or {})
+    for joint in notes:
+        model.joint_index(joint)  # an unknown joint is refused, as in a file read
+
+    def comment(joint: str, default: str) -> str:  # one line, TOML's escapes
+        return f"# {_toml_string(joint)}: {_toml_string(notes.get(joint, default))[1:-1]}"
+
+    tables = {joint: m.as_dict() for joint, m in zip(model.joint_names, checked, strict=True) if m}
     if name.lower().endswith(".toml"):
-        parts = []
+        missing = [j for j, m in zip(model.joint_names, checked, strict=True) if m is None]
+        parts = ["\n".join(comment(j, "no motor") for j in missing) + "\n"] if missing else []
         for joint, values in tables.items():
-            lines = [f"[{_toml_string(joint)}]"]
+            lines = [comment(joint, "")] if joint in notes else []
+            lines.append(f"[{_toml_string(joint)}]")
             lines += [f"{key} = {value!r}" for key, value in values.items()]
             parts.append("\n".join(lines) + "\n")
         text = "\n".join(parts)
     else:
         text = json.dumps(tables, indent=2) + "\n"
-    with open(name, "w", encoding="utf-8") as f:
-        f.write(text)
+    write_file(name, text.encode())

@@ -2,15 +2,22 @@
 
 Only two kinds of value change: the ``value`` of a link's ``<inertial><mass>`` and the
 ``xyz`` of its ``<inertial><origin>``; every other byte (comments, formatting, attribute
-order, the inertia tensor, meshes) is copied as it is. The positions of those attributes
-come from expat's byte offsets over the original bytes, so the edit is made on the bytes
-themselves and nothing is re-serialised. An inertial without ``<origin>`` gets one (just
-after ``<inertial>``) only when its centre of mass moved; an ``<origin>`` without ``xyz``
-gets the attribute.
+order, the inertia tensor, meshes) is copied as it is. The start tags come from expat's
+byte offsets over the original bytes; each is read as XML's grammar reads it (attribute
+names, ``=``, quoted values: text inside another attribute's quotes is never taken for an
+attribute), and only the value of the attribute named is replaced, so nothing is
+re-serialised. An inertial without ``<origin>`` gets one (just after ``<inertial>``) only
+when its centre of mass moved; an ``<origin>`` without ``xyz`` gets the attribute.
+
+The file keeps its encoding: UTF-8, UTF-16 (told by its byte order mark, or by the
+arrangement of its first ``<``) or the one its XML declaration names (ISO-8859-1, ...);
+the edited tags are written back in it. The result replaces ``destination`` only once it
+is complete (:mod:`dqgravity._files`), so rewriting the input in place is safe.
 """
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 import re
@@ -21,7 +28,9 @@ from xml.parsers import expat
 import numpy as np
 
 from ..._errors import ParseError, check_data_file
+from ..._files import write_file
 from ..._typing import Array
+from ...model.validate import quoted
 from .prolog import late_declaration
 
 if TYPE_CHECKING:
@@ -53,24 +62,87 @@ class _Inertial:
     origin: int | None = None
 
 
-def _tag_end(data: bytes, start: int) -> int:
-    """Offset of the ``>`` that closes the start tag at ``start`` (quotes respected)."""
-    quote = 0
-    for k in range(start + 1, len(data)):
-        c = data[k]
-        if quote:
-            if c == quote:
-                quote = 0
-        elif c in (0x22, 0x27):
-            quote = c
-        elif c == 0x3E:
-            return k
-    raise ValueError("unterminated tag")  # pragma: no cover - expat parsed the file
+#: XML's white space (``S``), the only characters allowed between attributes.
+_SPACE = " \t\r\n"
 
 
-def _locate(data: bytes, path: str) -> dict[str, _Inertial]:
-    """The inertial elements of every ``<robot><link>``, by link name."""
+def _codec(data: bytes, declared: str | None, path: str) -> str:
+    """The Python codec of the file's text (without its byte order mark): from the BOM, the
+    arrangement of the first ``<`` (UTF-16 without a BOM) or the declared encoding."""
+    for head, codec in (
+        (b"\xef\xbb\xbf", "utf-8"),
+        (b"\xff\xfe", "utf-16-le"),
+        (b"\xfe\xff", "utf-16-be"),
+        (b"<\x00", "utf-16-le"),
+        (b"\x00<", "utf-16-be"),
+    ):
+        if data.startswith(head):
+            return codec
+    try:
+        return codecs.lookup(declared or "utf-8").name
+    except LookupError:
+        raise ParseError(
+            f"unknown text encoding {quoted(declared)}; save the file as UTF-8", path=path
+        ) from None
+
+
+def _start_tag(data: bytes, at: int, codec: str, path: str) -> tuple[str, int]:
+    """The text of the start tag whose ``<`` is at byte ``at``, and its length in bytes."""
+    decoder = codecs.getincrementaldecoder(codec)()
+    text, pos, scanned, quote = "", at, 0, ""
+    while pos < len(data):
+        text += decoder.decode(data[pos : pos + 4096])
+        pos += 4096
+        for k in range(scanned, len(text)):
+            c = text[k]
+            if quote:
+                if c == quote:
+                    quote = ""
+            elif c in "\"'":
+                quote = c
+            elif c == ">":
+                tag = text[: k + 1]
+                raw = tag.encode(codec)
+                if data[at : at + len(raw)] != raw:  # pragma: no cover - a stateful codec
+                    break
+                return tag, len(raw)
+        scanned = len(text)
+    raise ParseError(  # pragma: no cover - expat parsed the file in this encoding
+        f"cannot edit text in the encoding {codec!r}; save the file as UTF-8", path=path
+    )
+
+
+def _attributes(tag: str) -> dict[str, tuple[int, int]]:
+    """Every attribute of the well-formed start tag ``tag``: name -> the span of its value
+    (between the quotes), as XML's grammar reads it: quoted text is never a name."""
+    k = 1
+    while k < len(tag) and tag[k] not in _SPACE + "/>":
+        k += 1  # the element's name
+    out: dict[str, tuple[int, int]] = {}
+    while True:
+        while tag[k] in _SPACE:
+            k += 1
+        if tag[k] in "/>":
+            return out
+        name_start = k
+        while tag[k] not in _SPACE + "=":
+            k += 1
+        name = tag[name_start:k]
+        while tag[k] in _SPACE:
+            k += 1
+        k += 1  # the '='
+        while tag[k] in _SPACE:
+            k += 1
+        close = tag.index(tag[k], k + 1)
+        out[name] = (k + 1, close)
+        k = close + 1
+
+
+def _locate(data: bytes, path: str) -> tuple[dict[str, _Inertial], str | None]:
+    """The inertial elements of every ``<robot><link>``, by link name, and the encoding
+    the XML declaration names (None without one)."""
     found: dict[str, _Inertial] = {}
+    declared: list[str | None] = [None]
     depth = 0
     link: str | None = None
     inertial: _Inertial | None = None
@@ -101,6 +173,10 @@ def _locate(data: bytes, path: str) -> dict[str, _Inertial]:
         elif depth == 1:
             link = None
 
+    def declaration(version: str, encoding: str | None, standalone: int) -> None:
+        declared[0] = encoding
+
+    parser.XmlDeclHandler = declaration
     parser.StartElementHandler = start
     parser.EndElementHandler = end
     parser.EntityDeclHandler = refuse
@@ -111,32 +187,32 @@ def _locate(data: bytes, path: str) -> dict[str, _Inertial]:
         parser.Parse(late_declaration(data), True)
     except expat.ExpatError as exc:
         raise ParseError(f"not well-formed XML: {exc}", path=path) from None
-    return found
+    return found, declared[0]
 
 
-def _set_attribute(tag: bytes, name: str, value: str) -> bytes:
+def _set_attribute(tag: str, name: str, value: str) -> str:
     """The start tag ``tag`` with attribute ``name`` set to ``value`` (added if absent)."""
-    pattern = re.compile(rb"(\s" + name.encode() + rb"\s*=\s*)([\"'])(.*?)\2", re.DOTALL)
-    m = pattern.search(tag)
-    if m:
-        return tag[: m.start(3)] + _same_spacing(m.group(3), value) + tag[m.end(3) :]
-    close = len(tag) - (2 if tag.endswith(b"/>") else 1)
-    while close > 0 and tag[close - 1 : close].isspace():
+    span = _attributes(tag).get(name)
+    if span is not None:
+        start, stop = span
+        return tag[:start] + _same_spacing(tag[start:stop], value) + tag[stop:]
+    close = len(tag) - (2 if tag.endswith("/>") else 1)
+    while close > 0 and tag[close - 1] in _SPACE:
         close -= 1
-    return tag[:close] + f' {name}="{value}"'.encode() + tag[close:]
+    return tag[:close] + f' {name}="{value}"' + tag[close:]
 
 
-def _same_spacing(old: bytes, value: str) -> bytes:
+def _same_spacing(old: str, value: str) -> str:
     """``value``'s numbers in place of ``old``'s, keeping the white space between them."""
     numbers = value.split()
-    tokens = list(re.finditer(rb"\S+", old))
+    tokens = list(re.finditer(r"[^ \t\r\n]+", old))
     if len(tokens) != len(numbers):
-        return value.encode()
+        return value
     out, last = [], 0
     for token, number in zip(tokens, numbers, strict=True):
-        out += [old[last : token.start()], number.encode()]
+        out += [old[last : token.start()], number]
         last = token.end()
-    return b"".join([*out, old[last:]])
+    return "".join([*out, old[last:]])
 
 
 def write_link_centroids(
@@ -178,8 +254,9 @@ def write_link_centroids(
             data = f.read()
     except OSError as exc:
         raise ParseError(f"cannot read it: {exc.strerror}", path=src) from None
-    where = _locate(data, src)
-    edits: list[tuple[int, int, bytes]] = []  # (start, end, replacement), disjoint
+    where, declared = _locate(data, src)
+    codec = _codec(data, declared, src)
+    edits: list[tuple[int, int, str]] = []  # (byte offset, bytes replaced, new text)
     written: list[str] = []
     for index, name in enumerate(model.link_names):
         m, hx, hy, hz = (float(v) for v in model.link_centroid[index])
@@ -201,21 +278,18 @@ def write_link_centroids(
         com = (hx / m, hy / m, hz / m) if m > 0.0 else (0.0, 0.0, 0.0)
         if not all(math.isfinite(c) for c in com):  # pragma: no cover - the model is checked
             raise ParseError(f"link {name!r}: non-finite centre of mass", path=src)
-        end = _tag_end(data, spot.mass)
-        tag = data[spot.mass : end + 1]
-        edits.append((spot.mass, end + 1, _set_attribute(tag, "value", format_number(m))))
+        tag, size = _start_tag(data, spot.mass, codec, src)
+        edits.append((spot.mass, size, _set_attribute(tag, "value", format_number(m))))
         xyz = " ".join(format_number(c) for c in com)
         if spot.origin is not None:
-            end = _tag_end(data, spot.origin)
-            tag = data[spot.origin : end + 1]
-            edits.append((spot.origin, end + 1, _set_attribute(tag, "xyz", xyz)))
+            tag, size = _start_tag(data, spot.origin, codec, src)
+            edits.append((spot.origin, size, _set_attribute(tag, "xyz", xyz)))
         elif any(c != 0.0 for c in com):
-            end = _tag_end(data, spot.inertial)
-            edits.append((end + 1, end + 1, f'<origin xyz="{xyz}"/>'.encode()))
+            _, size = _start_tag(data, spot.inertial, codec, src)
+            edits.append((spot.inertial + size, 0, f'<origin xyz="{xyz}"/>'))
         written.append(name)
     out = bytearray(data)
-    for start, stop, text in sorted(edits, reverse=True):
-        out[start:stop] = text
-    with open(os.fspath(destination), "wb") as f:
-        f.write(bytes(out))
+    for start, size, text in sorted(edits, reverse=True):  # disjoint: from the end
+        out[start : start + size] = text.encode(codec)  # in the file's own encoding
+    write_file(destination, bytes(out))
     return tuple(written)
