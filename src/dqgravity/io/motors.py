@@ -1,9 +1,10 @@
 """Motors files: one :class:`~dqgravity.model.motors.Motor` per joint, from TOML or JSON.
 
 A motors file is TOML (``.toml``) or JSON (``.json``; a file of any other name is read as
-JSON when its first character is ``{``, else as TOML) holding one table per joint, keyed by
-the joint's name in the model; a joint the file does not name has no motor. The keys of a
-table, with the meaning of equations (M1)-(M5) of :mod:`dqgravity.model.motors`::
+JSON when its first character is ``{``, else as TOML, and YAML is not read) holding one
+table per joint, keyed by the joint's name in the model; a joint the file does not name
+has no motor. The keys of a table, with the meaning of equations (M1)-(M5) of
+:mod:`dqgravity.model.motors`::
 
     gear_ratio       N > 0                        required, unless gain is given
     torque_constant  k_t > 0 [N m/A; or N/A]      required, unless gain is given
