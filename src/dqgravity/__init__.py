@@ -13,6 +13,7 @@ from ._errors import (
     ParseError,
     RobotFileNotFoundError,
     UnknownModelError,
+    WriteError,
 )
 from .algebra.centroid import (
     Centroid,
@@ -160,5 +161,6 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "ParseError",
     "UnknownModelError",
     "RobotFileNotFoundError",
+    "WriteError",
     "__version__",
 ]

@@ -30,6 +30,7 @@ __all__ = [
     "check_q",
     "payload_bodies",
     "payload_centroids",
+    "quoted",
 ]
 
 if TYPE_CHECKING:
