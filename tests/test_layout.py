@@ -38,6 +38,7 @@ def _is_type_checking(test: ast.expr) -> bool:
 #: of a module's longest prefix decides its floor).
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("dqgravity._errors", "dqgravity._bounds", "dqgravity._typing", "dqgravity._dispatch"),
+    ("dqgravity._files",),
     ("dqgravity.algebra",),
     ("dqgravity.model",),
     ("dqgravity.arrays", "dqgravity.reference"),
