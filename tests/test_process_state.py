@@ -68,3 +68,13 @@ def test_a_models_constants_stay_bounded_across_many_keys() -> None:
     for k in range(200):
         levels.cache[("namespace", k)] = k
     assert len(levels.cache) <= levels.cache.size
+
+
+def test_the_old_loaders_name_still_works_and_says_where_the_loaders_live() -> None:
+    import dqgravity.loaders as old
+
+    with pytest.warns(DeprecationWarning, match=r"dqgravity\.io\.urdf\.reader\.load_urdf"):
+        load_urdf = old.load_urdf
+    assert load_urdf is dqg.load_urdf
+    with pytest.raises(AttributeError):
+        old.nothing_here  # noqa: B018
