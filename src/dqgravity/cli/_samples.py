@@ -22,7 +22,6 @@ any block that does not convert cleanly, is read line by line, which names the l
 the column of a bad field.
 """
 
-
 from __future__ import annotations
 
 import csv
@@ -347,8 +346,7 @@ def read_table(path: str | os.PathLike[str], robot: Model, *, optional: bool = T
                 head = _LINE_END.split(text, maxsplit=1)[0]
                 if ";" in head and "," not in head:
                     raise ParseError(
-                        "fields are separated by ';': sample files use ',' (and '.' for "
-                        "decimals)",
+                        "fields are separated by ';': sample files use ',' (and '.' for decimals)",
                         path=name,
                         line=1,
                     )

@@ -43,7 +43,6 @@ from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gr
 from ..model.joint_types import effort_units
 from ..model.validate import as_float_array, check_base_orientation, check_gravity
 from ..reference.gravity import checked_base_gravity
-from ..reference.regressor import link_columns
 from . import plausibility as _checks
 from .calibrated import Calibration, LinkChange
 from .consistent import COM_BOX, nearest_consistent
@@ -56,6 +55,7 @@ from .leastsq import (
     _fit,
     _require_dof,
 )
+from .reduced import ONE, SIGN, SIGNAL, SPEED, YP, check_size, memory_named, reduce_samples
 from .robot import _structure
 
 if TYPE_CHECKING:
@@ -72,9 +72,9 @@ _KINDS = (_GAIN, _COULOMB, _VISCOUS, _OFFSET)
 
 
 # -- the fit -----------------------------------------------------------------------------
-def _payload_efforts(robot: Model, q: Array, g0: Array, payload: Mapping[str, Any] | None) -> Array:
-    """Efforts (K, n) of the known payload at every pose (as if mounted on every row)."""
-    out = np.zeros(q.shape)
+def _payload_centroids(robot: Model, payload: Mapping[str, Any] | None) -> list[tuple[int, Array]]:
+    """The known loads as (link index, compact centroid (4,))."""
+    out: list[tuple[int, Array]] = []
     if payload is None:
         return out
     if not isinstance(payload, Mapping):
@@ -86,8 +86,7 @@ def _payload_efforts(robot: Model, q: Array, g0: Array, payload: Mapping[str, An
         for c in value if isinstance(value, (list, tuple)) else [value]:
             if not isinstance(c, Centroid):
                 raise InputError(f"known_payload[{link!r}] must be a Centroid, got {c!r}")
-            cols = link_columns(robot, q, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
-            out += cols @ c.as_compact()
+            out.append((index, np.asarray(c.as_compact(), dtype=float)))
     return out
 
 
@@ -114,6 +113,7 @@ def _gain_prior(gains: bool | ArrayLike, n: int) -> tuple[Array, bool]:
     return g, True
 
 
+@memory_named
 def calibrate(
     robot: Model,
     q: ArrayLike,
@@ -166,7 +166,16 @@ def calibrate(
     IdentificationError
         When the poses do not determine the base parameters of the link centroids.
     InputError
-        For bad shapes, non-finite values, unknown links.
+        For bad shapes, non-finite values, unknown links; for a robot whose reduced
+        problem exceeds :data:`~dqgravity.identification.reduced.MAX_REDUCED_BYTES`, and
+        when memory runs out (the message names the sizes).
+
+    Notes
+    -----
+    The poses are taken a chunk at a time and reduced to a small triangular factor per
+    joint (:mod:`dqgravity.identification.reduced`), so that memory does not grow with the
+    number of poses beyond the inputs themselves: a million poses of a UR5 take about
+    0.3 GB and 30 s (``benchmarks/bench_calibration_scale.py``).
     """
     qa, sa = _check_samples(robot, q, signal, "signal")
     k_rows, n = qa.shape
@@ -183,28 +192,26 @@ def calibrate(
             "no joint effort depends on any link centroid", undetermined=("all",)
         )
     mounted = _mounted(payload_mounted, k_rows, known_payload is not None)
-    y_payload = _payload_efforts(robot, qa, g0, known_payload) * mounted[:, None]
+    loads = _payload_centroids(robot, known_payload)
     prior_gain, fit_gains = _gain_prior(gains, n)
     names = robot.joint_names
     undetermined: dict[str, str] = {}
     notes: list[str] = []
     units = effort_units(robot.joint_type)
 
-    # columns: beta, then per joint [coulomb, viscous, offset, gain]
-    n_links = len(robot.link_names)
-    y = link_columns(robot, qa, g0, np.arange(n_links, dtype=np.int64))
-    y1 = y.reshape(k_rows, n, 4 * n_links)[..., structure.columns]
-    eye = np.eye(n)
-    blocks = {
-        _COULOMB: np.sign(qda)[..., None] * eye if qda is not None else None,
-        _VISCOUS: qda[..., None] * eye if qda is not None else None,
-        _OFFSET: np.broadcast_to(eye, (k_rows, n, n)),
-        _GAIN: -sa[..., None] * eye,
+    # the data, reduced a chunk of poses at a time to a factor per joint (.reduced)
+    chunk = check_size(robot, r, r + 4 * n)
+    data = reduce_samples(robot, qa, sa, qda, g0, structure.columns, loads, mounted, w, chunk)
+    # columns: beta, then per joint [coulomb, viscous, offset, gain], each a feature
+    feature = {
+        _COULOMB: (r + SIGN, 1.0),
+        _VISCOUS: (r + SPEED, 1.0),
+        _OFFSET: (r + ONE, 1.0),
+        _GAIN: (r + SIGNAL, -1.0),
     }
+    available = {_COULOMB: qda is not None, _VISCOUS: qda is not None, _OFFSET: True, _GAIN: True}
     wanted = {_COULOMB: friction, _VISCOUS: friction, _OFFSET: offsets, _GAIN: fit_gains}
-    active = {
-        kind: np.array(wanted[kind] and blocks[kind] is not None).repeat(n) for kind in _KINDS
-    }
+    active = {kind: np.array(wanted[kind] and available[kind]).repeat(n) for kind in _KINDS}
     if friction and qda is None:
         for j in range(n):
             undetermined[f"coulomb {names[j]!r}"] = "no velocities (qd) given"
@@ -225,48 +232,53 @@ def calibrate(
         # own unknowns here (g_i s_i = friction + b_i), which zero fits exactly: its gain
         # starts at the prior and is left to the fit in signal units, where the link
         # centroids seen by other joints may fix it.
-        size = np.sqrt(np.mean(y_payload**2, axis=0))
+        size = np.sqrt(data.payload_ms)
         unloaded = np.flatnonzero(size <= 1e-6 * float(size.max())).tolist()
         active[_GAIN][unloaded] = False
         # a joint on which no gravity effort acts at all (an axis along gravity) has none
-        seen = np.abs(y1).max(axis=(0, 2))
+        seen = data.seen
         for j in [j for j in unloaded if seen[j] <= 1e-9 * float(seen.max())]:
             unloaded.remove(j)
             undetermined[f"gain {names[j]!r}"] = _why(_GAIN, True)
 
     def columns() -> tuple[Array, list[tuple[str, int]]]:
-        parts, labels = [y1], [("beta", i) for i in range(r)]
+        """The columns over the features (n, r + 5, unknowns), and their labels."""
+        labels = [("beta", i) for i in range(r)]
         for kind in (_COULOMB, _VISCOUS, _OFFSET, _GAIN):
-            block = blocks[kind]
-            if block is None:
-                continue
-            keep = np.flatnonzero(active[kind])
-            parts.append(block[..., keep])
-            labels += [(kind, int(j)) for j in keep]
-        return np.concatenate(parts, axis=-1).reshape(k_rows * n, -1), labels
+            if available[kind]:
+                labels += [(kind, int(j)) for j in np.flatnonzero(active[kind])]
+        maps = np.zeros((n, r + 5, len(labels)))
+        maps[:, :r, :r] = np.eye(r)
+        for c, (kind, j) in enumerate(labels[r:], start=r):
+            row, value = feature[kind]
+            maps[j, row, c] = value
+        return maps, labels
 
-    a, labels = columns()
-    if a.shape[0] <= a.shape[1]:
+    maps, labels = columns()
+    if k_rows * n <= maps.shape[2]:
         raise IdentificationError(
-            f"{k_rows} poses give {a.shape[0]} signals, fewer than the {a.shape[1]} unknowns "
+            f"{k_rows} poses give {k_rows * n} signals, fewer than the {maps.shape[2]} unknowns "
             f"({r} base parameters of the link centroids and the drives' gains, offsets and "
-            f"friction): record at least {a.shape[1] // n + 2} poses, e.g. from "
+            f"friction): record at least {maps.shape[2] // n + 2} poses, e.g. from "
             "dqgravity suggest-poses --calibration",
             undetermined=("all",),
         )
     while True:
         fixed = np.where(active[_GAIN], 0.0, prior_gain) if fit_gains else prior_gain
-        rhs = (fixed * sa - y_payload).reshape(-1)
-        norms = np.linalg.norm(a, axis=0)
+        target = np.zeros((n, r + 5))  # fixed s - y_P
+        target[:, r + SIGNAL] = fixed
+        target[:, r + YP] = -1.0
+        rhs = data.apply(target)
+        norms = np.linalg.norm(data.stack(maps, weighted=False), axis=0)
         scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
         dead = [labels[c] for c in np.flatnonzero(norms == 0.0) if labels[c][0] != "beta"]
         if dead:
             for kind, j in dead:
                 active[kind][j] = False
                 undetermined[f"{kind} {names[j]!r}"] = _why(kind, False)
-            a, labels = columns()
+            maps, labels = columns()
             continue
-        fit = _fit(a, rhs, w, scale)
+        fit = _fit(data.stack(maps), rhs, None, scale, rows=data.rows)
         if not len(fit.null):
             break
         weight = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
@@ -278,7 +290,7 @@ def calibrate(
                 for kd, j in chosen:
                     active[kd][j] = False
                     undetermined[f"{kd} {names[j]!r}"] = _why(kd, False)
-                a, labels = columns()
+                maps, labels = columns()
                 break
         else:
             raise IdentificationError(
@@ -288,7 +300,7 @@ def calibrate(
                 undetermined=("base parameters",),
             )
 
-    _require_dof(fit, f"unknowns ({a.shape[1]})")
+    _require_dof(fit, f"unknowns ({maps.shape[2]})")
     # -- the linear solution starts the fit in signal units -----------------------------
     index = {label: c for c, label in enumerate(labels)}
 
@@ -312,7 +324,7 @@ def calibrate(
     }
     free_beta: list[Array] = []  # base-parameter directions that go with a free gain
     while True:
-        refined = fit_signals(y1, y_payload, sa, qda, fitted, starts, w)
+        refined = fit_signals(data, fitted, starts)
         free_beta.append(refined.null_beta)
         # a gain the data do not fix, or know to worse than WEAK_GAIN of itself, is no
         # calibration: keep the prior
@@ -355,8 +367,7 @@ def calibrate(
                 f"the friction of joint {names[j]!r} is in units of its prior gain "
                 f"{prior_gain[j]:g}, as its own gain is not determined"
             )
-    residual = refined.residual
-    residual_rms = np.sqrt(np.mean(residual**2, axis=0))
+    residual_rms = np.sqrt(data.squares(refined.residual, weighted=False) / k_rows)
     beta, beta_std = refined.beta, refined.beta_std
 
     # the base parameters that trade off with a gain the data leave free are not
@@ -373,10 +384,16 @@ def calibrate(
 
     found: list[str] = []
     # in effort units, so that joints with different gains compare
-    measured = gain * (sa - refined.offset)
-    unit = " " + "/".join(sorted(set(units)))
-    found += _checks.residual_checks(
-        names, residual * np.abs(gain), measured, unit, None if w is None else w.reshape(sa.shape)
+    measured = np.zeros((n, r + 5))  # gain (s - offset), over the features
+    measured[:, r + SIGNAL] = 1.0
+    measured[:, r + ONE] = -refined.offset
+    unit = " " + "/".join(sorted(set(units))) + ("" if w is None else " (weighted)")
+    found += _checks.residual_sums_checks(
+        names,
+        gain**2 * data.squares(refined.residual) / data.w_max,
+        gain**2 * data.squares(measured) / data.w_max,
+        data.counts,
+        unit,
     )
     found += _checks.few_rows(k_rows * n, refined.unknowns, k_rows)
     for j in range(n):

@@ -23,6 +23,7 @@ import numpy as np
 
 from .._typing import Array, BoolArray
 from .leastsq import _fit
+from .reduced import ONE, SIGN, SIGNAL, SPEED, YP, Reduced
 
 __all__ = ["SignalFit", "fit_signals"]
 
@@ -44,36 +45,25 @@ class SignalFit:
     viscous_std: Array
     offset: Array
     offset_std: Array
-    residual: Array  # (K, n) signal units
+    residual: Array  # (n, p) signal residuals as coefficients of the features (.reduced)
     condition_number: float
     unknowns: int
     null_gains: tuple[int, ...]  # joints whose gain lies in a direction the data leave free
     null_beta: Array  # (k, r) the base-parameter part of those directions
 
 
-def fit_signals(
-    y1: Array,
-    y_payload: Array,
-    s: Array,
-    qd: Array | None,
-    active: dict[str, BoolArray],
-    start: dict[str, Array],
-    w: Array | None,
-) -> SignalFit:
+def fit_signals(data: Reduced, active: dict[str, BoolArray], start: dict[str, Array]) -> SignalFit:
     """Minimise the signal residuals (module docstring) from the linear solution ``start``.
 
-    ``y1`` (K, n, r) are the base-parameter columns, ``y_payload`` (K, n) the known
-    payload's efforts where mounted, ``s`` (K, n) the signals; ``active[kind]`` (n,) says
-    which ``"gain"``, ``"coulomb"``, ``"viscous"``, ``"offset"`` are fitted; ``start``
-    holds ``"beta"`` (r,) and per joint ``"gain"`` (prior where not fitted), ``"coulomb"``,
-    ``"viscous"``, ``"offset"`` (0 where not fitted).
+    ``data`` are the poses, signals and payload efforts reduced (:mod:`.reduced`);
+    ``active[kind]`` (n,) says which ``"gain"``, ``"coulomb"``, ``"viscous"``,
+    ``"offset"`` are fitted; ``start`` holds ``"beta"`` (r,) and per joint ``"gain"``
+    (prior where not fitted), ``"coulomb"``, ``"viscous"``, ``"offset"`` (0 where not
+    fitted).
     """
-    k_rows, n, r = y1.shape
-    eye = np.eye(n)
+    n, r = data.n, data.r
+    p = r + 5
     free = {kind: np.flatnonzero(mask) for kind, mask in active.items()}
-    zero = np.zeros((k_rows, n))
-    sign = np.sign(qd) if qd is not None else zero
-    speed = qd if qd is not None else zero
     kappa = 1.0 / start["gain"]
     beta = start["beta"].copy()
     c1 = start["coulomb"] * kappa
@@ -85,32 +75,38 @@ def fit_signals(
     def split(x: Array) -> list[Array]:
         return [x[cuts[i] : cuts[i + 1]] for i in range(5)]
 
-    w_rows = np.ones(k_rows * n) if w is None else w
+    def theta(b: Array, kap: Array, c: Array, v: Array, o: Array) -> Array:
+        """The residual ``s - (kap (Y_1 b + y_P) + c sign + v qd + o)`` over the features."""
+        t = np.zeros((n, p))
+        t[:, :r] = -kap[:, None] * b[None, :]
+        t[:, r + YP] = -kap
+        t[:, r + SIGN] = -c
+        t[:, r + SPEED] = -v
+        t[:, r + ONE] = -o
+        t[:, r + SIGNAL] = 1.0
+        return t
 
     def cost(b: Array, kap: Array, c: Array, v: Array, o: Array) -> float:
-        r = s - (kap * (y1 @ b + y_payload) + c * sign + v * speed + o)
-        return float(np.sum(w_rows * r.reshape(-1) ** 2))
+        return float(np.sum(data.squares(theta(b, kap, c, v, o))))
 
+    # the Jacobian of the prediction over the features: d (Y_1 b + ...) / d parameters
+    jac_maps = np.zeros((n, p, int(cuts[-1])))
+    for kind, block, feature in (("coulomb", 2, SIGN), ("viscous", 3, SPEED), ("offset", 4, ONE)):
+        for a, j in enumerate(free[kind]):
+            jac_maps[j, r + feature, cuts[block] + a] = 1.0
     fit = None
     current = cost(beta, kappa, c1, v1, offset)
     for _ in range(_STEPS):
-        effort = y1 @ beta + y_payload  # (K, n)
-        pred = kappa * effort + c1 * sign + v1 * speed + offset
-        jac = np.concatenate(
-            [
-                kappa[None, :, None] * y1,
-                effort[..., None] * eye[:, free["gain"]],
-                sign[..., None] * eye[:, free["coulomb"]],
-                speed[..., None] * eye[:, free["viscous"]],
-                np.broadcast_to(eye[:, free["offset"]], (k_rows, n, sizes[4])),
-            ],
-            axis=-1,
-        ).reshape(k_rows * n, -1)
-        norms = np.linalg.norm(jac, axis=0)
+        jac_maps[:, :r, :r] = kappa[:, None, None] * np.eye(r)
+        for a, j in enumerate(free["gain"]):
+            jac_maps[j, :r, cuts[1] + a] = beta
+            jac_maps[j, r + YP, cuts[1] + a] = 1.0
+        norms = np.linalg.norm(data.stack(jac_maps, weighted=False), axis=0)
         # a column of round-off (a gain of a joint no effort reaches) is no column
         live = norms > 1e-9 * float(norms.max(initial=0.0))
         scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
-        fit = _fit(jac, (s - pred).reshape(-1), w, scale)
+        here = theta(beta, kappa, c1, v1, offset)
+        fit = _fit(data.stack(jac_maps), data.apply(here), None, scale, rows=data.rows)
         # Gauss-Newton with backtracking: halve the step until the cost does not rise
         step = 1.0
         for _halving in range(30):
@@ -140,8 +136,7 @@ def fit_signals(
         null_gains = tuple(int(free["gain"][a]) for a in np.flatnonzero(share > 1e-3))
         if null_gains:
             null_beta = fit.null[:, :r]
-    effort = y1 @ beta + y_payload
-    residual = s - (kappa * effort + c1 * sign + v1 * speed + offset)
+    residual = theta(beta, kappa, c1, v1, offset)
 
     # first-order covariance of (beta, g, c, v, o) from that of (beta, kappa, c', v', o)
     p = int(cuts[-1])

@@ -69,11 +69,14 @@ class _Fit:
     dof: int  # measurements (of non-zero weight) minus determined unknowns
 
 
-def _fit(a: Array, y: Array, w: Array | None, scale: Array) -> _Fit:
+def _fit(a: Array, y: Array, w: Array | None, scale: Array, *, rows: int | None = None) -> _Fit:
     """Weighted least squares ``min sum w (y - a x)^2`` with columns scaled by ``scale``.
 
     The scaled problem ``(a diag(scale)) z = y``, ``x = scale z`` is solved by SVD; singular
     values below ``s_max / MAX_CONDITION`` are reported in ``null`` instead of inverted.
+    ``rows``: the number of measurements (of non-zero weight) when ``a`` and ``y`` are a
+    reduced form of them (:mod:`.reduced`: same solution, fewer rows); by default the rows
+    of ``a`` of non-zero weight.
     """
     sw = np.ones(len(y)) if w is None else np.sqrt(w)
     a_s = a * scale * sw[:, None]
@@ -90,7 +93,8 @@ def _fit(a: Array, y: Array, w: Array | None, scale: Array) -> _Fit:
     z = vt.T @ (inv * (u.T @ y_s))
     x = scale * z
     residual = y - a @ x
-    dof = int(np.count_nonzero(sw > 0)) - int(np.count_nonzero(keep))
+    measured = int(np.count_nonzero(sw > 0)) if rows is None else rows
+    dof = measured - int(np.count_nonzero(keep))
     weighted = residual * sw
     s2 = float(weighted @ weighted) / dof if dof > 0 else math.nan
     cov_z = (vt.T * inv**2) @ vt * s2

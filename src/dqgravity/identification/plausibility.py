@@ -48,6 +48,7 @@ __all__ = [
     "few_rows",
     "flipped_or_swapped",
     "residual_checks",
+    "residual_sums_checks",
     "robot_extent",
     "uncertain",
     "warn_all",
@@ -92,20 +93,42 @@ def residual_checks(
     ``weights`` (K, n) (relative inverse variances) both are compared weighted, so a
     joint known to be noisy does not stand out, and entries of weight 0 are left out.
     """
-    out: list[str] = []
     if residual.size == 0:
-        return out
+        return []
     if weights is not None:
         sw = np.sqrt(weights / max(float(np.max(weights)), 1e-300))
-        residual, measured, unit = residual * sw, measured * sw, f"{unit} (weighted)"
-        counts = np.maximum(np.count_nonzero(weights > 0, axis=0), 1)
-        per_joint = np.sqrt(np.sum(np.square(residual), axis=0) / counts)
-        size = float(np.sqrt(np.sum(np.square(measured)) / max(np.count_nonzero(weights), 1)))
-        overall = float(np.sqrt(np.sum(np.square(residual)) / max(np.count_nonzero(weights), 1)))
-    else:
-        per_joint = _rms(residual, axis=0)
-        size = float(_rms(measured))
-        overall = float(_rms(residual))
+        return residual_sums_checks(
+            joint_names,
+            np.sum(np.square(residual * sw), axis=0),
+            np.sum(np.square(measured * sw), axis=0),
+            np.count_nonzero(weights > 0, axis=0),
+            f"{unit} (weighted)",
+        )
+    counts = np.full(residual.shape[1], residual.shape[0])
+    return residual_sums_checks(
+        joint_names,
+        np.sum(np.square(residual), axis=0),
+        np.sum(np.square(measured), axis=0),
+        counts,
+        unit,
+    )
+
+
+def residual_sums_checks(
+    joint_names: Sequence[str],
+    residual_ss: Array,
+    measured_ss: Array,
+    counts: Array,
+    unit: str = "",
+) -> list[str]:
+    """:func:`residual_checks` from sums accumulated over the poses, each (n,): of the
+    squared (weighted) residuals, of the squared measured efforts, and the number of
+    measurements (of non-zero weight) per joint."""
+    out: list[str] = []
+    total = max(int(np.sum(counts)), 1)
+    per_joint = np.sqrt(residual_ss / np.maximum(counts, 1))
+    size = float(np.sqrt(np.sum(measured_ss) / total))
+    overall = float(np.sqrt(np.sum(residual_ss) / total))
     if size == 0.0:
         return out
     median = float(np.median(per_joint))

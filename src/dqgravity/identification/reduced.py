@@ -1,0 +1,208 @@
+"""The calibration data reduced, a chunk of poses at a time, to a small factor per joint.
+
+Every residual of the calibration, in the linear stage (:mod:`.calibration`) and in the
+signal-unit refinement (:mod:`.drives`), is linear in a feature vector of its row: for
+pose ``k`` and joint ``i``
+
+    phi_ki = (Y_1(q_k)[i] (r,), y_P,ki, sign(qd_ki), qd_ki, 1, s_ki)     (p = r + 5)
+
+(base-parameter columns, the known payload's effort where mounted, friction features, the
+offset's 1 and the signal), so that the residuals of joint ``i`` over all poses are
+``Phi_i theta_i`` and their Jacobian is ``Phi_i D_i`` for small matrices ``theta_i`` and
+``D_i`` the parameters give. With ``Phi_i = Q_i R_i`` (Householder QR, ``R_i`` (p, p)),
+``|Phi_i (theta_i + D_i x)| = |R_i (theta_i + D_i x)|`` exactly, so every least-squares
+problem of the fit, its singular values, covariance and residual sums, is solved on the
+stacked ``R_i D_i`` ((n p) rows) instead of the (K n) rows of the data: the same solution
+to round-off, in memory independent of ``K``.
+
+``R_i`` is accumulated over chunks of :data:`CHUNK_ROWS` poses: the regressor of a chunk is
+built, stacked under the ``R_i`` so far and re-factored (QR, not normal equations, so that
+the condition number is not squared). The weighted factor carries the weights; the plain
+one gives column norms and residuals in signal units, as the unweighted data would.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ParamSpec, TypeVar
+
+import numpy as np
+
+from .._errors import InputError
+from .._typing import Array, IntArray
+from ..reference.regressor import link_columns
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = ["CHUNK_ROWS", "MAX_REDUCED_BYTES", "Reduced", "memory_named", "reduce_samples"]
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+#: Poses whose regressor is built at a time (fewer for a robot with many links, so that a
+#: chunk's regressor stays within :data:`CHUNK_BYTES`).
+CHUNK_ROWS = 8192
+#: Memory [bytes] one chunk's regressor (poses x joints x 4 links) may take.
+CHUNK_BYTES = 1 << 26
+#: Largest memory [bytes] of the reduced problem (the factors and the stacked matrices
+#: solved): a robot of many joints and links needs ``n^2 (4 L)^2`` numbers or so.
+MAX_REDUCED_BYTES = 1 << 30
+
+# Feature indices after the r base-parameter columns.
+YP, SIGN, SPEED, ONE, SIGNAL = range(5)
+
+
+@dataclass(frozen=True, eq=False)
+class Reduced:
+    """The data of a calibration as factors ``R_i`` of their features (module docstring)."""
+
+    weighted: Array  # (n, p, p) R_i of sqrt(w) Phi_i
+    plain: Array  # (n, p, p) R_i of Phi_i (the same array without weights)
+    r: int  # base-parameter columns; the features YP, ... follow at r + YP, ...
+    k_rows: int  # poses
+    rows: int  # measurements (pose, joint) of non-zero weight
+    counts: Array  # (n,) of them per joint
+    w_max: float  # largest weight (1 without weights)
+    seen: Array  # (n,) largest |Y_1| per joint over the poses
+    payload_ms: Array  # (n,) mean square of the known payload's efforts where mounted
+
+    @property
+    def n(self) -> int:
+        return int(self.weighted.shape[0])
+
+    def stack(self, maps: Array, *, weighted: bool = True) -> Array:
+        """``R_i maps_i`` stacked, ((n p), m), for ``maps`` (n, p, m)."""
+        r = self.weighted if weighted else self.plain
+        out: Array = np.einsum("iab,ibm->iam", r, maps).reshape(-1, maps.shape[-1])
+        return out
+
+    def apply(self, theta: Array, *, weighted: bool = True) -> Array:
+        """``R_i theta_i`` stacked, (n p,), for ``theta`` (n, p): residuals, reduced."""
+        r = self.weighted if weighted else self.plain
+        out: Array = np.einsum("iab,ib->ia", r, theta).reshape(-1)
+        return out
+
+    def squares(self, theta: Array, *, weighted: bool = True) -> Array:
+        """Per joint, ``sum_k (w_ki) (phi_ki . theta_i)^2`` (n,)."""
+        r = self.weighted if weighted else self.plain
+        out: Array = np.sum(np.einsum("iab,ib->ia", r, theta) ** 2, axis=1)
+        return out
+
+
+def _factor(r: Array, phi: Array) -> Array:
+    """The R factor of ``[r; phi]`` per joint, (n, p, p)."""
+    out: Array = np.linalg.qr(np.concatenate([r, phi], axis=1), mode="r")
+    p = phi.shape[-1]
+    if out.shape[1] < p:  # fewer rows than features so far
+        out = np.concatenate([out, np.zeros((out.shape[0], p - out.shape[1], p))], axis=1)
+    return out
+
+
+def check_size(robot: Model, r: int, unknowns: int) -> int:
+    """Poses per chunk, after refusing a robot whose reduced problem exceeds the caps."""
+    n, links = robot.n, len(robot.link_names)
+    p = r + 5
+    need = 8 * n * p * (3 * p + 2 * unknowns)
+    per_pose = 8 * n * 4 * max(links, 1) * 6  # the regressor and its temporaries
+    if need > MAX_REDUCED_BYTES or per_pose > CHUNK_BYTES:
+        raise InputError(
+            f"a calibration of {n} joints and {links} links needs about "
+            f"{max(need, per_pose) / 1e6:,.0f} MB for its least-squares problem, more than "
+            f"the {max(MAX_REDUCED_BYTES, CHUNK_BYTES) / 1e6:,.0f} MB allowed"
+        )
+    return max(1, min(CHUNK_ROWS, CHUNK_BYTES // per_pose))
+
+
+def reduce_samples(
+    robot: Model,
+    q: Array,
+    signal: Array,
+    qd: Array | None,
+    g0: Array,
+    columns: IntArray,
+    payload: Sequence[tuple[int, Array]],
+    mounted: Array,
+    w: Array | None,
+    chunk: int,
+) -> Reduced:
+    """Factors of the features of ``q``, ``signal``, ``qd`` (K, n), a chunk at a time.
+
+    ``columns`` (r,) are the independent regressor columns, ``payload`` the known loads as
+    (link index, compact centroid (4,)), ``mounted`` (K,) where they are, ``w`` (K n,)
+    the weights or ``None``.
+    """
+    k_rows, n = q.shape
+    r = len(columns)
+    p = r + 5
+    n_links = len(robot.link_names)
+    links = np.arange(n_links, dtype=np.int64)
+    weighted = np.zeros((n, 0, p))
+    plain = np.zeros((n, 0, p))
+    seen = np.zeros(n)
+    payload_ss = np.zeros(n)
+    w_all = None if w is None else w.reshape(k_rows, n)
+    for k0 in range(0, k_rows, chunk):
+        rows = slice(k0, min(k0 + chunk, k_rows))
+        c = rows.stop - rows.start
+        y = link_columns(robot, q[rows], g0, links)  # (c, n, L, 4)
+        y_payload = np.zeros((c, n))
+        for index, centroid in payload:
+            y_payload += y[:, :, index, :] @ centroid
+        y_payload *= mounted[rows, None]
+        y1 = y.reshape(c, n, 4 * n_links)[..., columns]
+        del y
+        seen = np.maximum(seen, np.abs(y1).max(axis=(0, 2), initial=0.0))
+        payload_ss += np.sum(y_payload**2, axis=0)
+        phi = np.empty((n, c, p))
+        phi[:, :, :r] = y1.transpose(1, 0, 2)
+        del y1
+        phi[:, :, r + YP] = y_payload.T
+        phi[:, :, r + SIGN] = 0.0 if qd is None else np.sign(qd[rows]).T
+        phi[:, :, r + SPEED] = 0.0 if qd is None else qd[rows].T
+        phi[:, :, r + ONE] = 1.0
+        phi[:, :, r + SIGNAL] = signal[rows].T
+        plain = _factor(plain, phi)
+        if w_all is not None:
+            phi *= np.sqrt(w_all[rows]).T[:, :, None]
+            weighted = _factor(weighted, phi)
+    if w_all is None:
+        weighted = plain
+        counts = np.full(n, k_rows)
+        w_max = 1.0
+    else:
+        counts = np.count_nonzero(w_all > 0, axis=0)
+        w_max = float(np.max(w_all, initial=0.0))
+    return Reduced(
+        weighted=weighted,
+        plain=plain,
+        r=r,
+        k_rows=k_rows,
+        rows=int(np.sum(counts)),
+        counts=counts,
+        w_max=w_max,
+        seen=seen,
+        payload_ms=payload_ss / k_rows,
+    )
+
+
+def memory_named(fit: Callable[_P, _R]) -> Callable[_P, _R]:
+    """``fit(robot, q, ...)`` with running out of memory an :class:`InputError` that names
+    the size of the data and of the allocation that failed."""
+
+    @functools.wraps(fit)
+    def guarded(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        try:
+            return fit(*args, **kwargs)
+        except MemoryError as exc:
+            q: object = args[1] if len(args) > 1 else kwargs.get("q")
+            shape = getattr(q, "shape", None)
+            detail = f": {exc}" if str(exc) else ""
+            raise InputError(
+                f"out of memory in {fit.__name__} with q of shape {shape}{detail}; fit fewer "
+                "poses, or lower CHUNK_ROWS in dqgravity.identification.reduced"
+            ) from None
+
+    return guarded
