@@ -94,10 +94,14 @@ class Reduced:
 
 def _factor(r: Array, phi: Array) -> Array:
     """The R factor of ``[r; phi]`` per joint, (n, p, p)."""
-    out: Array = np.linalg.qr(np.concatenate([r, phi], axis=1), mode="r")
-    p = phi.shape[-1]
-    if out.shape[1] < p:  # fewer rows than features so far
-        out = np.concatenate([out, np.zeros((out.shape[0], p - out.shape[1], p))], axis=1)
+    from scipy.linalg import qr  # type: ignore[import-untyped]
+
+    n, _, p = phi.shape
+    out = np.zeros((n, p, p))
+    for i in range(n):  # SciPy's QR on a Fortran copy: half the time of NumPy's batched one
+        a = np.asfortranarray(np.concatenate([r[i], phi[i]], axis=0))
+        factor = qr(a, mode="r", overwrite_a=True, check_finite=False)[0]
+        out[i, : factor.shape[0]] = factor[:p]
     return out
 
 
