@@ -174,8 +174,8 @@ def calibrate(
     -----
     The poses are taken a chunk at a time and reduced to a small triangular factor per
     joint (:mod:`dqgravity.identification.reduced`), so that memory does not grow with the
-    number of poses beyond the inputs themselves: a million poses of a UR5 take about
-    0.3 GB and 30 s (``benchmarks/bench_calibration_scale.py``).
+    number of poses beyond the inputs themselves: ``dqgravity calibrate`` of a million
+    poses of a UR5 peaks at 0.33 GB (``benchmarks/bench_calibration_scale.py``).
     """
     qa, sa = _check_samples(robot, q, signal, "signal")
     k_rows, n = qa.shape
