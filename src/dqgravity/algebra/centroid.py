@@ -88,6 +88,14 @@ def centroid_transform(b: ArrayLike, c: ArrayLike) -> Array:
 
 
 def _finite_float(value: Any, what: str) -> float:
+    # float() would take "1" and True as 1.0: text and truth values are not masses or lengths
+    if isinstance(value, (str, bytes, bool, np.bool_)) or (
+        isinstance(value, np.ndarray) and value.dtype.kind in "bSU"
+    ):
+        raise InputError(
+            f"{what} must be a number, got {value!r:.80} (a {type(value).__name__}; give an "
+            "int, a float or a NumPy number)"
+        )
     try:
         x = float(value)
     except (TypeError, ValueError):

@@ -7,11 +7,14 @@ import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     pass
 
 from .._bounds import without_noise
+from .._errors import InputError
+from .._typing import Array
 from .envelope import TorqueEnvelope
 from .sweep import TorqueSweep
 
@@ -35,11 +38,23 @@ def _unit_label(units: tuple[str, ...]) -> str:
     return " / ".join(f"[{u}]" for u in kinds)
 
 
+#: The ``gid`` of the marks of the motors' holding limits on an envelope plot.
+LIMIT_GID = "holding-limits"
+
+
 def plot_envelope(
-    envelope: TorqueEnvelope, path: str | os.PathLike[str], *, title: str | None = None
+    envelope: TorqueEnvelope,
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = None,
+    limits: ArrayLike | None = None,
 ) -> None:
     """Bar chart of ``envelope.max_abs`` per joint, saved to ``path`` (PNG, or any format
-    matplotlib infers from the suffix)."""
+    matplotlib infers from the suffix).
+
+    ``limits`` (n,), the motors' holding limits (:func:`dqgravity.holding_limits`), draws
+    each finite one as a line across its joint's bar, red where the peak exceeds it; NaN
+    (no motor) and inf (no limit) draw nothing."""
     n = len(envelope.joint_names)
     fig = _figure(width=max(7.0, 0.35 * n + 2.0))
     ax = fig.subplots()
@@ -68,11 +83,47 @@ def plot_envelope(
         ha="right" if rotation == 45 else "center",
         fontsize=8 if n <= 16 else 6,
     )
+    if limits is not None:
+        _draw_limits(ax, bars, peaks, limits)
     ax.set_ylabel(f"peak holding effort {_unit_label(envelope.units)}")
     ax.set_title(title or "Peak gravity effort over the joint ranges")
     ax.margins(y=0.12)
     ax.grid(axis="y", alpha=0.3)
     fig.savefig(os.fspath(path))
+
+
+def _draw_limits(ax: Any, bars: Any, peaks: Array, limits: ArrayLike) -> None:
+    """A line across each bar at its motor's finite holding limit: black where the motor
+    holds the peak, red where it does not; one legend entry per kind drawn."""
+    lim = np.asarray(limits, dtype=float)
+    if lim.shape != peaks.shape:
+        raise InputError(f"limits must have shape {peaks.shape}, one per joint, got {lim.shape}")
+    shown = np.flatnonzero(np.isfinite(lim))
+    if not shown.size:
+        return
+    rects = list(bars)
+    left = np.array([rects[i].get_x() for i in shown])
+    width = np.array([rects[i].get_width() for i in shown])
+    short = peaks[shown] > lim[shown]
+    colors = np.where(short, "#c0392b", "#222222")
+    ax.hlines(
+        lim[shown],
+        left - 0.15 * width,
+        left + 1.15 * width,
+        colors=list(colors),
+        linewidths=2.0,
+        gid=LIMIT_GID,
+        zorder=3,
+    )
+    # legend entries for the kinds present (proxy artists: the collection has two colours)
+    from matplotlib.lines import Line2D
+
+    handles = []
+    if (~short).any():
+        handles.append(Line2D([], [], color="#222222", lw=2.0, label="motor holding limit"))
+    if short.any():
+        handles.append(Line2D([], [], color="#c0392b", lw=2.0, label="limit below the peak"))
+    ax.legend(handles=handles, fontsize=8, loc="upper right")
 
 
 def plot_sweep(

@@ -14,7 +14,6 @@ ones, with one reduction read back per argument.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +27,7 @@ from ..model.validate import (
     JointLimitWarning,
     as_float_array,
     outside_limits,
-    quoted,
+    payload_entries,
 )
 from .dispatch import is_foreign, is_traced, to_numpy
 
@@ -147,22 +146,4 @@ def unit_quaternion(xp: ModuleType, value: Any, dtype: Any, device: Any) -> Any:
 
 def payload_items(model: Model, payload: Any) -> list[tuple[int, Centroid]]:
     """``(link index, centroid)`` of every payload centroid, checked like NumPy payloads."""
-    if payload is None:
-        return []
-    if not isinstance(payload, Mapping):
-        raise InputError(
-            f"payload must be a mapping {{link_name: Centroid}}, got {type(payload).__name__}"
-        )
-    items = []
-    for link, value in payload.items():
-        if not isinstance(link, str):
-            raise InputError(f"payload keys must be link names, got {link!r}")
-        index = model.link_index(link)
-        for c in value if isinstance(value, (list, tuple)) else [value]:
-            if not isinstance(c, Centroid):
-                raise InputError(
-                    f"payload on link {link!r} must be a Centroid or a list of Centroids, "
-                    f"got {quoted(c)}"
-                )
-            items.append((index, c))
-    return items
+    return [(model.link_index(link), c) for link, c in payload_entries(payload)]

@@ -75,6 +75,11 @@ def _one_line_warning(message: Warning | str, *args: object, **kwargs: object) -
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:
+        # no command: what the program does and the commands it has, as a usage error
+        sys.stderr.write(parser.format_help())
+        return 2
     args = parser.parse_args(argv)
     try:
         # NumPy's floating-point warnings would be extra lines on stderr; results are

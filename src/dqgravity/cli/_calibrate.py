@@ -44,8 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--known-payload",
         nargs=5,
         action="append",
-        metavar=("LINK", "M", "X", "Y", "Z"),
-        help="a load of known mass M [kg] and centre (X, Y, Z) [m] in LINK's frame, "
+        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
+        help="a load of known MASS [kg] and centre (CX, CY, CZ) [m] in LINK's frame, "
         "mounted on the rows whose payload column is 1; repeat for more loads",
     )
     p.add_argument("--no-gains", action="store_true", help="the signals are efforts: gains 1")

@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--prefix",
         default="",
-        metavar="P",
+        metavar="PREFIX",
         help="prefix of the function name, e.g. ur5_ gives ur5_gravity_torques",
     )
     add_pose_options(p, gravity=False)  # folded in: gravity is then in the world frame

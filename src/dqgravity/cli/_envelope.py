@@ -1,4 +1,4 @@
-"""``dqgravity envelope MODEL`` and ``dqgravity sweep MODEL --joint J``: motor sizing."""
+"""``dqgravity envelope MODEL`` and ``dqgravity sweep MODEL --joint JOINT``: motor sizing."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+import textwrap
 from collections.abc import Callable
 from typing import Any
 
@@ -56,9 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
     )
     p.add_argument(
-        "--seed", type=seed, default=None, metavar="S", help="random seed (an integer >= 0)"
+        "--seed", type=seed, default=None, metavar="SEED", help="random seed (an integer >= 0)"
     )
-    p.add_argument("--plot", metavar="PNG", help="save a bar chart of the peaks to this file")
+    p.add_argument("--plot", metavar="FILE", help="save a bar chart of the peaks to this file")
     add_json_option(p)
     p.set_defaults(handler=run_envelope)
 
@@ -67,13 +68,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "sweep",
         """every joint's holding effort while one joint sweeps its range
 
-        Sweep joint J over its range (unlimited revolute joints: [-pi, pi]) with the other
+        Sweep joint JOINT over its range (unlimited revolute joints: [-pi, pi]) with the other
         joints at 0 or at --q, and plot every joint's torque or force.""",
     )
     s.add_argument(
-        "--joint", required=True, metavar="J", help="the joint to sweep: a name, or its index in q"
+        "--joint",
+        required=True,
+        metavar="JOINT",
+        help="the joint to sweep: a name, or its index in q",
     )
-    s.add_argument("--plot", metavar="PNG", help="save the plot to this file")
+    s.add_argument("--plot", metavar="FILE", help="save the plot to this file")
     s.add_argument(
         "--points", type=int, default=181, metavar="N", help="positions in the sweep (default: 181)"
     )
@@ -160,6 +164,30 @@ def _pose(q: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q + 0.0) + ")"
 
 
+#: Poses of at most this many joints are printed in the table; longer ones below it.
+INLINE_POSE = 8
+#: Width [characters] of the lines that list long poses (``--json`` has them whole).
+POSE_WIDTH = 88
+
+
+def _long_poses(env: TorqueEnvelope, peaks: np.ndarray) -> list[str]:
+    """The peak poses of a robot with more than ``INLINE_POSE`` joints, one block per
+    joint: its name, then the values wrapped at ``POSE_WIDTH`` columns, in q's order."""
+    out = ["", "poses of the peaks [rad, m], values in the order of q:"]
+    for i, name in enumerate(map(one_line, env.joint_names)):
+        if peaks[i] == 0.0:
+            continue
+        out.append(f"  {name}:")
+        out += textwrap.wrap(
+            _pose(env.argmax_q[i]),
+            width=POSE_WIDTH,
+            initial_indent="    ",
+            subsequent_indent="     ",
+            break_on_hyphens=False,
+        )
+    return out
+
+
 #: Exit status of ``envelope --motors`` when a motor cannot hold the arm.
 FAIL_STATUS = 1
 
@@ -203,8 +231,10 @@ def _fail_line(name: str, i: int, env: TorqueEnvelope, m: Motor, limit: float) -
         )
     if m.torque_limit is not None:
         given.append(f"torque_limit {m.torque_limit:.6g} {unit}")
+    short = len(env.joint_names) <= INLINE_POSE
+    where = f"q = {_pose(env.argmax_q[i])}" if short else "the pose listed above"
     return (
-        f"FAIL {name}: needs {peak:.6g} {unit} at q = {_pose(env.argmax_q[i])}, its motor "
+        f"FAIL {name}: needs {peak:.6g} {unit} at {where}, its motor "
         f"holds at most {limit:.6g} {unit} ({'; '.join(given)}): short by "
         f"{peak - limit:.6g} {unit} ({100 * (peak - limit) / limit:.1f} %)"
     )
@@ -271,13 +301,16 @@ def run_envelope(args: argparse.Namespace) -> int:
             row = [name, f"0 {unit}" if peaks[i] == 0.0 else f"{env.max_abs[i]:.6g} {unit}"]
             if check is not None:
                 row += _motor_cells(check, i, peaks[i], unit)
-            row.append(
-                "any (gravity does not load it)" if peaks[i] == 0.0 else _pose(env.argmax_q[i])
-            )
+            if peaks[i] == 0.0:
+                row.append("any (gravity does not load it)")
+            else:
+                row.append(_pose(env.argmax_q[i]) if robot.n <= INLINE_POSE else "listed below")
             rows.append(tuple(row))
         widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
         for r in rows:
             print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
+        if robot.n > INLINE_POSE:
+            print("\n".join(_long_poses(env, peaks)))
         if check is not None and motors is not None:
             _print_verdict(env, motors, check)
     if args.plot:
@@ -285,7 +318,8 @@ def run_envelope(args: argparse.Namespace) -> int:
         if kwargs["payload"]:
             mass = sum(c.mass for cs in kwargs["payload"].values() for c in cs)
             title += f" ({mass:g} kg payload)"
-        status = _plot(lambda: plot_envelope(env, args.plot, title=title))
+        limits = None if check is None else check["limit"]
+        status = _plot(lambda: plot_envelope(env, args.plot, title=title, limits=limits))
         if status:
             return status
     return FAIL_STATUS if failed else 0

@@ -16,7 +16,9 @@ import shlex
 
 import numpy as np
 
+from ..analysis.limits import search_limits
 from ..identification import PayloadEstimate, identify_payload, suggest_poses
+from ..identification.poses import calibration_margin
 from ..io.load import load
 from ..model.joint_types import effort_units
 from ._common import (
@@ -55,16 +57,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "suggest-poses",
         """poses within joint limits that make identification well conditioned
 
-        Choose K poses within the model's joint limits (infinite limits taken as +-pi) that
+        Choose N poses within the model's joint limits (infinite limits taken as +-pi) that
         make the identification of a payload on LINK (or, without --link, of all link
         centroids) well conditioned. Prints CSV: a header row q_<joint>,... and one pose a
         line [rad or m].""",
     )
-    s.add_argument("-k", type=int, default=20, metavar="K", help="number of poses (default 20)")
+    s.add_argument("-k", type=int, default=20, metavar="N", help="number of poses (default 20)")
     s.add_argument("--link", default=None, help="the payload link (default: whole robot)")
     add_limits_option(s, "draw")
     s.add_argument(
-        "--seed", type=seed, default=None, help="random seed (an integer >= 0), for reproducibility"
+        "--seed",
+        type=seed,
+        default=None,
+        metavar="SEED",
+        help="random seed (an integer >= 0), for reproducibility",
     )
     add_pose_options(s, payload=False)
     s.add_argument(
@@ -72,7 +78,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         action="store_true",
         help="the experiment for calibrate: every pose twice, passed slowly with the joints "
         "moving up (direction 1) and down (direction -1), so that friction and gravity "
-        "separate",
+        "separate; the poses keep min(5 %% of the range, 0.05 rad or m) inside each joint's "
+        "limits, so that a pass can start on either side",
     )
     s.add_argument("--json", action="store_true", help="print one JSON object instead of CSV")
     s.set_defaults(handler=run_suggest)
@@ -136,14 +143,17 @@ def _payload_option(link: str, est: PayloadEstimate) -> str:
 
 def run_suggest(args: argparse.Namespace) -> int:
     robot = load(args.model, robot_root=args.root)
+    limits = limits_from(robot, args.limit)
+    margin = calibration_margin(*search_limits(robot, limits)) if args.calibration else 0.0
     poses = suggest_poses(
         robot,
         args.k,
         link=args.link,
-        joint_limits=limits_from(robot, args.limit),
+        joint_limits=limits,
         seed=args.seed,
         gravity=tuple(args.gravity),
         base_orientation=tuple(args.base_quat),
+        margin=margin,
     )
     directions = np.tile([1.0, -1.0], len(poses)) if args.calibration else None
     if args.calibration:

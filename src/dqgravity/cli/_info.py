@@ -15,9 +15,11 @@ link frame, the joint whose body carries the link), the total mass, and warnings
 
 It also says which path computes the efforts: the compiled C core (with the instruction
 set its batch loop runs and the thread count) or, where the core was not built, the NumPy
-reference. With ``--json`` it prints one object with keys ``model``, ``joints``,
-``links``, ``total_mass``, ``warnings`` and ``fast_path``; unlimited bounds are
-``null``.
+reference, and whether the robot file lets the base float (a URDF ``floating`` root joint
+or an MJCF ``free`` joint, which the loader drops: gravity then enters through the base
+orientation). With ``--json`` it prints one object with keys ``model``, ``joints``,
+``links``, ``total_mass``, ``floating_base`` (the joint's name or ``null``), ``warnings``
+and ``fast_path``; unlimited bounds are ``null``.
 """
 
 from __future__ import annotations
@@ -29,19 +31,20 @@ from typing import Any
 
 import numpy as np
 
-from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
 from ..fast.core import describe as describe_fast_path
 from ..io.load import load
 from ..model.joint_types import position_units
 from ..model.model import Model
-from ..reference.kinematics import base_from_link
-from ._common import add_json_option, model_command, one_line
+from ._common import (
+    FAR_CENTROID_FACTOR,
+    FAR_CENTROID_FLOOR,
+    add_json_option,
+    far_centroids,
+    model_command,
+    one_line,
+)
 
 __all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
-
-#: A centroid is "far" beyond ``max(FAR_CENTROID_FACTOR * R, FAR_CENTROID_FLOOR)`` [m].
-FAR_CENTROID_FACTOR = 2.0
-FAR_CENTROID_FLOOR = 1.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -64,7 +67,8 @@ def _bound(x: float) -> float | None:
 
 
 def describe(model: Model) -> dict[str, Any]:
-    """The ``info`` document: ``model``, ``joints``, ``links``, ``total_mass``, ``warnings``."""
+    """The ``info`` document: ``model``, ``joints``, ``links``, ``total_mass``,
+    ``floating_base`` and ``warnings``."""
     n = model.n
     joint_names = model.joint_names
     joints = [
@@ -98,6 +102,7 @@ def describe(model: Model) -> dict[str, Any]:
         "joints": joints,
         "links": links,
         "total_mass": model.total_mass,
+        "floating_base": model.floating_base,
         "warnings": warnings(model),
     }
 
@@ -133,24 +138,7 @@ def warnings(model: Model) -> list[str]:
                 "is massless, so its effort is always 0 (missing <inertial>?)"
             )
 
-    # centroids at q = 0 in the base frame, against the robot's extent
-    pose = base_from_link(model, np.asarray(model.joint_neutral))
-    origins = dqtranslation(pose)
-    extent = float(np.max(np.linalg.norm(origins, axis=-1), initial=0.0))
-    limit = max(FAR_CENTROID_FACTOR * extent, FAR_CENTROID_FLOOR)
-    mass = model.link_centroid[:, 0]
-    heavy = np.flatnonzero(mass > 0)
-    if heavy.size:
-        com = model.link_centroid[heavy, 1:] / mass[heavy, None]
-        where = dqtransform_point(pose[heavy], com)
-        distance = np.linalg.norm(where, axis=-1)
-        for k, d in zip(heavy, distance, strict=True):
-            if d > limit:
-                out.append(
-                    f"link {model.link_names[k]!r}: its centroid lies {d:.4g} m from the base "
-                    f"origin at q = 0, beyond max(2 x extent, 1 m) = {limit:.4g} m (extent: the "
-                    "farthest link origin); check its units (mm read as m?) and frame"
-                )
+    out += far_centroids(model)
 
     for i in range(n):
         kind, lo, hi = model.joint_kinds[i], model.joint_lower[i], model.joint_upper[i]
@@ -196,6 +184,12 @@ def run(args: argparse.Namespace) -> int:
         f"model {one_line(doc['model'])}: {model.n} movable joints, {len(model.link_names)} links, "
         f"total mass {doc['total_mass']:.6g} kg ({base_mass:.6g} kg fixed to the base)"
     )
+    if model.floating_base is not None:
+        print(
+            f"floating base: joint {one_line(repr(model.floating_base))} of the file lets "
+            f"{one_line(repr(model.link_names[0]))} float; it is the base here, so give its "
+            "orientation in the world (from an IMU) as base_orientation (--base-quat)"
+        )
     fast = doc["fast_path"]
     if fast["available"]:
         print(f"fast path: {fast['path']} ({fast['simd']}, {fast['threads']} threads)")

@@ -38,10 +38,14 @@ from numpy.typing import ArrayLike
 
 from .._errors import InputError
 from .._typing import Array
-from ..algebra.centroid import Centroid
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import effort_units
-from ..model.validate import as_float_array, check_base_orientation, check_gravity
+from ..model.validate import (
+    as_float_array,
+    check_base_orientation,
+    check_gravity,
+    payload_entries,
+)
 from ..reference.gravity import checked_base_gravity
 from ..reference.regressor import link_columns
 from . import plausibility as _checks
@@ -77,17 +81,10 @@ def _payload_efforts(robot: Model, q: Array, g0: Array, payload: Mapping[str, An
     out = np.zeros(q.shape)
     if payload is None:
         return out
-    if not isinstance(payload, Mapping):
-        raise InputError(
-            f"known_payload must be a mapping {{link: Centroid}}, got {type(payload).__name__}"
-        )
-    for link, value in payload.items():
+    for link, c in payload_entries(payload, "known_payload"):
         index = robot.link_index(link)
-        for c in value if isinstance(value, (list, tuple)) else [value]:
-            if not isinstance(c, Centroid):
-                raise InputError(f"known_payload[{link!r}] must be a Centroid, got {c!r}")
-            cols = link_columns(robot, q, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
-            out += cols @ c.as_compact()
+        cols = link_columns(robot, q, g0, np.array([index], dtype=np.int64))[:, :, 0, :]
+        out += cols @ c.as_compact()
     return out
 
 

@@ -11,6 +11,7 @@ from .._errors import InputError
 from .._typing import Array
 from ..analysis.limits import search_limits
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.validate import as_float_array
 from ..reference.gravity import checked_base_gravity
 from ..reference.regressor import link_columns
 from .leastsq import _ZERO, IdentificationError
@@ -25,6 +26,34 @@ if TYPE_CHECKING:
 #: Most poses ``suggest_poses`` designs, and most random candidates it screens.
 MAX_POSES = 10_000
 MAX_CANDIDATES = 1_000_000
+
+#: The calibration experiment passes through every pose with the joint values rising and
+#: falling, which cannot start at a limit: its poses keep the smaller of this fraction of
+#: each joint's range and ``CALIBRATION_MARGIN`` [rad or m] inside the limits.
+CALIBRATION_MARGIN_FRACTION = 0.05
+CALIBRATION_MARGIN = 0.05
+
+
+def calibration_margin(lower: ArrayLike, upper: ArrayLike) -> Array:
+    """The margin (n,) [rad or m] that calibration poses keep inside ``[lower, upper]``:
+    ``min(CALIBRATION_MARGIN_FRACTION * (upper - lower), CALIBRATION_MARGIN)`` per joint."""
+    span = np.asarray(upper, dtype=float) - np.asarray(lower, dtype=float)
+    out: Array = np.minimum(CALIBRATION_MARGIN_FRACTION * span, CALIBRATION_MARGIN)
+    return out
+
+
+def _inside(robot: Model, limits: Array, margin: ArrayLike) -> Array:
+    """``limits`` (n, 2) narrowed by ``margin`` (scalar or (n,)) at both ends."""
+    m = np.broadcast_to(as_float_array(margin, "margin"), (robot.n,)) if robot.n else np.zeros(0)
+    span = limits[:, 1] - limits[:, 0]
+    bad = np.flatnonzero(~(m >= 0) | (2 * m > span))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"margin {float(m[i])!r} of joint {robot.joint_names[i]!r} must be >= 0 and at "
+            f"most half its range [{limits[i, 0]:g}, {limits[i, 1]:g}]"
+        )
+    return np.stack([limits[:, 0] + m, limits[:, 1] - m], axis=-1)
 
 
 def _condition(stacks: Array) -> Array:
@@ -44,6 +73,7 @@ def suggest_poses(
     gravity: ArrayLike = DEFAULT_GRAVITY,
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
     candidates: int | None = None,
+    margin: ArrayLike = 0.0,
 ) -> Array:
     """``k`` poses (k, n) within joint limits that make identification well conditioned.
 
@@ -72,13 +102,18 @@ def suggest_poses(
         As in :meth:`Model.gravity_torques`.
     candidates : int, optional
         Random candidate poses (default ``max(200, 20 k)``).
+    margin : float or array (n,), optional
+        Keep every joint this far [rad or m] inside its limits (default 0: poses may lie
+        on a limit). A pose that a pass moves through with the value rising and falling
+        needs room on both sides: the calibration experiment uses
+        :func:`calibration_margin`.
     """
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise InputError(f"k must be a positive integer number of poses, got {k!r}")
     if k > MAX_POSES:
         raise InputError(f"k is {k:,}, more than the {MAX_POSES:,} poses suggest_poses designs")
     k = int(k)
-    limits = np.stack(search_limits(robot, joint_limits), axis=-1)
+    limits = _inside(robot, np.stack(search_limits(robot, joint_limits), axis=-1), margin)
     g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     rng = np.random.default_rng(seed)
     if link is not None:

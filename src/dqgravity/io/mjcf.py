@@ -159,6 +159,9 @@ def from_mujoco(
 
     builder = Builder(name, source=where)
     builder.source_file = source
+    builder.floating_base = next(
+        (joint_names[j] for j in np.flatnonzero(jnt_type == _FREE) if jnt_body[j] == root), None
+    )
     gravity = np.asarray(m.opt.gravity, dtype=float)
     if int(m.opt.disableflags) & _DISABLE_GRAVITY:
         gravity = np.zeros(3)

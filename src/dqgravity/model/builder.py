@@ -141,6 +141,8 @@ class Builder:
         self.default_gravity: tuple[float, float, float] = DEFAULT_GRAVITY
         #: The model's ``source_file``: the robot file it was read from (a loader sets it).
         self.source_file: str | None = None
+        #: The model's ``floating_base``: the floating joint a loader dropped, if any.
+        self.floating_base: str | None = None
         self._links: dict[str, _Link] = {}
         self._joints: dict[str, _Joint] = {}
 
@@ -427,6 +429,7 @@ class Builder:
             link_centroid=np.array(link_centroid, dtype=float).reshape(-1, 4),
             default_gravity=self.default_gravity,
             source_file=self.source_file,
+            floating_base=self.floating_base,
         )
 
 

@@ -102,6 +102,11 @@ class Model:
     source_file : str or None
         The robot file the model was read from (URDF or MJCF), ``None`` for a model built
         in code; :meth:`dqgravity.Calibration.write_urdf` edits a copy of it.
+    floating_base : str or None
+        The joint that lets the base float, when the robot file has one: a URDF
+        ``floating`` joint at the root or an MJCF ``free`` joint. The loader drops it and
+        makes its child link the base; gravity then reaches the robot through
+        ``base_orientation``. ``None`` for a base fixed in the world.
     body_centroid : float64 (n, 4)
         ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
     base_centroid : float64 (4,)
@@ -125,6 +130,7 @@ class Model:
     link_centroid: Array
     default_gravity: Any = DEFAULT_GRAVITY
     source_file: str | None = None
+    floating_base: str | None = None
     body_centroid: Array = field(init=False)
     base_centroid: Array = field(init=False)
     _link_index: dict[str, int] = field(init=False, repr=False)

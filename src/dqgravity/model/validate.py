@@ -209,25 +209,42 @@ def payload_centroids(model: Model, payload: Mapping[str, Any] | None) -> tuple[
     carries the link (eq. 24) and added there (eq. 19).
     """
     extra = np.zeros((model.n + 1, 4))
+    for link, c in payload_entries(payload):
+        index = model.link_index(link)
+        moved = centroid_transform(model.link_placement[index], c.as_compact())
+        extra[model.link_joint[index] + 1] += moved
+    return extra[1:], extra[0]
+
+
+_PAYLOAD_FORM = "a mapping {link_name: Centroid}, e.g. {'flange': Centroid(2.0, (0, 0, 0.05))}"
+
+
+def _given(value: object) -> str:
+    """What a caller gave, for an error message: its type and (cut) repr."""
+    return f"{type(value).__name__} {quoted(value)}"
+
+
+def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Centroid]]:
+    """``(link name, centroid)`` of every centroid of a payload mapping ``{link: Centroid
+    or list of Centroids}``, in order; anything else is an :class:`InputError` that says
+    what was given and the form expected (``what`` names the argument)."""
     if payload is None:
-        return extra[1:], extra[0]
+        return []
     if not isinstance(payload, Mapping):
-        raise InputError(
-            f"payload must be a mapping {{link_name: Centroid}}, got {type(payload).__name__}"
-        )
+        raise InputError(f"{what} must be {_PAYLOAD_FORM}; got the {_given(payload)}")
+    out = []
     for link, value in payload.items():
         if not isinstance(link, str):
-            raise InputError(f"payload keys must be link names, got {link!r}")
-        index = model.link_index(link)
+            raise InputError(f"{what} keys must be link names, got {quoted(link)}")
         items = value if isinstance(value, (list, tuple)) else [value]
         for c in items:
             if not isinstance(c, Centroid):
                 raise InputError(
-                    f"payload on link {link!r} must be a Centroid or a list of Centroids, got {c!r}"
+                    f"{what} on link {quoted(link)} must be a Centroid or a list of Centroids, "
+                    f"as in {{{link!r}: Centroid(2.0, (0, 0, 0.05))}}; got the {_given(value)}"
                 )
-            moved = centroid_transform(model.link_placement[index], c.as_compact())
-            extra[model.link_joint[index] + 1] += moved
-    return extra[1:], extra[0]
+            out.append((link, c))
+    return out
 
 
 def payload_bodies(model: Model, payload: Mapping[str, Any] | None) -> Array:

@@ -540,6 +540,7 @@ class _Reader:
             )
         if parent in self.link_line:
             self.builder._discard_link(parent)
+        self.builder.floating_base = joint
 
 
 def load_urdf(path: str | os.PathLike[str]) -> Model:
