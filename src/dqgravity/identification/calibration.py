@@ -38,10 +38,14 @@ from numpy.typing import ArrayLike
 
 from .._errors import InputError
 from .._typing import Array
-from ..algebra.centroid import Centroid
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import effort_units
-from ..model.validate import as_float_array, check_base_orientation, check_gravity
+from ..model.validate import (
+    as_float_array,
+    check_base_orientation,
+    check_gravity,
+    payload_entries,
+)
 from ..reference.gravity import checked_base_gravity
 from . import plausibility as _checks
 from .calibrated import Calibration, LinkChange
@@ -77,16 +81,9 @@ def _payload_centroids(robot: Model, payload: Mapping[str, Any] | None) -> list[
     out: list[tuple[int, Array]] = []
     if payload is None:
         return out
-    if not isinstance(payload, Mapping):
-        raise InputError(
-            f"known_payload must be a mapping {{link: Centroid}}, got {type(payload).__name__}"
-        )
-    for link, value in payload.items():
+    for link, c in payload_entries(payload, "known_payload"):
         index = robot.link_index(link)
-        for c in value if isinstance(value, (list, tuple)) else [value]:
-            if not isinstance(c, Centroid):
-                raise InputError(f"known_payload[{link!r}] must be a Centroid, got {c!r}")
-            out.append((index, np.asarray(c.as_compact(), dtype=float)))
+        out.append((index, np.asarray(c.as_compact(), dtype=float)))
     return out
 
 
