@@ -36,6 +36,7 @@ from ..model.validate import (
     payload_bodies,
 )
 from ..reference import gravity as _reference
+from . import fallback as _fallback
 from .core import THREADS, core, warn_missing
 from .plan import Plan, make_plan
 
@@ -167,7 +168,7 @@ def gravity_torques(
         return out
     if core is None:
         warn_missing()
-        return _reference.gravity_torques(
+        return _fallback.gravity_torques(
             model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
         )
     g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
@@ -207,7 +208,7 @@ def passes(
         return found
     if core is None:
         warn_missing()
-        return _reference.passes(
+        return _fallback.passes(
             model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
         )
     g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
@@ -284,12 +285,13 @@ def compile_gravity(
 
 class _NumPyKernel:
     """What :class:`CompiledGravity` builds on when the C core is missing: every call takes
-    the careful path, which then runs the NumPy reference."""
+    the careful path, which then runs :mod:`dqgravity.fast.fallback` on the state of the
+    plan set last (made when it is set, swapped in one assignment)."""
 
-    __slots__ = ("_fallback_plan",)
+    __slots__ = ("_fallback_state",)
 
     def _set_plan(self, plan: Plan) -> None:
-        self._fallback_plan = plan
+        self._fallback_state = _fallback.state_of_plan(plan)
 
     def _set_threads(self, threads: int) -> None:
         pass
@@ -445,13 +447,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
             _check_out(out, qa, q)
         if core is None:
             warn_missing()
-            out[...] = _reference.gravity_torques(
-                self.model,
-                qa,
-                gravity=self._gravity,
-                base_orientation=self._base,
-                payload=self._payload,
-            )
+            _fallback.kernel_efforts(self._fallback_state, qa, out)
         elif core.gravity(self.plan, plan[n, 0:3], qa, out, THREADS):
             check_q(self.model, qa)  # pragma: no cover - checked above
         return out  # type: ignore[no-any-return]
