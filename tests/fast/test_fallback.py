@@ -7,10 +7,13 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
 import dqgravity as dqg
+
+from .._urdf_helpers import random_tree_urdf
 
 _PROBE = """
 import json, warnings, numpy as np, dqgravity as dqg
@@ -66,3 +69,97 @@ def test_the_core_is_used_here() -> None:
     if os.environ.get("DQGRAVITY_NO_EXTENSION", "") not in ("", "0"):
         return
     assert dqg.fast_path_available()
+
+
+_PROBE_PATHS = """
+import json, sys, warnings, numpy as np, dqgravity as dqg
+from dqgravity.fast import fallback
+from dqgravity.reference import gravity as reference
+warnings.simplefilter("ignore")
+
+def refused(*args, **kwargs):
+    raise AssertionError("the NumPy reference ran")
+
+runs = []
+run = fallback._run
+fallback._run = lambda *args: runs.append(1) or run(*args)
+for name in ("joint_transforms", "accumulate_centroids", "propagate_gravity", "passes"):
+    setattr(reference, name, refused)
+models = {"ur5": dqg.load("ur5"), "tree": dqg.load(sys.argv[1])}
+doc = {}
+for key, robot in models.items():
+    q = np.array(json.loads(sys.argv[2])[key])
+    pose = json.loads(sys.argv[3])[key]
+    pose["payload"] = {k: [dqg.Centroid(m, c) for m, c in v] for k, v in pose["payload"].items()}
+    kernel = robot.compile(**pose)
+    out = np.empty(robot.n)
+    kernel(q[0], out)
+    before = len(runs)
+    doc[key] = {
+        "single": robot.gravity_torques(q[0]).tolist(),
+        "single_pose": robot.gravity_torques(q[0], **pose).tolist(),
+        "batch": robot.gravity_torques(q, **pose).tolist(),
+        "centroids": robot.centroids(q[0], **pose).tolist(),
+        "local_gravity": robot.local_gravity(q[0], **pose).tolist(),
+        "kernel": out.tolist(),
+        "kernel_batch": kernel(q).tolist(),
+        "runs": len(runs) - before,
+    }
+    kernel.set(payload=None, gravity=(0.0, 0.0, -1.0))
+    doc[key]["kernel_set"] = kernel(q[1]).tolist()
+print(json.dumps({"available": dqg.fast_path_available(), **doc}))
+"""
+
+
+def test_without_the_core_the_public_calls_run_the_fallback(tmp_path: Path) -> None:
+    """With the core hidden, the public calls and a compiled kernel run the plain-Python
+    passes (the NumPy reference is disabled in the child) and agree with the C core here."""
+    rng = np.random.default_rng(21)
+    path = tmp_path / "tree.urdf"
+    path.write_text(random_tree_urdf(rng, 14))
+    models = {"ur5": dqg.load("ur5"), "tree": dqg.load(path)}
+    qs, poses = {}, {}
+    for key, robot in models.items():
+        qs[key] = rng.uniform(-3, 3, (3, robot.n)).tolist()
+        quat = rng.normal(size=4)
+        link = robot.link_names[-1]
+        poses[key] = {
+            "gravity": rng.normal(size=3).tolist(),
+            "base_orientation": (quat / np.linalg.norm(quat)).tolist(),
+            "payload": {link: [[1.5, [0.0, 0.1, 0.05]], [0.5, [0.2, 0.0, 0.0]]]},
+        }
+    env = dict(os.environ, DQGRAVITY_NO_EXTENSION="1")
+    args = [str(path), json.dumps(qs), json.dumps(poses)]
+    proc = subprocess.run(
+        [sys.executable, "-c", _PROBE_PATHS, *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert doc["available"] is False
+    for key, robot in models.items():
+        found = doc[key]
+        q = np.array(qs[key])
+        pose = dict(poses[key])
+        pose["payload"] = {
+            k: [dqg.Centroid(m, c) for m, c in v] for k, v in poses[key]["payload"].items()
+        }
+        expected = {
+            "single": robot.gravity_torques(q[0]),
+            "single_pose": robot.gravity_torques(q[0], **pose),
+            "batch": robot.gravity_torques(q, **pose),
+            "centroids": robot.centroids(q[0], **pose),
+            "local_gravity": robot.local_gravity(q[0], **pose),
+            "kernel": robot.gravity_torques(q[0], **pose),
+            "kernel_batch": robot.gravity_torques(q, **pose),
+            "kernel_set": robot.gravity_torques(
+                q[1], gravity=(0.0, 0.0, -1.0), base_orientation=pose["base_orientation"]
+            ),
+        }
+        for name, value in expected.items():
+            scale = max(1.0, float(np.max(np.abs(value))))
+            np.testing.assert_allclose(found[name], value, rtol=0, atol=1e-12 * scale)
+        assert found["runs"] >= 7, found["runs"]
