@@ -101,8 +101,10 @@ def test_the_model_state_is_kept_and_immutable(ur5: dqg.Model) -> None:
     state = fallback._MODEL_STATES[ur5]
     fallback.gravity_torques(ur5, q, gravity=(0.0, 0.0, -1.0), payload={"flange": dqg.Centroid(2)})
     assert fallback._MODEL_STATES[ur5] is state  # a call's own pose leaves the kept one alone
-    assert isinstance(state.joints, tuple) and all(isinstance(j, tuple) for j in state.joints)
-    assert all(type(x) is float for j in state.joints for x in j[:-1])
+    for joints in (state.down, state.up, state.bodies):
+        assert isinstance(joints, tuple) and all(isinstance(j, tuple) for j in joints)
+    assert all(type(x) is float for j in state.down for x in j[:-1])
+    assert all(type(x) is float for j in state.up for x in j[:6])
 
 
 def _outcome(call: Any, *args: Any, **kwargs: Any) -> tuple[str, list[tuple[str, str]]]:

@@ -47,13 +47,18 @@ if TYPE_CHECKING:
 
 __all__ = ["State", "gravity_torques", "kernel_efforts", "passes", "state_of_plan"]
 
-#: Constants of one joint, as Python floats: ``r_N`` (4), ``r_N u`` (4), ``t_N`` (3),
-#: ``R(r_N) u`` (3), ``u`` (3), ``turn / 2``, ``slide``, ``turn``, and the parent (an int,
-#: -1 for the base).
-Joint = tuple[
-    float, float, float, float, float, float, float, float, float, float, float, float,
-    float, float, float, float, float, float, float, float, int,
+#: What the pass from the root reads of a joint, as Python floats: ``r_N`` (4), ``r_N u``
+#: (4), ``t_N`` (3), ``R(r_N) u`` (3), ``turn / 2``, ``slide``, and the parent (an int, -1
+#: for the base).
+Down = tuple[
+    float, float, float, float, float, float, float, float, float, float, float,
+    float, float, float, float, float, int,
 ]  # fmt: skip
+
+#: What the pass from the leaves reads of a joint: ``turn u`` (3), ``slide u`` (3), whose
+#: products with the torque and force terms make the effort, whether each is not zero, and
+#: the parent.
+Up = tuple[float, float, float, float, float, float, bool, bool, int]
 
 #: A body centroid ``(m, m cx, m cy, m cz)`` as Python floats.
 Body = tuple[float, float, float, float]
@@ -63,18 +68,23 @@ class State(NamedTuple):
     """Everything a call reads besides ``q``, as Python floats; immutable, so that a kernel
     swaps a new one in with one assignment and a call reads it once."""
 
-    joints: tuple[Joint, ...]
+    down: tuple[Down, ...]
+    up: tuple[Up, ...]
     bodies: tuple[Body, ...]
     g0: tuple[float, float, float]
 
 
-def _joints_of_plan(plan: Plan, n: int) -> tuple[Joint, ...]:
+def _joints_of_plan(plan: Plan, n: int) -> tuple[tuple[Down, ...], tuple[Up, ...]]:
+    """The joint constants of the plan's first ``n`` rows (:data:`~.plan.PLAN_COLUMNS`)."""
     turn, slide = joint_rates(plan[:n, 23].astype(np.int64), plan[:n, 17])
-    rows = plan[:n, 0:17].tolist()
+    down = np.concatenate([plan[:n, 0:14], 0.5 * turn[:, None], slide[:, None]], axis=1)
+    axis = plan[:n, 14:17]
+    up = np.concatenate([turn[:, None] * axis, slide[:, None] * axis], axis=1)
     parents = plan[:n, 22].astype(np.int64).tolist()
-    return tuple(
-        (*row, 0.5 * t, s, t, p)
-        for row, t, s, p in zip(rows, turn.tolist(), slide.tolist(), parents, strict=True)
+    flags = zip((turn != 0).tolist(), (slide != 0).tolist(), parents, strict=True)
+    return (
+        tuple((*row, p) for row, p in zip(down.tolist(), parents, strict=True)),
+        tuple((*row, *f) for row, f in zip(up.tolist(), flags, strict=True)),
     )
 
 
@@ -87,7 +97,7 @@ def state_of_plan(plan: Plan) -> State:
     (:func:`dqgravity.fast.plan.make_plan`), as :class:`~dqgravity.CompiledGravity` keeps."""
     n = plan.shape[0] - 1
     g0 = plan[n, 0:3].tolist()
-    return State(_joints_of_plan(plan, n), _bodies(plan[:n, 18:22]), (g0[0], g0[1], g0[2]))
+    return State(*_joints_of_plan(plan, n), _bodies(plan[:n, 18:22]), (g0[0], g0[1], g0[2]))
 
 
 #: Each model's state for the default gravity and base orientation without payload, made on
@@ -101,12 +111,22 @@ def _model_state(model: Model) -> State:
     if state is None:
         g0 = _reference.checked_base_gravity(model.default_gravity, DEFAULT_BASE_ORIENTATION)
         g = g0.tolist()
-        state = State(
-            _joints_of_plan(model.plan, model.n), _bodies(model.body_centroid), (g[0], g[1], g[2])
-        )
+        down, up = _joints_of_plan(model.plan, model.n)
+        state = State(down, up, _bodies(model.body_centroid), (g[0], g[1], g[2]))
         with _MODEL_STATES_LOCK:
             state = _MODEL_STATES.setdefault(model, state)
     return state
+
+
+def _checked_q(model: Model, q: ArrayLike) -> Array:
+    """:func:`dqgravity.model.validate.check_q` of ``q``, which raises its errors; a single
+    configuration that is plainly valid skips its NumPy finiteness test (5 us, as long as
+    the passes themselves)."""
+    if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.n,):
+        # a finite sum has finite terms; an overflowing one only takes the long way
+        if math.isfinite(math.fsum(q.tolist())):
+            return q
+    return check_q(model, q)
 
 
 def _prepare(
@@ -114,7 +134,7 @@ def _prepare(
 ) -> tuple[Array, State]:
     """Validated ``q`` (..., n) and the state of the call: the checks of
     :func:`dqgravity.reference.gravity.prepare`, in its order, on the same functions."""
-    qa = check_q(model, q)
+    qa = _checked_q(model, q)
     state = _model_state(model)
     if gravity is not DEFAULT_GRAVITY or base_orientation is not DEFAULT_BASE_ORIENTATION:
         g = _reference.checked_base_gravity(
@@ -131,50 +151,60 @@ def _run(
 ) -> tuple[list[Any], list[list[Any]], list[tuple[Any, Any, Any]]]:
     """Both passes: efforts (n), accumulated centroids (n lists of 4) and ``g_i`` (n
     triples), of ``q`` (n), each entry a float or an array over the batch."""
-    joints = state.joints
-    n = len(joints)
-    rot: list[tuple[Any, Any, Any, Any]] = []
-    shift: list[tuple[Any, Any, Any]] = []
+    g0 = state.g0
+    frames: list[tuple[Any, Any, Any, Any, Any, Any, Any]] = []
     grav: list[tuple[Any, Any, Any]] = []
-    # root to leaves: B_i's rotation and translation, and g_i = r_i^* g_parent r_i
-    for joint, qi in zip(joints, q, strict=True):
-        (nw, nx, ny, nz, uw, ux, uy, uz, tx, ty, tz, vx, vy, vz, _, _, _, half, slide, _, p) = joint
-        c = cos(half * qi)
-        s = sin(half * qi)
-        d = slide * qi
-        rw = c * nw + s * uw
-        rx = c * nx + s * ux
-        ry = c * ny + s * uy
-        rz = c * nz + s * uz
-        gx, gy, gz = state.g0 if p < 0 else grav[p]
+    keep_frame, keep_gravity = frames.append, grav.append
+    # root to leaves: B_i's rotation r and translation t, and g_i = r^* g_parent r
+    for (nw, nx, ny, nz, uw, ux, uy, uz, tx, ty, tz, vx, vy, vz, half, slide, p), qi in zip(
+        state.down, q, strict=True
+    ):
+        if half:
+            c = cos(half * qi)
+            s = sin(half * qi)
+            rw = c * nw + s * uw
+            rx = c * nx + s * ux
+            ry = c * ny + s * uy
+            rz = c * nz + s * uz
+        else:  # a prismatic joint does not turn: r = r_N
+            rw, rx, ry, rz = nw, nx, ny, nz
+        gx, gy, gz = g0 if p < 0 else grav[p]
         # r^* g r = g - w e + v x e with e = 2 v x g, v the vector part of r
         ex = 2.0 * (ry * gz - rz * gy)
         ey = 2.0 * (rz * gx - rx * gz)
         ez = 2.0 * (rx * gy - ry * gx)
-        grav.append(
+        keep_gravity(
             (
                 gx - rw * ex + (ry * ez - rz * ey),
                 gy - rw * ey + (rz * ex - rx * ez),
                 gz - rw * ez + (rx * ey - ry * ex),
             )
         )
-        rot.append((rw, rx, ry, rz))
-        shift.append((tx + d * vx, ty + d * vy, tz + d * vz))
+        if slide:
+            d = slide * qi
+            keep_frame((rw, rx, ry, rz, tx + d * vx, ty + d * vy, tz + d * vz))
+        else:
+            keep_frame((rw, rx, ry, rz, tx, ty, tz))
     acc = [list(body) for body in state.bodies]
+    n = len(acc)
     tau: list[Any] = [0.0] * n
+    up = state.up
     # leaves to root: A_i is complete (its children added) when its turn comes
     for i in range(n - 1, -1, -1):
-        joint = joints[i]
-        ux, uy, uz, turn = joint[14], joint[15], joint[16], joint[19]
+        wx, wy, wz, zx, zy, zz, turns, slides, p = up[i]
         m, mx, my, mz = acc[i]
         gx, gy, gz = grav[i]
-        force = -m * (gx * ux + gy * uy + gz * uz)
-        torque = -((my * gz - mz * gy) * ux + (mz * gx - mx * gz) * uy + (mx * gy - my * gx) * uz)
-        tau[i] = turn * torque + joint[18] * force
-        p = joint[20]
+        # turn * torque + slide * force = -(M x g) . (turn u) - m g . (slide u) (eq. 28-29),
+        # each term left out where it is zero
+        if turns:
+            effort = (my * gz - mz * gy) * wx + (mz * gx - mx * gz) * wy + (mx * gy - my * gx) * wz
+            if slides:
+                effort = effort + m * (gx * zx + gy * zy + gz * zz)
+        else:
+            effort = m * (gx * zx + gy * zy + gz * zz)
+        tau[i] = -effort
         if p >= 0:
-            rw, rx, ry, rz = rot[i]
-            tx, ty, tz = shift[i]
+            rw, rx, ry, rz, tx, ty, tz = frames[i]
             # r M r^* = M + w e + v x e with e = 2 v x M; plus m t (eq. 24)
             ex = 2.0 * (ry * mz - rz * my)
             ey = 2.0 * (rz * mx - rx * mz)
@@ -199,7 +229,7 @@ def _columns(qa: Array, rows: int, n: int) -> list[Any]:
 
 def _efforts(state: State, qa: Array) -> Array:
     """Efforts (..., n) of validated ``q`` (..., n)."""
-    n = len(state.joints)
+    n = len(state.down)
     if qa.ndim == 1:
         return np.array(_run(state, qa.tolist(), math.sin, math.cos)[0], dtype=np.float64)
     rows = int(np.prod(qa.shape[:-1], dtype=np.int64))
@@ -215,7 +245,7 @@ def _efforts(state: State, qa: Array) -> Array:
 
 def _all(state: State, qa: Array) -> tuple[Array, Array, Array]:
     """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3)."""
-    n = len(state.joints)
+    n = len(state.down)
     batch = qa.shape[:-1]
     if qa.ndim == 1:
         tau, acc, grav = _run(state, qa.tolist(), math.sin, math.cos)
