@@ -123,6 +123,9 @@ BAD_CALLS: list[tuple[Any, dict[str, Any]]] = [
     ([[0.0] * 6, [0.0] * 5], {}),
     ([0, 0, float("nan"), 0, 0, 0], {}),
     (np.array([[0.0] * 6, [0, 0, 0, 0, np.inf, 0]]), {}),
+    (np.array([0, 0, 0, np.nan, 0, 0]), {}),
+    (np.array([np.inf, -np.inf, 0, 0, 0, 0]), {}),
+    (np.full(6, 1e308), {}),  # finite, although their sum is not
     ("0 0 0 0 0 0", {}),
     (np.zeros(6, complex), {}),
     (np.zeros(6), {"gravity": (0.0, 9.8)}),

@@ -124,7 +124,7 @@ def _checked_q(model: Model, q: ArrayLike) -> Array:
     the passes themselves)."""
     if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.n,):
         # a finite sum has finite terms; an overflowing one only takes the long way
-        if math.isfinite(math.fsum(q.tolist())):
+        if math.isfinite(sum(q.tolist())):
             return q
     return check_q(model, q)
 
