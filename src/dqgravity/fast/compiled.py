@@ -4,8 +4,8 @@
 arguments at the boundary and hand the model's plan (:attr:`dqgravity.Model.plan`, see
 :mod:`dqgravity.fast.plan`) to the compiled C core (``src/dqgravity/fast/csrc``): the two
 passes of the paper written out in C99, batches split over the CPUs with the GIL released.
-Without the core (no C compiler at install time) the same calls run the NumPy reference
-of :mod:`dqgravity.reference.gravity` and warn once (:mod:`dqgravity.fast.core`).
+Without the core (no C compiler at install time) the same calls run the passes in plain
+Python (:mod:`dqgravity.fast.fallback`) and warn once (:mod:`dqgravity.fast.core`).
 Arrays of JAX, PyTorch or another array API library (in any argument) go to
 :mod:`dqgravity.arrays.api` instead, and come back as arrays of that library; NumPy
 arrays and lists are recognised by their type first, so they pay nothing for it.

@@ -1,15 +1,17 @@
 """The compiled C core ``dqgravity.fast._core``: whether it was built, and its threads.
 
 ``pip install`` builds the core with the system's C compiler (C99; see ``setup.py``). When
-no compiler was found the package installs without it and every call runs the NumPy
-reference instead, about a hundred times slower; the first such call warns once with
+no compiler was found the package installs without it and every call runs the same passes
+in plain Python instead (:mod:`dqgravity.fast.fallback`, about 15 us for one configuration
+of a 6-joint arm where the core takes under 1 us); the first such call warns once with
 :class:`FastPathWarning`, saying how to get the core. :func:`fast_path_available` (and
 ``dqgravity info``) tell which path runs.
 
 Environment variables, read once at import:
 
 ``DQGRAVITY_NO_EXTENSION=1``
-    Use the NumPy reference even where the core is built (to compare, or to test).
+    Run without the core (the plain-Python fallback) even where it is built (to compare,
+    or to test).
 ``DQGRAVITY_NUM_THREADS=k``
     Threads for large batches (default: the CPUs this process may run on).
 """
@@ -32,7 +34,7 @@ __all__ = [
 
 
 class FastPathWarning(RuntimeWarning):
-    """The compiled core is missing: dqgravity runs on its NumPy reference."""
+    """The compiled core is missing: dqgravity runs its passes in plain Python."""
 
 
 def _load() -> tuple[ModuleType | None, str]:
@@ -63,7 +65,7 @@ THREADS = _threads()
 
 
 def fast_path_available() -> bool:
-    """True when the compiled C core runs the gravity calls; False on the NumPy fallback."""
+    """True when the compiled C core runs the gravity calls; False on the Python fallback."""
     return core is not None
 
 
@@ -72,7 +74,7 @@ def describe() -> dict[str, object]:
     instruction set the batch loop was dispatched to), ``threads`` and, when missing,
     ``why``."""
     if core is None:
-        return {"available": False, "path": "NumPy reference", "why": _WHY, "threads": 1}
+        return {"available": False, "path": "plain-Python fallback", "why": _WHY, "threads": 1}
     return {
         "available": True,
         "path": "compiled C core",
@@ -83,13 +85,15 @@ def describe() -> dict[str, object]:
 
 @functools.cache
 def warn_missing() -> None:
-    """Warn, once per process, that the calls run on the NumPy reference."""
+    """Warn, once per process, that the calls run on the plain-Python fallback."""
     warnings.warn(
         f"dqgravity is running without its compiled core: {_WHY}. Results are the same, "
-        "but each call is about a hundred times slower. To build the core, install a C "
-        "compiler (gcc or clang, or MSVC on Windows) and the Python headers, then "
-        "reinstall: pip install --force-reinstall --no-deps --no-binary dqgravity dqgravity "
-        "(or pip install . in a checkout)",
+        "but the calls run in plain Python: about 15 us for one configuration of a 6-joint "
+        "arm, where the core takes under 1 us. To build the core, install a C compiler (gcc or "
+        "clang, or MSVC on Windows) and the Python headers, then reinstall: pip install "
+        "--force-reinstall --no-deps --no-binary dqgravity dqgravity (or pip install . in a "
+        "checkout); or install a wheel built where a compiler is (pip wheel ., or "
+        "cibuildwheel; see the README)",
         FastPathWarning,
         stacklevel=3,
     )
