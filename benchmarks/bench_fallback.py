@@ -18,10 +18,12 @@ in this process, one configuration per call unless it says batch:
   built-in UR5, example-robot-data's ``ur5_robot.urdf``: the same six joints).
 
 Configurations are uniform within the joint limits (``[-pi, pi]`` where a joint has none),
-gravity the robot's default. Each time is the best of several repeats of a loop (see
-``timing.py``). "max |diff|" is the largest difference between the fallback's efforts and
-the core's over 8 configurations [N m or N]. Robots from example-robot-data are skipped
-when it is not installed.
+gravity the robot's default. Each time is the best of 15 repeats (``--repeats``) of a loop
+of about 50 ms (see ``timing.py``): on a shared machine the best of many short loops is
+the one that ran undisturbed; the load average is printed beside the table. "max abs
+diff" is the largest difference between the fallback's efforts and the core's over 8
+configurations [N m or N]. Robots from example-robot-data are skipped when it is not
+installed.
 """
 
 from __future__ import annotations
@@ -89,18 +91,19 @@ def child(s: Settings) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer, shorter repeats")
+    parser.add_argument("--repeats", type=int, default=15, help="repeats of each loop")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    s = Settings(repeats=5)
+    s = Settings(repeats=args.repeats, budget=0.05)
     if args.quick:
         s.repeats, s.budget, s.max_calls = 3, 0.03, 2000
     if args.child:
         child(s)
         return 0
+    load = os.getloadavg()
     env = dict(os.environ, DQGRAVITY_NO_EXTENSION="1")
-    cmd = [sys.executable, os.path.abspath(__file__), "--child"] + (
-        ["--quick"] if args.quick else []
-    )
+    cmd = [sys.executable, os.path.abspath(__file__), "--child", "--repeats", str(s.repeats)]
+    cmd += ["--quick"] if args.quick else []
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
     if proc.returncode != 0:
         print(proc.stderr, file=sys.stderr)
@@ -109,7 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     print("# Without the C core: the plain-Python fallback\n")
     machine()
-    print(f"best of {s.repeats} repeats; batch N = {BATCH:,}; times per configuration\n")
+    print(f"best of {s.repeats} repeats; batch N = {BATCH:,}; times per configuration")
+    print(f"load average before: {load[0]:.2f} (1 min), after: {os.getloadavg()[0]:.2f}\n")
     head = (
         "| robot | n | reference | fallback call | fallback kernel | fallback batch "
         "| C core call | C core kernel | Pinocchio | reference / fallback | max abs diff |"
