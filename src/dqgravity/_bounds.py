@@ -8,11 +8,19 @@ came from instead of giving NaN torques.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
 
-__all__ = ["MAX_GRAVITY", "MAX_LENGTH", "MAX_MASS", "ROUND_OFF", "without_noise"]
+__all__ = [
+    "MAX_GRAVITY",
+    "MAX_LENGTH",
+    "MAX_MASS",
+    "MAX_RESULT_BYTES",
+    "ROUND_OFF",
+    "without_noise",
+]
 
 #: Largest coordinate of a placement, centre of mass or axis offset [m]: 1,000 km.
 MAX_LENGTH = 1.0e6
@@ -20,6 +28,22 @@ MAX_LENGTH = 1.0e6
 MAX_MASS = 1.0e9
 #: Largest gravity component [m/s^2]: 100,000 g.
 MAX_GRAVITY = 1.0e6
+
+
+def _physical_memory() -> int:
+    """This machine's physical memory [bytes], or 1 TiB where the platform does not say."""
+    try:
+        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):  # not POSIX, or the name is unknown
+        return 1 << 40
+    return pages * size if pages > 0 and size > 0 else 1 << 40
+
+
+#: The most memory the arrays of one call may need [bytes]: this machine's physical memory
+#: (1 TiB where the platform does not say). A batch beyond it cannot be computed (a
+#: broadcast view, ``np.broadcast_to(q, (2**31, 2**31, 6))``, costs nothing to make and
+#: would need exabytes) and is refused, with its size, before any memory is spent.
+MAX_RESULT_BYTES = _physical_memory()
 #: Efforts below this fraction of the largest (or of 1) are round-off: shown as 0.
 ROUND_OFF = 1.0e-12
 

@@ -443,6 +443,8 @@ def test_plan_arguments(ur5_plan: Array) -> None:
     with pytest.raises(TypeError):
         _core.Plan()
     with pytest.raises(TypeError):
+        _core.Plan(ur5_plan, None, None)
+    with pytest.raises(ValueError, match=r"limits must have shape \(2, 6\)"):
         _core.Plan(ur5_plan, ur5_plan)
     with pytest.raises(TypeError):
         _core.Plan(plan=ur5_plan)
@@ -546,8 +548,9 @@ def test_kernel_fast_path_returns_out(ur5: dqg.Model, ur5_plan: Array) -> None:
 
 
 def test_kernel_fast_path_for_other_buffers(ur5: dqg.Model, ur5_plan: Array) -> None:
-    """Two plain ndarrays are checked directly; other buffers (a subclass, a memoryview,
-    an unaligned array) through the buffer protocol, as fast and as exact."""
+    """Two plain ndarrays are checked directly; other buffers (a subclass, a memoryview)
+    through the buffer protocol, as fast and as exact. An array misaligned for doubles
+    never reaches the passes: it goes to _general."""
     kernel = Recording(ur5_plan)
     rng = np.random.default_rng(18)
     q = random_q(rng, ur5, (9,))
@@ -561,15 +564,18 @@ def test_kernel_fast_path_for_other_buffers(ur5: dqg.Model, ur5_plan: Array) -> 
         (q, np.empty(q.shape).view(_Sub)),
         (q.view(_Sub), np.empty(q.shape)),
         (memoryview(q), memoryview(np.empty(q.shape))),
-        (q, unaligned(q.shape)),
-        (unaligned(q.shape), np.empty(q.shape)),
     ]
-    pairs[4][0][...] = q
-    assert not pairs[3][1].flags.aligned
     for k, (qq, oo) in enumerate(pairs):
         assert kernel(qq, oo) is oo, k
         assert np.array_equal(np.asarray(oo), expected), k
     assert kernel.calls == []
+    misaligned = [(q, unaligned(q.shape)), (unaligned(q.shape), np.empty(q.shape))]
+    misaligned[1][0][...] = q
+    assert not misaligned[0][1].flags.aligned
+    for qq, oo in misaligned:
+        for found in (kernel(qq, oo), kernel(memoryview(qq), memoryview(oo))):
+            assert found == "general"
+    assert len(kernel.calls) == 4
 
 
 def test_kernel_falls_back_for_every_bad_case(ur5_plan: Array) -> None:

@@ -27,6 +27,7 @@ from ..model.validate import (
     UNIT_TOLERANCE,
     JointLimitWarning,
     as_float_array,
+    check_batch_size,
     outside_limits,
     quoted,
 )
@@ -91,6 +92,7 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
         )
     if is_traced(q) or n == 0:
         return
+    check_batch_size(tuple(int(k) for k in q.shape), 16 * n)  # the passes' arrays
     if limits and model.joint_lower.size:
         lower = xp.asarray(np.array(model.joint_lower), dtype=q.dtype, device=_device_of(q))
         upper = xp.asarray(np.array(model.joint_upper), dtype=q.dtype, device=_device_of(q))

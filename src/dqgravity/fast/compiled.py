@@ -18,7 +18,7 @@ call does no more than hand ``q`` and ``out`` to the C core.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -31,6 +31,7 @@ from ..model.validate import (
     PayloadLike,
     as_float_array,
     check_base_orientation,
+    check_batch_size,
     check_gravity,
     check_q,
     payload_bodies,
@@ -79,10 +80,11 @@ def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
     return np.ascontiguousarray(_reference.checked_base_gravity(gravity, base_orientation))
 
 
-def _as_batch(model: Model, q: Any) -> tuple[Array, tuple[int, ...]]:
-    """``q`` validated (a warning when it leaves the joint limits), as a C-contiguous
-    float64 (N, n) array, and its batch shape."""
-    q = check_q(model, q, limits=True)
+def _as_batch(model: Model, q: Any, per_config: int | None = None) -> tuple[Array, tuple[int, ...]]:
+    """``q`` validated (a warning when it leaves the joint limits; refused when the call's
+    arrays, ``per_config`` values a configuration, would not fit in memory), as a
+    C-contiguous float64 (N, n) array, and its batch shape."""
+    q = check_q(model, q, limits=True, per_config=per_config)
     batch = q.shape[:-1]
     rows = int(np.prod(batch, dtype=np.int64))  # not reshape(-1, n): n may be 0
     return np.ascontiguousarray(q.reshape(rows, model.n)), batch
@@ -212,8 +214,8 @@ def passes(
         )
     g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
     plan = _payload_plan(model, payload)
-    qa, batch = _as_batch(model, q)
     n = model.n
+    qa, batch = _as_batch(model, q, per_config=8 * n)  # efforts, centroids and g_i
     out = np.empty(qa.shape)
     a = np.empty(qa.shape + (4,))
     g = np.empty(qa.shape + (3,))
@@ -286,10 +288,15 @@ class _NumPyKernel:
     """What :class:`CompiledGravity` builds on when the C core is missing: every call takes
     the careful path, which then runs the NumPy reference."""
 
-    __slots__ = ("_fallback_plan",)
+    __slots__ = ("_state",)
 
-    def _set_plan(self, plan: Plan) -> None:
-        self._fallback_plan = plan
+    def _set_plan(self, plan: Plan, state: Any = None) -> None:
+        self._state = state  # one store: the plan is the state's
+
+    @property
+    def _fallback_plan(self) -> Plan:
+        plan: Plan = self._state.plan
+        return plan
 
     def _set_threads(self, threads: int) -> None:
         pass
@@ -302,11 +309,26 @@ class _NumPyKernel:
 _KernelBase: Any = _NumPyKernel if core is None else core.Kernel
 
 
-def _setting(slot: str, name: str, doc: str) -> Any:
-    """A property reading ``slot`` whose setter is ``self.set(name=value)`` (validated)."""
+class _State(NamedTuple):
+    """Everything a call of a :class:`CompiledGravity` reads, made whole by ``set()`` and
+    replaced in one step together with the C core's plan (``Kernel._set_plan``): a call
+    reads it once, at its start, so that it computes with the old values or the new ones,
+    never a mix."""
+
+    gravity: Array  # (3,), read-only
+    base: Array  # (4,), read-only
+    payload: Mapping[str, Any] | None  # a private copy
+    body_plan: Plan  # the model's plan with the payload, row n unused
+    plan: Any  # body_plan with g0 in row n: a core.Plan, or the array without the core
+    g0: Array  # (3,), read-only: gravity in the base frame
+
+
+def _setting(field: str, name: str, doc: str) -> Any:
+    """A property reading ``field`` of the state whose setter is ``self.set(name=value)``
+    (validated)."""
 
     def get(self: Any) -> Array:
-        value: Array = getattr(self, slot)
+        value: Array = getattr(self._state, field)
         return value
 
     def put(self: Any, value: ArrayLike) -> None:
@@ -340,15 +362,22 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
     (N, n) and ``out`` a writable C-contiguous float64 array of the same shape, not
     overlapping ``q`` (``out is q`` is allowed: each configuration is read before its
     efforts are written), the call goes from Python straight into the C core (about the
-    cost of one C function call; see the README's Performance section for measured
-    figures). Anything else (``out`` left out, a list, another dtype, a strided view, a
-    NaN or infinity in ``q``) takes a careful path that converts what it may and raises
-    :class:`~dqgravity.InputError` naming what it may not. ``out`` of another dtype is
-    refused rather than cast.
+    cost of one C function call, by position or ``out=`` alike; see the README's
+    Performance section for measured figures). Anything else (``out`` left out, a list,
+    another dtype, a strided view, a NaN or infinity in ``q``) takes a careful path that
+    converts what it may and raises :class:`~dqgravity.InputError` naming what it may not.
+    ``out`` of another dtype is refused rather than cast. ``q`` or ``out`` at an address
+    not aligned for float64 (``np.frombuffer(b, offset=1)``) takes the careful path too,
+    which accepts them: the efforts are computed in aligned memory and copied into
+    ``out``. A batch whose efforts would not fit in memory (a broadcast view) is refused
+    with its size. The joint limits are not checked here (see
+    :func:`gravity_torques`, which checks them).
 
     Threads: one object may be called from several threads at once, each passing its own
     ``out``; a large batch releases the GIL and is split over the CPUs
-    (:data:`dqgravity.fast.core.THREADS`).
+    (:data:`dqgravity.fast.core.THREADS`). A call computes with the gravity, base
+    orientation and payload set when it started, even if :meth:`set` runs meanwhile (in
+    another thread, or in code that converting ``q`` runs).
 
     Attributes
     ----------
@@ -361,7 +390,11 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
         ``{link_name: Centroid or list of Centroid}``, each com in that link's frame.
     """
 
-    __slots__ = ("_base", "_body_plan", "_gravity", "_n", "_payload", "_plan", "model")
+    __slots__ = ("_n", "model")
+
+    #: Whether the C core's fast path tests ``q`` against the joint limits (and hands
+    #: positions outside them to the careful path, which warns).
+    _limits = False
 
     def __init__(
         self,
@@ -373,13 +406,30 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
     ) -> None:
         self.model = model
         self._n = model.n
-        self._gravity: Array = check_gravity(model_gravity(model, gravity)).copy()
-        self._base: Array = check_base_orientation(base_orientation)
-        self._payload = _copy_payload(payload)
-        self._body_plan = _payload_plan(model, self._payload)
-        self._plan: Plan = self._body_plan
         self._set_threads(THREADS)
-        self.set()
+        p = _copy_payload(payload)
+        self._install(
+            check_gravity(model_gravity(model, gravity)).copy(),
+            check_base_orientation(base_orientation),
+            p,
+            _payload_plan(model, p),
+        )
+
+    def _install(self, g: Array, b: Array, p: Mapping[str, Any] | None, body_plan: Plan) -> None:
+        """Make the state of validated values and swap it in, with the core's plan."""
+        g0 = _reference.base_gravity(g, b)
+        plan = body_plan.copy()
+        plan[-1, 0:3] = g0  # g0, read by the core from the last row
+        plan.setflags(write=False)
+        for value in (g, b, g0):
+            value.setflags(write=False)
+        if core is not None:
+            limits = None
+            if self._limits:
+                limits = np.stack([self.model.joint_lower, self.model.joint_upper])
+            plan = core.Plan(plan, limits)
+        state = _State(g, b, p, body_plan, plan, g0)
+        self._set_plan(plan, state)  # one swap: a call sees the old state or the new one
 
     def set(
         self,
@@ -393,46 +443,63 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
         Arguments left out keep their value; ``payload=None`` removes the payload. A call
         running in another thread sees either the old or the new values, never a mix.
         """
-        g = self._gravity if gravity is None else check_gravity(gravity).copy()
-        b = self._base if base_orientation is None else check_base_orientation(base_orientation)
-        p, body_plan = self._payload, self._body_plan
+        state: _State = self._state
+        g = state.gravity if gravity is None else check_gravity(gravity).copy()
+        b = state.base if base_orientation is None else check_base_orientation(base_orientation)
+        p, body_plan = state.payload, state.body_plan
         if isinstance(payload, str):
             if payload != "unchanged":
                 raise InputError(f"payload must be a mapping or None, got {payload!r:.80}")
         else:
             p = _copy_payload(payload)
             body_plan = _payload_plan(self.model, p)
-        plan = body_plan.copy()
-        plan[-1, 0:3] = _reference.base_gravity(g, b)  # g0, read by the core from the last row
-        plan.setflags(write=False)
-        g.setflags(write=False)
-        b.setflags(write=False)
-        self._gravity, self._base, self._payload, self._body_plan = g, b, p, body_plan
-        self._plan = plan
-        self._set_plan(plan)  # one swap: a call sees the old plan or the new one
+        self._install(g, b, p, body_plan)
 
     gravity = _setting(
-        "_gravity", "gravity", "Gravity in the world frame [m/s^2], shape (3,), read-only."
+        "gravity", "gravity", "Gravity in the world frame [m/s^2], shape (3,), read-only."
     )
     base_orientation = _setting(
-        "_base",
+        "base",
         "base_orientation",
         "``world_from_base`` unit quaternion ``(w, x, y, z)``, shape (4,), read-only.",
     )
 
     @property
+    def _gravity(self) -> Array:
+        value: Array = self._state.gravity
+        return value
+
+    @property
+    def _base(self) -> Array:
+        value: Array = self._state.base
+        return value
+
+    @property
+    def _payload(self) -> Mapping[str, Any] | None:
+        value: Mapping[str, Any] | None = self._state.payload
+        return value
+
+    @property
     def payload(self) -> Mapping[str, Any] | None:
         """A copy of the payload mapping set last, or None."""
-        return None if self._payload is None else dict(self._payload)
+        p = self._state.payload
+        return None if p is None else dict(p)
 
     @payload.setter
     def payload(self, value: Mapping[str, Any] | None) -> None:
         self.set(payload=value)
 
-    def _general(self, q: Any, out: Any) -> Array:
-        """The careful path of a call: convert ``q``, check both arrays, run, raise."""
+    def _general(self, q: Any, out: Any, state: _State | None = None) -> Array:
+        """The careful path of a call: convert ``q``, check both arrays, run, raise.
+
+        ``state`` is the one the call started with (the C core passes it); everything is
+        computed from it, whatever :meth:`set` does meanwhile.
+        """
+        if state is None:
+            state = self._state
         n = self._n
-        plan = self._plan
+        if isinstance(q, np.ndarray) and q.ndim > 0:  # before a broadcast view is copied
+            check_batch_size(q.shape, max(n, q.shape[-1]))
         qa = as_float_array(q, "q")
         if qa.ndim not in (1, 2) or qa.shape[-1] != n:
             raise InputError(
@@ -448,31 +515,36 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
             out[...] = _reference.gravity_torques(
                 self.model,
                 qa,
-                gravity=self._gravity,
-                base_orientation=self._base,
-                payload=self._payload,
+                gravity=state.gravity,
+                base_orientation=state.base,
+                payload=state.payload,
             )
-        elif core.gravity(self.plan, plan[n, 0:3], qa, out, THREADS):
+        elif core.gravity(state.plan, state.g0, qa, out, THREADS):
             check_q(self.model, qa)  # pragma: no cover - checked above
         return out  # type: ignore[no-any-return]
 
     def __repr__(self) -> str:
-        payload = "None" if self._payload is None else sorted(self._payload)
+        state: _State = self._state
+        payload = "None" if state.payload is None else sorted(state.payload)
         return (
-            f"CompiledGravity({self.model.name!r}, gravity={self._gravity.tolist()}, "
-            f"base_orientation={self._base.tolist()}, payload={payload})"
+            f"CompiledGravity({self.model.name!r}, gravity={state.gravity.tolist()}, "
+            f"base_orientation={state.base.tolist()}, payload={payload})"
         )
 
 
 class _DefaultKernel(CompiledGravity):
-    """:attr:`dqgravity.Model.default_kernel`: the default pose arguments, and the errors of
-    :func:`gravity_torques` (any batch shape ``(..., n)`` in its messages)."""
+    """:attr:`dqgravity.Model.default_kernel`: the default pose arguments, the errors of
+    :func:`gravity_torques` (any batch shape ``(..., n)`` in its messages), and its
+    joint-limit warning: the C core tests every ``q`` against the limits (a comparison a
+    joint) and hands any outside them to this careful path, which warns."""
 
     __slots__ = ()
 
-    def _general(self, q: Any, out: Any) -> Array:
-        check_q(self.model, q)
-        return super()._general(q, out)
+    _limits = True
+
+    def _general(self, q: Any, out: Any, state: _State | None = None) -> Array:
+        qa = check_q(self.model, q, limits=True)
+        return super()._general(qa, out, state)
 
 
 def default_kernel(model: Model) -> CompiledGravity:

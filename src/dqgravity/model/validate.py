@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._bounds import MAX_GRAVITY
+from .._bounds import MAX_GRAVITY, MAX_RESULT_BYTES
 from .._errors import DQGravityError, InputError
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
@@ -26,6 +26,7 @@ __all__ = [
     "PayloadLike",
     "as_float_array",
     "check_base_orientation",
+    "check_batch_size",
     "check_gravity",
     "check_q",
     "payload_bodies",
@@ -110,11 +111,38 @@ def _check_finite(arr: Array, what: str) -> None:
         raise InputError(f"{what}{where} is {float(arr[tuple(bad)])!r}; all values must be finite")
 
 
-def check_q(model: Model, q: ArrayLike, *, limits: bool = False) -> Array:
+def check_batch_size(shape: tuple[int, ...], per_config: int, what: str = "q") -> None:
+    """Refuse (:class:`InputError`, with the sizes) a batch of configurations of ``shape``
+    (..., n) whose arrays, ``per_config`` float64 values for each configuration, would need
+    more than :data:`dqgravity._bounds.MAX_RESULT_BYTES`: before any memory is spent."""
+    rows = math.prod(shape[:-1])  # Python integers: no overflow
+    need = rows * max(per_config, 1) * 8
+    if need > MAX_RESULT_BYTES:
+        raise InputError(
+            f"{what} of shape {shape} holds {rows:,} configurations, whose arrays would need "
+            f"{need:,} bytes ({need / 2**30:,.4g} GiB), more than this machine's memory "
+            f"({MAX_RESULT_BYTES:,} bytes): pass fewer configurations at a time"
+        )
+
+
+def check_q(
+    model: Model, q: ArrayLike, *, limits: bool = False, per_config: int | None = None
+) -> Array:
     """q as a float array of shape (..., n), finite; with ``limits``, warn
-    (:class:`JointLimitWarning`) when it leaves the model's joint limits."""
-    arr = as_float_array(q, "q")
+    (:class:`JointLimitWarning`) when it leaves the model's joint limits.
+
+    A batch whose arrays (``per_config`` float64 values a configuration, by default ``n``:
+    the efforts) would not fit in memory is refused first (:func:`check_batch_size`), for
+    an array before it is converted or read.
+    """
     n = model.n
+    per_config = n if per_config is None else per_config
+    shape = getattr(q, "shape", None)
+    if isinstance(q, np.ndarray) and q.ndim > 0:  # a view may be far bigger than its memory
+        check_batch_size(q.shape, max(per_config, q.shape[-1]))
+    arr = as_float_array(q, "q")
+    if arr.ndim > 0 and arr.shape != shape:
+        check_batch_size(arr.shape, max(per_config, arr.shape[-1]))
     if arr.ndim == 0 or arr.shape[-1] != n:
         names = ", ".join(model.joint_names[:8]) + (", ..." if n > 8 else "")
         raise InputError(

@@ -123,4 +123,7 @@ def gravity_jacobian(
     finite differences (see :mod:`dqgravity.reference.derivatives`); equals Pinocchio's
     ``computeGeneralizedGravityDerivatives``. Arguments as for :meth:`gravity_torques`.
     """
-    return torques_and_jacobian(model, *prepare(model, q, gravity, base_orientation, payload))[1]
+    n = model.n
+    # the (..., n, n) products of torques_and_jacobian, a few at a time, and the passes
+    found = prepare(model, q, gravity, base_orientation, payload, per_config=n * (4 * n + 16))
+    return torques_and_jacobian(model, *found)[1]

@@ -34,7 +34,7 @@ __all__ = ["center_of_mass", "potential_energy", "robot_centroid"]
 
 def robot_centroid(model: Model, q: ArrayLike, payload: Any = None) -> Array:
     """``A_0`` (..., 4): the whole robot's centroid ``(m, m cx, m cy, m cz)`` in ``O_0``."""
-    qa = check_q(model, q)
+    qa = check_q(model, q, per_config=16 * model.n)  # B_i, A_i and their products
     extra, extra_base = payload_centroids(model, payload)
     b = joint_transforms(model, qa)
     a = accumulate_centroids(model, b, model.body_centroid + extra)

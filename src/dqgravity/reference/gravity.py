@@ -111,11 +111,24 @@ def checked_base_gravity(gravity: ArrayLike, base_orientation: ArrayLike) -> Arr
     return base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
 
 
+#: Float64 values a configuration the passes here hold at once: ``B_i`` (8 n), ``A_i``
+#: (4 n), ``g_i`` (3 n) and the efforts (n); a batch beyond memory is refused with its size.
+PASSES_PER_JOINT = 16
+
+
 def prepare(
-    model: Model, q: ArrayLike, gravity: ArrayLike, base_orientation: ArrayLike, payload: Any
+    model: Model,
+    q: ArrayLike,
+    gravity: ArrayLike,
+    base_orientation: ArrayLike,
+    payload: Any,
+    per_config: int | None = None,
 ) -> tuple[Array, Array, Array]:
-    """Validated ``q`` (..., n), ``g_0`` (3,) and body centroids with the payload (n, 4)."""
-    qa = check_q(model, q)
+    """Validated ``q`` (..., n), ``g_0`` (3,) and body centroids with the payload (n, 4);
+    ``per_config`` float64 values a configuration (default: the passes') must fit in
+    memory."""
+    per_config = PASSES_PER_JOINT * model.n if per_config is None else per_config
+    qa = check_q(model, q, per_config=per_config)
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     return qa, g0, payload_bodies(model, payload)
 

@@ -37,6 +37,12 @@ ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double 
 ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
                           double *centroids, double *gravity, ptrdiff_t rows);
 
+/* How many of q (rows, n) lie outside their joint's limits: q[j, i] < lower[i] or
+ * q[j, i] > upper[i] (NaN is neither). Counts row by row and stops after the first row
+ * with any: 0 means every position is within its limits (or NaN). */
+ptrdiff_t dqg_count_outside(const double *q, ptrdiff_t rows, ptrdiff_t n, const double *lower,
+                            const double *upper);
+
 /* "posix", "win32" or "none": how dqg_gravity_rows runs threads in this build. */
 const char *dqg_threading(void);
 

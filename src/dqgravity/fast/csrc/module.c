@@ -20,7 +20,14 @@
  * Kernel is the control-loop callable: kernel(q, out) with the right arrays computes into
  * out and returns it with no more work than checking the two buffers, kernel(q) with the
  * right ndarray q into a new array; anything else is handed to the Python method
- * _general(q, out) of its subclass.
+ * _general(q, out) of its subclass (_general(q, out, state) once a state is set).
+ *
+ * Alignment: the passes read and write doubles through double pointers, which C allows
+ * only at addresses aligned for a double. A buffer at any other address (a NumPy view made
+ * with np.frombuffer(b, offset=1), say) never reaches them: gravity() and passes() copy a
+ * misaligned input into aligned memory and compute a misaligned output into aligned memory
+ * copied out afterwards; a plan is copied before it is read; Kernel's call hands such
+ * buffers to _general.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -47,6 +54,19 @@
 static PyObject *str_general;
 static PyObject *str_q;
 static PyObject *str_out;
+
+/* The alignment of a double (offsetof of a double after a char: C99 has no _Alignof). */
+struct dqg_align_probe {
+    char c;
+    double d;
+};
+#define DOUBLE_ALIGN offsetof(struct dqg_align_probe, d)
+
+/* Whether p may be read or written as a double (or an array of them). */
+static int is_aligned(const void *p)
+{
+    return (uintptr_t)p % DOUBLE_ALIGN == 0;
+}
 
 /* ------------------------------------------------------------------------------------ */
 /* Buffers                                                                              */
@@ -134,17 +154,27 @@ static int same_shape(const Py_buffer *a, const Py_buffer *b)
     return 1;
 }
 
-/* The joint count of a plan buffer, shape (n + 1, DQG_PLAN_COLUMNS), after checking its
- * shape (ValueError) and its parents and type codes (ValueError); -1 on error. */
-static Py_ssize_t plan_joints(const Py_buffer *plan)
+/* The joint count of a plan buffer of shape (n + 1, DQG_PLAN_COLUMNS), after checking the
+ * shape (ValueError); -1 on error. */
+static Py_ssize_t plan_shape_joints(const Py_buffer *plan)
 {
-    Py_ssize_t n, bad_row;
     if (plan->ndim != 2 || plan->shape[0] < 1 || plan->shape[1] != DQG_PLAN_COLUMNS) {
         PyErr_Format(PyExc_ValueError, "plan must have shape (n + 1, %d)", DQG_PLAN_COLUMNS);
         return -1;
     }
-    n = plan->shape[0] - 1;
-    bad_row = dqg_plan_check((const double *)plan->buf, n);
+    return plan->shape[0] - 1;
+}
+
+/* The joint count of a plan buffer (plan_shape_joints) after checking the parents and type
+ * codes (ValueError) of its values, the buffer's own or an aligned copy of them; -1 on
+ * error. */
+static Py_ssize_t plan_joints(const Py_buffer *plan, const double *values)
+{
+    Py_ssize_t n, bad_row;
+    n = plan_shape_joints(plan);
+    if (n < 0)
+        return -1;
+    bad_row = dqg_plan_check(values, n);
     if (bad_row == n) {
         PyErr_Format(PyExc_ValueError, "plan has more than %ld joints", (long)DQG_MAX_JOINTS);
         return -1;
@@ -184,6 +214,7 @@ typedef struct {
     Py_ssize_t shape[2];   /* (n + 1, DQG_PLAN_COLUMNS) */
     Py_ssize_t strides[2]; /* in bytes */
     double *values;        /* (n + 1) * DQG_PLAN_COLUMNS, row n holding g0: the buffer */
+    double *limits;        /* NULL, or 2 n: the lowest positions (n), then the highest (n) */
     dqg_plan packed;       /* what the passes read: values packed, in packed_memory */
     void *packed_memory;
 } PlanObject;
@@ -193,6 +224,7 @@ static PyTypeObject PlanType;
 static void plan_dealloc(PlanObject *self)
 {
     PyMem_Free(self->packed_memory);
+    PyMem_Free(self->limits);
     PyMem_Free(self->values);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
@@ -225,20 +257,48 @@ static int plan_getbuffer(PlanObject *self, Py_buffer *view, int flags)
     return 0;
 }
 
-/* A checked copy of a plan buffer, or obj itself (a new reference) if it is a Plan
- * already; NULL with an exception (TypeError or ValueError as for gravity()'s plan). */
-static PlanObject *plan_copy(PyObject *obj)
+/* A copy of limits, a float64 buffer (2, n), into new PyMem memory; NULL with an exception
+ * (TypeError, ValueError for the shape, MemoryError). */
+static double *limits_copy(PyObject *obj, Py_ssize_t n)
+{
+    Py_buffer view;
+    double *limits;
+    if (get_float64(obj, &view, "limits", 0) < 0)
+        return NULL;
+    if (view.ndim != 2 || view.shape[0] != 2 || view.shape[1] != n) {
+        PyErr_Format(PyExc_ValueError, "limits must have shape (2, %zd)", n);
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    limits = (double *)PyMem_Malloc(view.len > 0 ? (size_t)view.len : 1);
+    if (limits == NULL) {
+        PyBuffer_Release(&view);
+        PyErr_NoMemory();
+        return NULL;
+    }
+    memcpy(limits, view.buf, (size_t)view.len); /* any alignment */
+    PyBuffer_Release(&view);
+    return limits;
+}
+
+/* A checked copy of a plan buffer, with a copy of limits unless that is NULL or None, or
+ * obj itself (a new reference) if it is a Plan already and no limits are given; NULL with
+ * an exception (TypeError or ValueError as for gravity()'s plan). The values are copied
+ * (memcpy: any alignment) before they are read. */
+static PlanObject *plan_copy(PyObject *obj, PyObject *limits)
 {
     Py_buffer view;
     PlanObject *plan;
     Py_ssize_t n;
-    if (Py_IS_TYPE(obj, &PlanType)) {
+    if (limits == Py_None)
+        limits = NULL;
+    if (Py_IS_TYPE(obj, &PlanType) && limits == NULL) {
         Py_INCREF(obj);
         return (PlanObject *)obj;
     }
     if (get_float64(obj, &view, "plan", 0) < 0)
         return NULL;
-    n = plan_joints(&view);
+    n = plan_shape_joints(&view);
     if (n < 0) {
         PyBuffer_Release(&view);
         return NULL;
@@ -253,6 +313,7 @@ static PlanObject *plan_copy(PyObject *obj)
     plan->shape[1] = DQG_PLAN_COLUMNS;
     plan->strides[0] = DQG_PLAN_COLUMNS * (Py_ssize_t)sizeof(double);
     plan->strides[1] = sizeof(double);
+    plan->limits = NULL;
     plan->values = (double *)PyMem_Malloc((size_t)view.len);
     plan->packed_memory = PyMem_Malloc(dqg_pack_size(n));
     if (plan->values == NULL || plan->packed_memory == NULL) {
@@ -261,19 +322,33 @@ static PlanObject *plan_copy(PyObject *obj)
         return (PlanObject *)PyErr_NoMemory();
     }
     memcpy(plan->values, view.buf, (size_t)view.len);
+    n = plan_joints(&view, plan->values); /* the rows, read in the aligned copy */
     PyBuffer_Release(&view);
+    if (n < 0) {
+        Py_DECREF(plan);
+        return NULL;
+    }
+    if (limits != NULL) {
+        plan->limits = limits_copy(limits, n);
+        if (plan->limits == NULL) {
+            Py_DECREF(plan);
+            return NULL;
+        }
+    }
     dqg_pack(plan->values, n, plan->packed_memory, &plan->packed);
     return plan;
 }
 
 static PyObject *plan_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
 {
+    const Py_ssize_t nargs = PyTuple_GET_SIZE(args);
     (void)type;
-    if (PyTuple_GET_SIZE(args) != 1 || (kwds != NULL && PyDict_GET_SIZE(kwds) > 0)) {
-        PyErr_SetString(PyExc_TypeError, "Plan() takes exactly one positional argument");
+    if (nargs < 1 || nargs > 2 || (kwds != NULL && PyDict_GET_SIZE(kwds) > 0)) {
+        PyErr_SetString(PyExc_TypeError, "Plan() takes one or two positional arguments");
         return NULL;
     }
-    return (PyObject *)plan_copy(PyTuple_GET_ITEM(args, 0));
+    return (PyObject *)plan_copy(PyTuple_GET_ITEM(args, 0),
+                                 nargs == 2 ? PyTuple_GET_ITEM(args, 1) : NULL);
 }
 
 static PyObject *plan_get_n(PlanObject *self, void *closure)
@@ -282,21 +357,32 @@ static PyObject *plan_get_n(PlanObject *self, void *closure)
     return PyLong_FromSsize_t(self->n);
 }
 
+static PyObject *plan_get_has_limits(PlanObject *self, void *closure)
+{
+    (void)closure;
+    return PyBool_FromLong(self->limits != NULL);
+}
+
 static PyGetSetDef plan_getset[] = {
     {"n", (getter)plan_get_n, NULL, PyDoc_STR("Joints: the plan has n + 1 rows."), NULL},
+    {"has_limits", (getter)plan_get_has_limits, NULL,
+     PyDoc_STR("Whether a Kernel call with this plan tests q against joint limits."), NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 
 static PyBufferProcs plan_as_buffer = {(getbufferproc)plan_getbuffer, NULL};
 
 PyDoc_STRVAR(plan_doc,
-             "Plan(plan)\n\n"
+             "Plan(plan, limits=None)\n\n"
              "An immutable copy of a plan (n + 1, PLAN_COLUMNS), its parents and type codes\n"
              "checked once, here (ValueError for a bad row, TypeError for a buffer that is\n"
              "not C-contiguous float64), and packed once for the passes; Plan(p) of a Plan p\n"
              "is p itself. gravity(), passes() and Kernel._set_plan take it without checking,\n"
              "copying or packing again. A read-only float64 buffer (n + 1, PLAN_COLUMNS):\n"
-             "np.asarray(plan) shows the values as given.");
+             "np.asarray(plan) shows the values as given. With limits, a float64 buffer\n"
+             "(2, n) of the lowest and highest joint positions, a Kernel call hands any q\n"
+             "with some q_i < lowest_i or q_i > highest_i to _general instead of computing\n"
+             "(gravity() and passes() ignore the limits).");
 
 static PyTypeObject PlanType = {
     PyVarObject_HEAD_INIT(NULL, 0)
@@ -311,32 +397,75 @@ static PyTypeObject PlanType = {
 };
 
 /* The arguments that gravity() and passes() share: views of plan, g0, q, out and any
- * further outputs, and the plan packed for the passes. */
+ * further outputs, where the passes read and write them (aligned), and the plan packed
+ * for the passes. */
 enum { ARG_PLAN, ARG_G0, ARG_Q, ARG_OUT, ARGS_MAX = 6 };
 
 struct pass_args {
     Py_buffer v[ARGS_MAX];
-    int held;          /* views held: v[0 .. held) */
-    Py_ssize_t n;      /* joints */
-    Py_ssize_t rows;   /* configurations */
-    dqg_plan plan;     /* a Plan's own, or the plan buffer packed into small or memory */
-    double small[512]; /* 4 KiB, enough for 16 joints */
-    void *memory;      /* NULL, or PyMem memory for a bigger plan buffer */
+    int held;                /* views held: v[0 .. held) */
+    int count;               /* arguments: v[0 .. count) once all are held */
+    double *data[ARGS_MAX];  /* v[k].buf, or an aligned copy of it if that is misaligned */
+    void *copies[ARGS_MAX];  /* NULL, or the PyMem memory of data[k] */
+    Py_ssize_t n;            /* joints */
+    Py_ssize_t rows;         /* configurations */
+    dqg_plan plan;           /* a Plan's own, or the plan buffer packed into small or memory */
+    double small[512];       /* 4 KiB, enough for 16 joints */
+    void *memory;            /* NULL, or PyMem memory for a bigger plan buffer */
 };
 
 static void pass_args_release(struct pass_args *a)
 {
+    int k;
+    for (k = 0; k < ARGS_MAX; ++k) {
+        PyMem_Free(a->copies[k]);
+        a->copies[k] = NULL;
+    }
     release_all(a->v, a->held);
     a->held = 0;
     PyMem_Free(a->memory);
     a->memory = NULL;
 }
 
+/* data[k] for view k: the buffer itself if aligned for doubles, else aligned PyMem memory
+ * holding a copy of an input (k < ARG_OUT), or to be copied into an output once computed
+ * (pass_args_finish); out that is q itself shares q's. 0, or -1 with MemoryError. */
+static int pass_args_align(struct pass_args *a, int k)
+{
+    const Py_buffer *v = &a->v[k];
+    if (is_aligned(v->buf)) {
+        a->data[k] = (double *)v->buf;
+        return 0;
+    }
+    if (k == ARG_OUT && same_memory(v, &a->v[ARG_Q])) {
+        a->data[k] = a->data[ARG_Q]; /* computed in place in q's copy, then copied back */
+        return 0;
+    }
+    a->copies[k] = PyMem_Malloc(v->len > 0 ? (size_t)v->len : 1);
+    if (a->copies[k] == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    if (k < ARG_OUT)
+        memcpy(a->copies[k], v->buf, (size_t)v->len);
+    a->data[k] = (double *)a->copies[k];
+    return 0;
+}
+
+/* Outputs computed into aligned memory, copied into their misaligned buffers. */
+static void pass_args_finish(struct pass_args *a)
+{
+    int k;
+    for (k = ARG_OUT; k < a->count; ++k)
+        if (a->data[k] != a->v[k].buf)
+            memcpy(a->v[k].buf, a->data[k], (size_t)a->v[k].len);
+}
+
 /* Views of args[0 .. count) (args[ARG_OUT] and any after it writable), named by names,
  * checked: the plan (a Plan as it was made, any other buffer here), g0 of shape (3,), q
  * (N, n), or (n,) too if single, out of q's shape, and no output overlapping another
- * argument unless out is q itself; then the plan packed (a Plan's once made). 0, or -1
- * with an exception and nothing held. */
+ * argument unless out is q itself; each given aligned memory (pass_args_align); then the
+ * plan packed (a Plan's once made). 0, or -1 with an exception and nothing held. */
 static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
                          const char *const *names, int single)
 {
@@ -344,14 +473,19 @@ static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
     Py_ssize_t n;
     int k, b;
     a->held = 0;
+    a->count = count;
     a->memory = NULL;
+    for (k = 0; k < ARGS_MAX; ++k) {
+        a->data[k] = NULL;
+        a->copies[k] = NULL;
+    }
     for (k = 0; k < count; ++k) {
         if (get_float64(args[k], &a->v[k], names[k], k >= ARG_OUT) < 0)
             goto fail;
         a->held = k + 1;
     }
     plan = Py_IS_TYPE(args[ARG_PLAN], &PlanType) ? (PlanObject *)args[ARG_PLAN] : NULL;
-    n = a->n = plan != NULL ? plan->n : plan_joints(&a->v[ARG_PLAN]);
+    n = a->n = plan != NULL ? plan->n : plan_shape_joints(&a->v[ARG_PLAN]);
     if (n < 0)
         goto fail;
     if (a->v[ARG_G0].ndim != 1 || a->v[ARG_G0].shape[0] != 3) {
@@ -381,9 +515,14 @@ static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
             }
         }
     }
+    for (k = 0; k < count; ++k)
+        if (pass_args_align(a, k) < 0)
+            goto fail;
     if (plan != NULL) {
         a->plan = plan->packed;
     } else {
+        if (plan_joints(&a->v[ARG_PLAN], a->data[ARG_PLAN]) < 0)
+            goto fail;
         if (dqg_pack_size(n) > sizeof a->small) {
             a->memory = PyMem_Malloc(dqg_pack_size(n));
             if (a->memory == NULL) {
@@ -391,8 +530,8 @@ static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
                 goto fail;
             }
         }
-        dqg_pack((const double *)a->v[ARG_PLAN].buf, n,
-                 a->memory != NULL ? a->memory : (void *)a->small, &a->plan);
+        dqg_pack(a->data[ARG_PLAN], n, a->memory != NULL ? a->memory : (void *)a->small,
+                 &a->plan);
     }
     return 0;
 
@@ -412,7 +551,8 @@ PyDoc_STRVAR(gravity_doc,
              "threads for a batch of at least PARALLEL_MIN_WORK joint evaluations. Returns\n"
              "how many entries of q are NaN or infinite. The plan is a Plan (checked when\n"
              "made) or a float64 array, checked at every call, which must not change during\n"
-             "the call.");
+             "the call. A buffer at an address not aligned for a double is copied to aligned\n"
+             "memory (an output computed there and copied into it).");
 
 static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -437,9 +577,9 @@ static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_
     if (pass_args_get(&a, args, 4, names, 1) < 0)
         return NULL;
     {
-        const double *g0 = (const double *)a.v[ARG_G0].buf;
-        const double *q = (const double *)a.v[ARG_Q].buf;
-        double *out = (double *)a.v[ARG_OUT].buf;
+        const double *g0 = a.data[ARG_G0];
+        const double *q = a.data[ARG_Q];
+        double *out = a.data[ARG_OUT];
         const int one = a.v[ARG_Q].ndim == 1;
         if (a.rows * a.n < RELEASE_GIL_MIN_WORK) {
             bad = one ? dqg_gravity_one(&a.plan, g0, q, out)
@@ -451,6 +591,8 @@ static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_
             Py_END_ALLOW_THREADS
         }
     }
+    if (bad != DQG_NO_MEMORY)
+        pass_args_finish(&a);
     pass_args_release(&a);
     return count_result(bad);
 }
@@ -460,7 +602,7 @@ PyDoc_STRVAR(passes_doc,
              "Both passes for q (N, n): efforts into out (N, n) (may be q itself), the\n"
              "accumulated centroids A_i into centroids (N, n, 4) and g_i into local_gravity\n"
              "(N, n, 3). Returns how many entries of q are NaN or infinite. The plan is a\n"
-             "Plan or a float64 array, as for gravity().");
+             "Plan or a float64 array, as for gravity(); misaligned buffers as there.");
 
 static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -492,11 +634,11 @@ static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t
         return NULL;
     }
     {
-        const double *g0 = (const double *)a.v[ARG_G0].buf;
-        const double *q = (const double *)a.v[ARG_Q].buf;
-        double *out = (double *)a.v[ARG_OUT].buf;
-        double *centroids = (double *)a.v[CENTROIDS].buf;
-        double *gravity = (double *)a.v[GRAVITY].buf;
+        const double *g0 = a.data[ARG_G0];
+        const double *q = a.data[ARG_Q];
+        double *out = a.data[ARG_OUT];
+        double *centroids = a.data[CENTROIDS];
+        double *gravity = a.data[GRAVITY];
         if (rows * n < RELEASE_GIL_MIN_WORK) {
             bad = dqg_passes_rows(&a.plan, g0, q, out, centroids, gravity, rows);
         } else {
@@ -505,6 +647,8 @@ static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t
             Py_END_ALLOW_THREADS
         }
     }
+    if (bad != DQG_NO_MEMORY)
+        pass_args_finish(&a);
     pass_args_release(&a);
     return count_result(bad);
 }
@@ -543,37 +687,51 @@ static PyTypeObject KernelType;
 typedef struct {
     PyObject_HEAD
     vectorcallfunc vectorcall;
-    PlanObject *plan; /* NULL until _set_plan; replaced whole, never changed in place */
+    /* The plan and the state (any object a subclass keeps with it, or NULL) are replaced
+     * together, never changed in place: a call reads both once, at its start. */
+    PlanObject *plan; /* NULL until _set_plan */
+    PyObject *state;
     int threads;
     PyObject *weakrefs;
 } KernelObject;
 
-/* self._general(q, out), called as Python calls a method: found on the instance's type
- * (a subclass's definition), bound to the instance. */
-static PyObject *kernel_general(KernelObject *self, PyObject *q, PyObject *out)
+/* self._general(q, out), or self._general(q, out, state) with the state the call started
+ * with, called as Python calls a method: found on the instance's type (a subclass's
+ * definition), bound to the instance. */
+static PyObject *kernel_general(KernelObject *self, PyObject *state, PyObject *q, PyObject *out)
 {
-    PyObject *stack[4] = {NULL, (PyObject *)self, q, out};
-    return PyObject_VectorcallMethod(str_general, stack + 1, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET,
-                                     NULL);
+    PyObject *stack[5] = {NULL, (PyObject *)self, q, out, state};
+    const size_t nargs = state != NULL ? 4 : 3;
+    return PyObject_VectorcallMethod(str_general, stack + 1,
+                                     nargs | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
 }
 
 /* The efforts of rows configurations q (a single one if one) into out with plan, with the
- * GIL released for enough work. Returns the NaN/inf count of q, or DQG_NO_MEMORY. The
- * caller holds plan, q and out (by a reference or a buffer view). */
+ * GIL released for enough work. Returns the NaN/inf count of q, or, for a plan with
+ * limits, the count of q_i outside them if any (then nothing is computed), or
+ * DQG_NO_MEMORY. The caller holds plan, q and out (by a reference or a buffer view). */
 static Py_ssize_t kernel_compute(const KernelObject *self, const PlanObject *plan,
                                  const double *q, double *out, Py_ssize_t rows, int one)
 {
     const Py_ssize_t n = plan->n;
     const dqg_plan *packed = &plan->packed;
     const double *g0 = plan->values + n * DQG_PLAN_COLUMNS;
+    const double *limits = plan->limits;
     const int threads = self->threads;
-    Py_ssize_t bad;
-    if (rows * n < RELEASE_GIL_MIN_WORK)
+    Py_ssize_t bad = 0;
+    if (rows * n < RELEASE_GIL_MIN_WORK) {
+        /* tested before computing: out may be q itself */
+        if (limits != NULL && (bad = dqg_count_outside(q, rows, n, limits, limits + n)) > 0)
+            return bad;
         return one ? dqg_gravity_one(packed, g0, q, out)
                    : dqg_gravity_rows(packed, g0, q, out, rows, threads);
+    }
     Py_BEGIN_ALLOW_THREADS
-    bad = one ? dqg_gravity_one(packed, g0, q, out)
-              : dqg_gravity_rows(packed, g0, q, out, rows, threads);
+    if (limits != NULL)
+        bad = dqg_count_outside(q, rows, n, limits, limits + n);
+    if (bad == 0)
+        bad = one ? dqg_gravity_one(packed, g0, q, out)
+                  : dqg_gravity_rows(packed, g0, q, out, rows, threads);
     Py_END_ALLOW_THREADS
     return bad;
 }
@@ -591,7 +749,8 @@ static int is_direct_array(PyObject *obj, Py_ssize_t n)
     nd = PyArray_NDIM(a);
     return (nd == 1 || nd == 2) && PyArray_DIMS(a)[nd - 1] == n &&
            PyArray_TYPE(a) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(a) &&
-           PyArray_CHKFLAGS(a, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED);
+           PyArray_CHKFLAGS(a, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED) &&
+           is_aligned(PyArray_DATA(a));
 }
 
 /* Whether obj is an ndarray subclass with a mask (numpy.ma.MaskedArray and its kind). */
@@ -605,14 +764,16 @@ static int is_masked(PyObject *obj)
 }
 
 /* The result of kernel(q, out) once computed into out with count bad. */
-static PyObject *finish_into(KernelObject *self, PyObject *q, PyObject *out, Py_ssize_t bad)
+static PyObject *finish_into(KernelObject *self, PyObject *state, PyObject *q, PyObject *out,
+                             Py_ssize_t bad)
 {
     if (bad == DQG_NO_MEMORY)
         return PyErr_NoMemory();
     if (bad > 0) {
         /* NaN or infinity in q, found while computing (a free check): out holds the
-         * meaningless efforts of those rows, and _general raises the library's error */
-        return kernel_general(self, q, out);
+         * meaningless efforts of those rows, and _general raises the library's error; or
+         * q outside the plan's limits, and _general warns and computes */
+        return kernel_general(self, state, q, out);
     }
     Py_INCREF(out);
     return out;
@@ -621,8 +782,8 @@ static PyObject *finish_into(KernelObject *self, PyObject *q, PyObject *out, Py_
 /* kernel(q, out) with out given: into out if both are the right buffers. Two ndarrays are
  * checked directly; any other buffers (and ndarrays that fail the direct check) through
  * the buffer protocol, which decides alone what is accepted. */
-static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyObject *q,
-                                 PyObject *out)
+static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyObject *state,
+                                 PyObject *q, PyObject *out)
 {
     enum { FLAGS = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT };
     const Py_ssize_t n = plan->n;
@@ -645,41 +806,45 @@ static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyO
             PyArray_ISWRITEABLE(oa) && (q0 == o0 || apart)) {
             bad = kernel_compute(self, plan, (const double *)PyArray_DATA(qa),
                                  (double *)PyArray_DATA(oa), rows, nd == 1);
-            return finish_into(self, q, out, bad);
+            return finish_into(self, state, q, out, bad);
         }
     }
     /* a masked array's buffer would drop its mask: the careful path refuses it */
     if (!PyObject_CheckBuffer(q) || !PyObject_CheckBuffer(out) || is_masked(q) ||
         is_masked(out))
-        return kernel_general(self, q, out);
+        return kernel_general(self, state, q, out);
     if (PyObject_GetBuffer(q, &qv, FLAGS) < 0) {
         PyErr_Clear();
-        return kernel_general(self, q, out);
+        return kernel_general(self, state, q, out);
     }
     if (PyObject_GetBuffer(out, &ov, FLAGS | PyBUF_WRITABLE) < 0) {
         PyErr_Clear();
         PyBuffer_Release(&qv);
-        return kernel_general(self, q, out);
+        return kernel_general(self, state, q, out);
     }
+    /* a buffer misaligned for doubles goes to _general too, which computes into aligned
+     * memory (gravity()) */
     fast = is_float64(&qv) && is_float64(&ov) && (qv.ndim == 1 || qv.ndim == 2) &&
            qv.shape[qv.ndim - 1] == n && same_shape(&qv, &ov) &&
-           (!overlap(&qv, &ov) || same_memory(&qv, &ov));
+           (!overlap(&qv, &ov) || same_memory(&qv, &ov)) && is_aligned(qv.buf) &&
+           is_aligned(ov.buf);
     if (!fast) {
         PyBuffer_Release(&ov);
         PyBuffer_Release(&qv);
-        return kernel_general(self, q, out);
+        return kernel_general(self, state, q, out);
     }
     bad = kernel_compute(self, plan, (const double *)qv.buf, (double *)ov.buf,
                          qv.ndim == 2 ? qv.shape[0] : 1, qv.ndim == 1);
     PyBuffer_Release(&ov);
     PyBuffer_Release(&qv);
-    return finish_into(self, q, out, bad);
+    return finish_into(self, state, q, out, bad);
 }
 
 /* kernel(q) without out: for q a direct array (is_direct_array) the efforts go into a new
  * float64 array of q's shape, which is returned; anything else, or a NaN or infinity in q
  * (the new array is then dropped), goes to _general(q, None). */
-static PyObject *kernel_run_new(KernelObject *self, const PlanObject *plan, PyObject *q)
+static PyObject *kernel_run_new(KernelObject *self, const PlanObject *plan, PyObject *state,
+                                PyObject *q)
 {
     PyArrayObject *qa, *oa;
     npy_intp *dims;
@@ -687,7 +852,7 @@ static PyObject *kernel_run_new(KernelObject *self, const PlanObject *plan, PyOb
     int nd;
 
     if (!is_direct_array(q, plan->n))
-        return kernel_general(self, q, Py_None);
+        return kernel_general(self, state, q, Py_None);
     qa = (PyArrayObject *)q;
     nd = PyArray_NDIM(qa);
     dims = PyArray_DIMS(qa);
@@ -703,28 +868,78 @@ static PyObject *kernel_run_new(KernelObject *self, const PlanObject *plan, PyOb
     Py_DECREF(oa);
     if (bad == DQG_NO_MEMORY)
         return PyErr_NoMemory();
-    /* NaN or infinity in q: _general raises the library's error */
-    return kernel_general(self, q, Py_None);
+    /* NaN or infinity in q: _general raises the library's error (or q outside the
+     * plan's limits: _general warns and computes) */
+    return kernel_general(self, state, q, Py_None);
 }
 
 /* The call: a fast path, or _general for anything the fast paths do not take. */
 static PyObject *kernel_run(KernelObject *self, PyObject *q, PyObject *out)
 {
     PlanObject *plan = self->plan;
+    PyObject *state = self->state;
     PyObject *result;
     if (plan == NULL)
-        return kernel_general(self, q, out);
-    /* this call's own reference: _set_plan may replace self->plan while the GIL is
-     * released, or from Python code that getting a buffer can run */
+        return kernel_general(self, state, q, out);
+    /* this call's own references, both read here, once: _set_plan may replace them while
+     * the GIL is released, or from Python code that getting a buffer can run, and the
+     * call goes on with the pair it started with (the careful path too: it is given the
+     * state) */
     Py_INCREF(plan);
-    result = out == Py_None ? kernel_run_new(self, plan, q) : kernel_run_into(self, plan, q, out);
+    Py_XINCREF(state);
+    result = out == Py_None ? kernel_run_new(self, plan, state, q)
+                            : kernel_run_into(self, plan, state, q, out);
+    Py_XDECREF(state);
     Py_DECREF(plan);
     return result;
 }
 
-static int is_name(PyObject *key, PyObject *interned, const char *name)
+/* Which argument a keyword names: 0 for q, 1 for out, -1 for neither. Keyword names that
+ * Python code writes are interned, so the pointer comparisons decide; equality is for
+ * names built at run time. */
+static int keyword_index(PyObject *key)
 {
-    return key == interned || PyUnicode_CompareWithASCIIString(key, name) == 0;
+    if (key == str_q)
+        return 0;
+    if (key == str_out)
+        return 1;
+    if (PyUnicode_Check(key)) {
+        if (PyUnicode_CompareWithASCIIString(key, "q") == 0)
+            return 0;
+        if (PyUnicode_CompareWithASCIIString(key, "out") == 0)
+            return 1;
+    }
+    return -1;
+}
+
+/* callable(*args, **dict(zip(kwnames, args[nargs:]))) through its type's tp_call. */
+static PyObject *call_tp_call(PyObject *callable, PyObject *const *args, Py_ssize_t nargs,
+                              PyObject *kwnames)
+{
+    const Py_ssize_t nk = kwnames != NULL ? PyTuple_GET_SIZE(kwnames) : 0;
+    PyObject *tuple = PyTuple_New(nargs);
+    PyObject *kwargs = NULL;
+    PyObject *result = NULL;
+    Py_ssize_t k;
+    if (tuple == NULL)
+        return NULL;
+    for (k = 0; k < nargs; ++k) {
+        Py_INCREF(args[k]);
+        PyTuple_SET_ITEM(tuple, k, args[k]);
+    }
+    if (nk > 0) {
+        kwargs = PyDict_New();
+        if (kwargs == NULL)
+            goto done;
+        for (k = 0; k < nk; ++k)
+            if (PyDict_SetItem(kwargs, PyTuple_GET_ITEM(kwnames, k), args[nargs + k]) < 0)
+                goto done;
+    }
+    result = Py_TYPE(callable)->tp_call(callable, tuple, kwargs);
+done:
+    Py_XDECREF(kwargs);
+    Py_DECREF(tuple);
+    return result;
 }
 
 /* kernel(q, out=None): arguments by position or by name. */
@@ -734,6 +949,15 @@ static PyObject *kernel_vectorcall(PyObject *callable, PyObject *const *args, si
     const Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
     PyObject *q = nargs >= 1 ? args[0] : NULL;
     PyObject *out = nargs >= 2 ? args[1] : NULL;
+    if (Py_TYPE(callable)->tp_call != PyVectorcall_Call &&
+        (Py_TYPE(callable)->tp_flags & Py_TPFLAGS_HAVE_VECTORCALL)) {
+        /* a subclass whose __call__ was assigned after kernel_new gave it the vectorcall
+         * flag (Python before 3.12 keeps the flag then): the flag goes, and its __call__
+         * decides, this time and from now on (its super().__call__ comes back here and
+         * computes) */
+        Py_TYPE(callable)->tp_flags &= ~Py_TPFLAGS_HAVE_VECTORCALL;
+        return call_tp_call(callable, args, nargs, kwnames);
+    }
     if (nargs > 2) {
         PyErr_Format(PyExc_TypeError, "Kernel() takes at most 2 arguments (%zd given)", nargs);
         return NULL;
@@ -743,10 +967,11 @@ static PyObject *kernel_vectorcall(PyObject *callable, PyObject *const *args, si
         Py_ssize_t k;
         for (k = 0; k < nk; ++k) {
             PyObject *key = PyTuple_GET_ITEM(kwnames, k);
+            const int index = keyword_index(key);
             PyObject **slot;
-            if (is_name(key, str_q, "q"))
+            if (index == 0)
                 slot = &q;
-            else if (is_name(key, str_out, "out"))
+            else if (index == 1)
                 slot = &out;
             else {
                 PyErr_Format(PyExc_TypeError, "Kernel() got an unexpected keyword argument '%S'",
@@ -777,11 +1002,20 @@ static PyObject *kernel_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
         PyErr_SetString(PyExc_TypeError, "Kernel() takes no arguments");
         return NULL;
     }
+    /* Python before 3.12 does not pass the vectorcall flag on to a subclass defined in
+     * Python, whose calls would then build a tuple (and a dict for keywords) and go
+     * through tp_call: 60 to 200 ns of a call that costs 150. A subclass that keeps
+     * Kernel's call gets the flag here; kernel_vectorcall defers to any __call__
+     * assigned later. */
+    if (type != &KernelType && type->tp_call == PyVectorcall_Call &&
+        !(type->tp_flags & Py_TPFLAGS_HAVE_VECTORCALL))
+        type->tp_flags |= Py_TPFLAGS_HAVE_VECTORCALL;
     self = (KernelObject *)type->tp_alloc(type, 0);
     if (self == NULL)
         return NULL;
     self->vectorcall = kernel_vectorcall;
     self->plan = NULL;
+    self->state = NULL;
     self->threads = 1;
     self->weakrefs = NULL;
     return (PyObject *)self;
@@ -792,24 +1026,40 @@ static void kernel_dealloc(KernelObject *self)
     if (self->weakrefs != NULL)
         PyObject_ClearWeakRefs((PyObject *)self);
     Py_CLEAR(self->plan);
+    Py_CLEAR(self->state);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
 PyDoc_STRVAR(kernel_set_plan_doc,
-             "_set_plan(plan)\n\n"
+             "_set_plan(plan, state=None)\n\n"
              "Use plan (n + 1, PLAN_COLUMNS), g0 in its row n, columns 0:3, from the next\n"
              "call on; a call in progress finishes with the plan it started with. A Plan is\n"
              "used as it is; an array is checked and copied (Plan(plan)): later changes to\n"
-             "it are not seen.");
+             "it are not seen. state, any object (None for none), is replaced with the plan\n"
+             "in the same step: each call reads the pair once, and hands the state it read\n"
+             "to _general(q, out, state); without a state, _general(q, out).");
 
-static PyObject *kernel_set_plan(KernelObject *self, PyObject *arg)
+static PyObject *kernel_set_plan(KernelObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    PlanObject *plan = plan_copy(arg);
-    PlanObject *old = self->plan;
+    PlanObject *plan, *old_plan;
+    PyObject *state, *old_state;
+    if (nargs < 1 || nargs > 2) {
+        PyErr_Format(PyExc_TypeError, "_set_plan() takes 1 or 2 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    plan = plan_copy(args[0], NULL);
     if (plan == NULL)
         return NULL;
-    self->plan = plan; /* one store, with the GIL held: a call sees the old or the new */
-    Py_XDECREF(old);
+    state = nargs == 2 && args[1] != Py_None ? args[1] : NULL;
+    Py_XINCREF(state);
+    old_plan = self->plan;
+    old_state = self->state;
+    /* both stores with the GIL held and no Python code between them: a call sees the old
+     * pair or the new one */
+    self->plan = plan;
+    self->state = state;
+    Py_XDECREF(old_state);
+    Py_XDECREF(old_plan);
     Py_RETURN_NONE;
 }
 
@@ -856,6 +1106,15 @@ static PyObject *kernel_get_plan(KernelObject *self, void *closure)
     return (PyObject *)self->plan;
 }
 
+static PyObject *kernel_get_state(KernelObject *self, void *closure)
+{
+    (void)closure;
+    if (self->state == NULL)
+        Py_RETURN_NONE;
+    Py_INCREF(self->state);
+    return self->state;
+}
+
 static PyObject *kernel_get_threads(KernelObject *self, void *closure)
 {
     (void)closure;
@@ -863,7 +1122,8 @@ static PyObject *kernel_get_threads(KernelObject *self, void *closure)
 }
 
 static PyMethodDef kernel_methods[] = {
-    {"_set_plan", (PyCFunction)kernel_set_plan, METH_O, kernel_set_plan_doc},
+    {"_set_plan", (PyCFunction)(void (*)(void))kernel_set_plan, METH_FASTCALL,
+     kernel_set_plan_doc},
     {"_set_threads", (PyCFunction)kernel_set_threads, METH_O, kernel_set_threads_doc},
     {"_general", (PyCFunction)(void (*)(void))kernel_general_default, METH_FASTCALL,
      kernel_general_doc},
@@ -873,6 +1133,8 @@ static PyMethodDef kernel_methods[] = {
 static PyGetSetDef kernel_getset[] = {
     {"plan", (getter)kernel_get_plan, NULL,
      PyDoc_STR("The Plan in use (a read-only float64 buffer), or None."), NULL},
+    {"_state", (getter)kernel_get_state, NULL,
+     PyDoc_STR("The state set with the plan in use (_set_plan), or None."), NULL},
     {"threads", (getter)kernel_get_threads, NULL, PyDoc_STR("Threads for big batches."), NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
@@ -886,8 +1148,10 @@ PyDoc_STRVAR(kernel_doc,
              "(not a subclass) of native float64, C-contiguous and aligned, (n,) or (N, n),\n"
              "and finite: into a new float64 array of q's shape. Any other arguments go to\n"
              "self._general(q, out), which a subclass defines (out is then undefined if q\n"
-             "held NaN or infinity). Set the plan with _set_plan (a Plan, or an array it\n"
-             "copies) and the threads for big batches with _set_threads. Kernels support\n"
+             "held NaN or infinity), and so does a q outside the limits of a Plan made with\n"
+             "limits, or a buffer not aligned for doubles. Set the plan with _set_plan (a\n"
+             "Plan, or an array it copies, and a state handed to _general) and the threads\n"
+             "for big batches with _set_threads. Kernels support\n"
              "weak references: a subclass's __slots__ must not list __weakref__.");
 
 static PyTypeObject KernelType = {
