@@ -120,7 +120,11 @@ def gravity_torques(
     ``tau_i + pitch_i f_i`` for a helical joint (:mod:`dqgravity.model.joint_types`). This
     is ``dV/dq`` for the gravitational potential energy ``V`` and equals Pinocchio's
     ``computeGeneralizedGravity`` (``rnea(q, 0, 0)``). Runs the compiled C core; the
-    NumPy reference is :func:`dqgravity.reference.gravity.gravity_torques`.
+    NumPy reference is :func:`dqgravity.reference.gravity.gravity_torques`. Positions
+    outside the model's joint limits give a :class:`~dqgravity.JointLimitWarning` naming
+    the joints (the efforts are computed all the same), for lists and NumPy arrays of any
+    dtype and batch shape; a batch whose arrays would not fit in memory is refused with
+    its size (:class:`~dqgravity.InputError`).
 
     Parameters
     ----------

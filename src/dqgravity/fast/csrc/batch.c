@@ -240,22 +240,6 @@ ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *
     return bad;
 }
 
-ptrdiff_t dqg_count_outside(const double *q, ptrdiff_t rows, ptrdiff_t n, const double *lower,
-                            const double *upper)
-{
-    ptrdiff_t i, j;
-    for (j = 0; j < rows; ++j) {
-        const double *row = q + j * n;
-        ptrdiff_t count = 0;
-        /* no early exit inside a row: a loop without branches vectorises */
-        for (i = 0; i < n; ++i)
-            count += (row[i] < lower[i]) | (row[i] > upper[i]);
-        if (count > 0)
-            return count;
-    }
-    return 0;
-}
-
 const char *dqg_threading(void)
 {
 #if defined(DQG_POSIX_THREADS)

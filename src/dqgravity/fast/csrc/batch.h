@@ -18,6 +18,12 @@
 /* The most threads a batch is split over. */
 #define DQG_MAX_THREADS 1024
 
+/* With a plan that has limits (plan->lower, plan->upper), the passes test each
+ * configuration (or DQG_LANES of them) against them and count a position outside with
+ * the NaN and infinite ones (passes.h): a positive count means "outside the limits or not
+ * finite", and out is then not to be used. With limits, out must not be q itself: a
+ * configuration computed before the test failed may have been written over it. */
+
 /* Efforts for one configuration, q and out (n,) (out may be q), with a packed plan of n
  * joints (dqg_pack). Returns the NaN/inf count of q, or DQG_NO_MEMORY. */
 ptrdiff_t dqg_gravity_one(const dqg_plan *plan, const double *g0, const double *q, double *out);
@@ -36,12 +42,6 @@ ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double 
  * DQG_NO_MEMORY. */
 ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
                           double *centroids, double *gravity, ptrdiff_t rows);
-
-/* How many of q (rows, n) lie outside their joint's limits: q[j, i] < lower[i] or
- * q[j, i] > upper[i] (NaN is neither). Counts row by row and stops after the first row
- * with any: 0 means every position is within its limits (or NaN). */
-ptrdiff_t dqg_count_outside(const double *q, ptrdiff_t rows, ptrdiff_t n, const double *lower,
-                            const double *upper);
 
 /* "posix", "win32" or "none": how dqg_gravity_rows runs threads in this build. */
 const char *dqg_threading(void);

@@ -336,6 +336,10 @@ static PlanObject *plan_copy(PyObject *obj, PyObject *limits)
         }
     }
     dqg_pack(plan->values, n, plan->packed_memory, &plan->packed);
+    if (plan->limits != NULL) {
+        plan->packed.lower = plan->limits;
+        plan->packed.upper = plan->limits + n;
+    }
     return plan;
 }
 
@@ -520,6 +524,8 @@ static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
             goto fail;
     if (plan != NULL) {
         a->plan = plan->packed;
+        a->plan.lower = NULL; /* gravity() and passes() ignore a Plan's limits */
+        a->plan.upper = NULL;
     } else {
         if (plan_joints(&a->v[ARG_PLAN], a->data[ARG_PLAN]) < 0)
             goto fail;
@@ -708,31 +714,29 @@ static PyObject *kernel_general(KernelObject *self, PyObject *state, PyObject *q
 
 /* The efforts of rows configurations q (a single one if one) into out with plan, with the
  * GIL released for enough work. Returns the NaN/inf count of q, or, for a plan with
- * limits, the count of q_i outside them if any (then nothing is computed), or
- * DQG_NO_MEMORY. The caller holds plan, q and out (by a reference or a buffer view). */
+ * limits, a positive count too if some q_i is outside them (out is then incomplete:
+ * batch.h), or DQG_NO_MEMORY. The caller holds plan, q and out (by a reference or a
+ * buffer view). */
 static Py_ssize_t kernel_compute(const KernelObject *self, const PlanObject *plan,
                                  const double *q, double *out, Py_ssize_t rows, int one)
 {
     const Py_ssize_t n = plan->n;
-    const dqg_plan *packed = &plan->packed;
     const double *g0 = plan->values + n * DQG_PLAN_COLUMNS;
-    const double *limits = plan->limits;
     const int threads = self->threads;
+    dqg_plan packed = plan->packed; /* with the limits: tested block by block */
     Py_ssize_t bad = 0;
-    if (rows * n < RELEASE_GIL_MIN_WORK) {
-        /* tested before computing: out may be q itself */
-        if (limits != NULL && (bad = dqg_count_outside(q, rows, n, limits, limits + n)) > 0)
-            return bad;
-        return one ? dqg_gravity_one(packed, g0, q, out)
-                   : dqg_gravity_rows(packed, g0, q, out, rows, threads);
+    /* the GIL released for enough work (Py_BEGIN_ALLOW_THREADS, written out) */
+    PyThreadState *saved = rows * n >= RELEASE_GIL_MIN_WORK ? PyEval_SaveThread() : NULL;
+    if (packed.lower != NULL && q == out) {
+        /* in place: every row tested before any is overwritten */
+        bad = dqg_count_outside(q, rows, n, packed.lower, packed.upper);
+        packed.lower = packed.upper = NULL;
     }
-    Py_BEGIN_ALLOW_THREADS
-    if (limits != NULL)
-        bad = dqg_count_outside(q, rows, n, limits, limits + n);
     if (bad == 0)
-        bad = one ? dqg_gravity_one(packed, g0, q, out)
-                  : dqg_gravity_rows(packed, g0, q, out, rows, threads);
-    Py_END_ALLOW_THREADS
+        bad = one ? dqg_gravity_one(&packed, g0, q, out)
+                  : dqg_gravity_rows(&packed, g0, q, out, rows, threads);
+    if (saved != NULL)
+        PyEval_RestoreThread(saved);
     return bad;
 }
 

@@ -111,6 +111,21 @@ ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n)
     return n > DQG_MAX_JOINTS ? n : -1;
 }
 
+ptrdiff_t dqg_count_outside(const double *q, ptrdiff_t rows, ptrdiff_t n, const double *lower,
+                            const double *upper)
+{
+    ptrdiff_t i, j;
+    for (j = 0; j < rows; ++j) {
+        const double *row = q + j * n;
+        ptrdiff_t count = 0;
+        for (i = 0; i < n; ++i)
+            count += (row[i] < lower[i]) | (row[i] > upper[i]);
+        if (count > 0)
+            return count;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------------------------------------ */
 /* The packed plan                                                                      */
 /* ------------------------------------------------------------------------------------ */
@@ -155,6 +170,8 @@ void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
     packed->n = n;
     packed->down = down;
     packed->up = up;
+    packed->lower = NULL;
+    packed->upper = NULL;
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -181,6 +198,9 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
     ptrdiff_t bad = 0;
     ptrdiff_t start, i;
 
+    const double *const lower = plan->lower;
+    const double *const upper = plan->upper;
+
     /* Root to leaves: B_i = N_i J_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34);
      * a parent's gravity is ready before its children need it. cos and sin of q_i / 2
      * first, for a block of joints at a time. */
@@ -193,6 +213,9 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
             const ptrdiff_t p = row->parent;
             const struct dqg_motion mo =
                 dqg_motion_of(row->type, row->pitch, q[i], cv[i - start], sv[i - start]);
+            /* the limits, beside the chain of dependent products: free where there are any */
+            if (lower != NULL)
+                bad += (q[i] < lower[i]) | (q[i] > upper[i]);
             if (i + PREFETCH_JOINTS < n) { /* 160 bytes of plan, 112 of scratch */
                 PREFETCH((const char *)(row + PREFETCH_JOINTS), 0);
                 PREFETCH((const char *)(row + PREFETCH_JOINTS) + 64, 0);
@@ -302,6 +325,27 @@ DQG_INLINE void lanes_accumulate(const double *restrict w, double *restrict a)
         dqg_step_accumulate(w + b, dqg_load4(w + W_A * L + b, L), a + b, L);
 }
 
+/* Whether some lane's q_i (qt, transposed) is outside joint i's limits: 0 or a positive
+ * count. Masks per lane, without branches, so that each version of passes_lanes
+ * vectorises it (a scalar loop over rows costs several percent of the passes). */
+DQG_INLINE ptrdiff_t lanes_outside(const double *restrict qt, ptrdiff_t n,
+                                   const double *restrict lower, const double *restrict upper)
+{
+    int64_t mask[L] = {0};
+    ptrdiff_t i;
+    int b;
+    for (i = 0; i < n; ++i) {
+        const double lo = lower[i], hi = upper[i];
+        for (b = 0; b < L; ++b) {
+            const double x = qt[i * L + b];
+            mask[b] |= (int64_t)(x < lo) | (int64_t)(x > hi);
+        }
+    }
+    for (b = 1; b < L; ++b)
+        mask[0] += mask[b];
+    return (ptrdiff_t)mask[0];
+}
+
 /* q and out may be the same rows: q is copied into the scratch before any effort is
  * written, and the efforts are copied out at the end. Static, behind dqg_passes_lanes:
  * some compilers resolve the versions of a function only for calls from its own file. */
@@ -326,6 +370,11 @@ static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, c
             bad += !isfinite(qi);
             qt[i * L + b] = qi;
         }
+    }
+    if (plan->lower != NULL) {
+        const ptrdiff_t outside = lanes_outside(qt, n, plan->lower, plan->upper);
+        if (outside > 0)
+            return outside;
     }
     for (b = 0; b < L; ++b) {
         gb[0 * L + b] = g0[0];

@@ -60,11 +60,14 @@ struct dqg_up {
     int32_t type;
 };
 
-/* A packed plan: n rows of each block. */
+/* A packed plan: n rows of each block, and the joint limits that dqg_passes and
+ * dqg_passes_lanes test q against, or NULL (dqg_pack's: no test). */
 typedef struct {
     ptrdiff_t n;
     const struct dqg_down *down;
     const struct dqg_up *up;
+    const double *lower; /* NULL, or n lowest positions */
+    const double *upper; /* NULL, or n highest positions */
 } dqg_plan;
 
 /* Joints a plan may have (parents are 32-bit). */
@@ -121,9 +124,17 @@ size_t dqg_pack_size(ptrdiff_t n);
  * any alignment), which *packed then refers to. */
 void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed);
 
+/* How many of q (rows, n) lie outside their joint's limits: q[j, i] < lower[i] or
+ * q[j, i] > upper[i] (NaN is neither). Counts row by row and stops after the first row
+ * with any: 0 means every position is within its limits (or NaN). */
+ptrdiff_t dqg_count_outside(const double *q, ptrdiff_t rows, ptrdiff_t n, const double *lower,
+                            const double *upper);
+
 /* Both passes for one configuration: q (n,) in, efforts out (n,); out may be q itself.
  * work holds DQG_WORK_SIZE(n) doubles; on return row i (at i * DQG_WORK_ROW) holds g_i at
- * DQG_WORK_G and A_i at DQG_WORK_A. Returns how many entries of q are NaN or infinite. */
+ * DQG_WORK_G and A_i at DQG_WORK_A. Returns how many entries of q are NaN or infinite,
+ * plus, for a plan with limits, how many are outside them (out then holds efforts all the
+ * same, to be discarded). */
 ptrdiff_t dqg_passes(const dqg_plan *plan, const double *g0, const double *q, double *out,
                      double *work);
 
@@ -132,7 +143,9 @@ size_t dqg_lanes_work_size(ptrdiff_t n);
 
 /* dqg_passes for DQG_LANES consecutive configurations q (DQG_LANES, n) side by side, to
  * out (DQG_LANES, n), which may be q itself; work holds dqg_lanes_work_size(n) doubles.
- * Results are identical to dqg_passes row by row. Returns the NaN/inf count of q. */
+ * Results are identical to dqg_passes row by row. Returns the NaN/inf count of q; for a
+ * plan with limits, a positive count if any position is outside, and then nothing is
+ * computed (out is not written). */
 ptrdiff_t dqg_passes_lanes(const dqg_plan *plan, const double *g0, const double *q,
                            double *out, double *work);
 
