@@ -363,6 +363,24 @@ def test_one_row_outside_in_a_big_batch_warns(ur5: dqg.Model) -> None:
         ur5.gravity_torques(q[:999])  # within: no warning, no error
 
 
+@pytest.mark.parametrize("rows", [1003, 13, 1])
+def test_outside_in_the_lanes_or_the_tail_warns(ur5: dqg.Model, rows: int) -> None:
+    """Batches run 8 configurations side by side, then the rest one by one: a position
+    outside its limits is found in either, and in place (out is q) too."""
+    rng = np.random.default_rng(6)
+    for row in sorted({0, rows // 2, rows - 1}):
+        q = rng.uniform(-1.0, 1.0, (rows, 6))
+        q[row, 4] = -6.5  # just beyond the UR5's -2 pi
+        expected = _efforts(ur5, q, OLD)
+        caught = _warnings_of(ur5.gravity_torques, q)
+        assert len(caught) == 1, row
+        assert "'joint5' at -6.5 outside" in str(caught[0].message)
+        kernel = ur5.default_kernel
+        caught = _warnings_of(kernel, q, q)  # in place: tested before anything is written
+        assert len(caught) == 1, row
+        np.testing.assert_allclose(q, expected, rtol=1e-12, atol=1e-12)
+
+
 def test_the_compiled_kernel_skips_the_check(ur5: dqg.Model) -> None:
     """Documented: ``Model.compile()`` kernels do not test the limits, to stay fast."""
     q = np.array(DEGREES)
