@@ -312,6 +312,19 @@ def test_huge_broadcasts_are_refused_with_their_size(
         assert "memory" in str(info.value), k
 
 
+def test_huge_tensor_views_are_refused_with_their_size(ur5: dqg.Model) -> None:
+    """A PyTorch CPU tensor runs the C core through its values: refused before they are
+    converted; one that autograd tracks runs dqgravity.arrays, refused there."""
+    torch = pytest.importorskip("torch")
+    for q in (
+        torch.zeros(6).expand(10**12, 6),
+        torch.zeros(6, dtype=torch.float64, requires_grad=True).expand(10**12, 6),
+    ):
+        for call in (ur5.gravity_torques, ur5.centroids, ur5.local_gravity):
+            with pytest.raises(dqg.InputError, match="1,000,000,000,000 configurations"):
+                call(q)
+
+
 def test_a_batch_that_fits_still_runs(ur5: dqg.Model) -> None:
     q = np.broadcast_to(np.full(6, 0.2), (3, 1000, 6))
     found = ur5.gravity_torques(q)

@@ -105,6 +105,15 @@ def _route(q: Any, gravity: Any, base_orientation: Any, payload: Any) -> str:
     return _ARRAYS
 
 
+def _check_size(model: Model, q: Any, per_config: int) -> None:
+    """Refuse a batch beyond memory before an array of another library (a PyTorch
+    ``expand`` view, say) is converted: ``per_config`` float64 values a configuration."""
+    shape = getattr(q, "shape", None)
+    if shape is not None and len(shape) > 0:
+        dims = tuple(int(k) for k in shape)
+        check_batch_size(dims, max(per_config, dims[-1]))
+
+
 def gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -159,6 +168,7 @@ def gravity_torques(
         return result
     route = _route(q, gravity, base_orientation, payload)
     if route == _TENSOR:
+        _check_size(model, q, model.n)
         qv = cpu_values(q)
         found = gravity_torques(
             model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
@@ -199,6 +209,7 @@ def passes(
     """
     route = _route(q, gravity, base_orientation, payload)
     if route == _TENSOR:
+        _check_size(model, q, 8 * model.n)
         qv = cpu_values(q)
         values = passes(
             model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
