@@ -18,6 +18,12 @@
 /* The most threads a batch is split over. */
 #define DQG_MAX_THREADS 1024
 
+/* With a plan that has limits (plan->lower, plan->upper), the passes test each
+ * configuration (or DQG_LANES of them) against them and count a position outside with
+ * the NaN and infinite ones (passes.h): a positive count means "outside the limits or not
+ * finite", and out is then not to be used. With limits, out must not be q itself: a
+ * configuration computed before the test failed may have been written over it. */
+
 /* Efforts for one configuration, q and out (n,) (out may be q), with a packed plan of n
  * joints (dqg_pack). Returns the NaN/inf count of q, or DQG_NO_MEMORY. */
 ptrdiff_t dqg_gravity_one(const dqg_plan *plan, const double *g0, const double *q, double *out);
