@@ -7,6 +7,9 @@ about the distinction.
 
 from __future__ import annotations
 
+import os
+import sys
+
 __all__ = [
     "DQGravityError",
     "InputError",
@@ -16,6 +19,7 @@ __all__ = [
     "UnknownModelError",
     "WriteError",
     "quoted",
+    "user_stacklevel",
 ]
 
 
@@ -127,3 +131,18 @@ def quoted(value: object, limit: int = 80) -> str:
     """``repr(value)``, cut to about ``limit`` characters for an error message."""
     text = repr(value)
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def user_stacklevel() -> int:
+    """The ``stacklevel`` for :func:`warnings.warn`, called by the function that warns, that
+    names the first frame outside this package: the user's line, however many of the
+    package's calls (front door, router, checks) stand between."""
+    frame = sys._getframe(1)
+    level = 1
+    while frame.f_back is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    return level

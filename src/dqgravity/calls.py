@@ -8,6 +8,15 @@ docstring. :class:`~dqgravity.Model` itself (``model/model.py``) imports no algo
 only declares these names, and this module, imported by ``dqgravity/__init__.py`` before
 anything can use a model, binds them.
 
+This is also the one router: :func:`route` decides, for every call, where it runs. NumPy
+arrays, lists and numbers go to the NumPy implementation (the C core, or without it the
+plain-Python fallback, for the gravity passes; the NumPy reference for the rest); a PyTorch
+CPU tensor that nothing differentiates goes to the C core too (its values in, a tensor of
+its dtype out); any other array of another library (JAX, PyTorch with autograd or on
+another device, the array API standard, tracers) goes to :mod:`dqgravity.arrays.api`. The
+most common call, ``gravity_torques(q)`` with a NumPy array and the default pose
+arguments, is recognised first and goes straight to the model's compiled kernel.
+
 The model's lazily made companions are attached here too, each computed on first use and
 kept on the model (read-only): ``plan`` (the C core's packed rows), ``levels`` (the
 array-API passes' depth levels) and ``default_kernel`` (the compiled call with the default
@@ -20,20 +29,21 @@ from collections.abc import Callable
 from functools import cached_property, wraps
 from typing import Any, ParamSpec, TypeVar
 
-from ._dispatch import foreign_call
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
+from ._typing import Array
 from .analysis.envelope import torque_envelope
 from .analysis.sweep import torque_sweep
 from .arrays.levels import Levels, make_levels
-from .fast.compiled import (
-    centroids,
-    compile_gravity,
-    default_kernel,
-    gravity_torques,
-    local_gravity,
-    passes,
-)
+from .fast import compiled as _fast
+from .fast.compiled import compile_gravity, default_kernel
+from .fast.core import core
 from .fast.plan import Plan, make_plan
+from .model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from .model.model import Model
+from .model.validate import PayloadLike, check_batch_size
 from .reference import energy as _energy
 from .reference import regressor as _regressor
 from .reference.derivatives import gravity_jacobian
@@ -59,28 +69,90 @@ __all__ = [
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
 
+#: The three places a call can run (see :func:`route`).
+NUMPY, TENSOR, ARRAYS = "numpy", "tensor", "arrays"
 
-def _routed(numpy_call: Callable[_P, _R]) -> Callable[_P, _R]:
-    """``numpy_call`` (NumPy, lists, numbers), or the function of the same name in
-    :mod:`dqgravity.arrays.api` when an argument is another library's array (JAX, PyTorch,
-    the array API standard): the result is then an array of that library. Name,
-    signature and documentation are those of ``numpy_call``."""
+
+def route(q: Any, gravity: Any, base_orientation: Any, payload: Any, *, on_core: bool) -> str:
+    """Where a call with these arguments runs: :data:`NUMPY`, :data:`TENSOR` (a plain
+    PyTorch CPU tensor through the C core, for calls with ``on_core``) or :data:`ARRAYS`.
+
+    NumPy arrays, lists and numbers are recognised by their type alone, so they pay a few
+    tens of nanoseconds for the other libraries (:func:`dqgravity._dispatch.foreign_call`).
+    """
+    if not foreign_call(q, gravity, base_orientation, payload):
+        return NUMPY
+    if on_core and core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
+        return TENSOR
+    return ARRAYS
+
+
+def _routed(numpy_call: Callable[_P, _R], *, per_config: int | None = None) -> Callable[_P, _R]:
+    """``numpy_call`` behind :func:`route`; the other libraries' arrays run the function of
+    the same name in :mod:`dqgravity.arrays.api`. ``per_config`` (float64 values a
+    configuration's results hold, per joint) marks a call the C core serves for a plain
+    PyTorch CPU tensor. Name, signature and documentation are those of ``numpy_call``."""
     name = numpy_call.__name__
 
     @wraps(numpy_call)
     def call(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         get = kwargs.get
+        model: Any = args[0]
         q = args[1] if len(args) > 1 else get("q")
-        if foreign_call(q, get("gravity"), get("base_orientation"), get("payload")):
-            from .arrays import api
+        where = route(
+            q, get("gravity"), get("base_orientation"), get("payload"), on_core=bool(per_config)
+        )
+        if where == NUMPY:
+            return numpy_call(*args, **kwargs)
+        if where == TENSOR:
+            shape = tuple(int(k) for k in q.shape)  # type: ignore[attr-defined]
+            if shape:  # refused before the values are copied out of the tensor
+                check_batch_size(shape, max(int(per_config or 0) * model.n, shape[-1]))
+            rest = {k: v for k, v in kwargs.items() if k != "q"}
+            values: Any = numpy_call(model, cpu_values(q), **rest)  # type: ignore[arg-type]
+            if isinstance(values, tuple):
+                return tuple(tensor_like(q, v) for v in values)  # type: ignore[return-value]
+            return tensor_like(q, values)  # type: ignore[no-any-return]
+        from .arrays import api
 
-            found: _R = getattr(api, name)(*args, **kwargs)
-            return found
-        return numpy_call(*args, **kwargs)
+        result: _R = getattr(api, name)(*args, **kwargs)
+        return result
 
     return call
 
 
+_routed_gravity_torques = _routed(_fast.gravity_torques, per_config=1)
+
+
+@wraps(_fast.gravity_torques)
+def gravity_torques(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    if (
+        payload is None
+        and gravity is DEFAULT_GRAVITY
+        and base_orientation is DEFAULT_BASE_ORIENTATION
+        and type(q) is np.ndarray
+        and 0 < q.ndim < 3
+        and core is not None
+    ):
+        # the common call: the model's own kernel, which checks shape, limits and NaN in
+        # C; anything it does not take goes to its careful path
+        result: Array = model.default_kernel(q)
+        return result
+    return _routed_gravity_torques(
+        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
+
+
+passes = _routed(_fast.passes, per_config=8)
+centroids = _routed(_fast.centroids, per_config=8)
+local_gravity = _routed(_fast.local_gravity, per_config=8)
 center_of_mass = _routed(_energy.center_of_mass)
 potential_energy = _routed(_energy.potential_energy)
 gravity_regressor = _routed(_regressor.gravity_regressor)

@@ -21,7 +21,7 @@ import numpy as np
 
 from .._bounds import MAX_GRAVITY
 from .._dispatch import is_foreign, is_traced, to_numpy
-from .._errors import InputError
+from .._errors import InputError, user_stacklevel
 from ..algebra.centroid import Centroid
 from ..model.validate import (
     UNIT_TOLERANCE,
@@ -103,7 +103,7 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
     if limits:
         text = outside_limits(model, to_numpy(q).astype(float))
         if text:
-            warnings.warn(text, JointLimitWarning, stacklevel=5)
+            warnings.warn(text, JointLimitWarning, stacklevel=user_stacklevel())
 
 
 def _device_of(x: Any) -> Any:

@@ -1,14 +1,14 @@
-"""The fast path: what the public gravity calls run, and :meth:`Model.compile`.
+"""The fast path: what the public gravity calls run on NumPy arrays, and :meth:`Model.compile`.
 
-:func:`gravity_torques`, :func:`centroids` and :func:`local_gravity` validate their
+:func:`gravity_torques`, :func:`passes`, :func:`centroids` and :func:`local_gravity` validate their
 arguments at the boundary and hand the model's plan (:attr:`dqgravity.Model.plan`, see
 :mod:`dqgravity.fast.plan`) to the compiled C core (``src/dqgravity/fast/csrc``): the two
 passes of the paper written out in C99, batches split over the CPUs with the GIL released.
 Without the core (no C compiler at install time) the same calls run the passes in plain
 Python (:mod:`dqgravity.fast.fallback`) and warn once (:mod:`dqgravity.fast.core`).
-Arrays of JAX, PyTorch or another array API library (in any argument) go to
-:mod:`dqgravity.arrays.api` instead, and come back as arrays of that library; NumPy
-arrays and lists are recognised by their type first, so they pay nothing for it.
+The router of :mod:`dqgravity.calls` sends arrays of JAX, PyTorch or another array API
+library (in any argument) to :mod:`dqgravity.arrays.api` instead, and the values of a plain
+PyTorch CPU tensor here; the functions of this module take NumPy arrays, lists and numbers.
 
 :class:`CompiledGravity`, returned by :meth:`Model.compile`, is for control loops: gravity,
 base orientation and payload are fixed on the object (and validated when set), so that a
@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
 from .._errors import InputError
 from .._typing import Array
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
@@ -91,30 +90,6 @@ def _as_batch(model: Model, q: Any, per_config: int | None = None) -> tuple[Arra
     return np.ascontiguousarray(q.reshape(rows, model.n)), batch
 
 
-# Where a call that is not the common NumPy one runs: NumPy arrays and lists on the C core
-# (or the reference), a PyTorch CPU tensor nothing differentiates on the C core too (its
-# values in, a tensor out: dqgravity._dispatch.plain_cpu_tensor), other arrays in
-# dqgravity.arrays.
-_NUMPY, _TENSOR, _ARRAYS = "numpy", "tensor", "arrays"
-
-
-def _route(q: Any, gravity: Any, base_orientation: Any, payload: Any) -> str:
-    if not foreign_call(q, gravity, base_orientation, payload):
-        return _NUMPY
-    if core is not None and plain_cpu_tensor(q, gravity, base_orientation, payload):
-        return _TENSOR
-    return _ARRAYS
-
-
-def _check_size(model: Model, q: Any, per_config: int) -> None:
-    """Refuse a batch beyond memory before an array of another library (a PyTorch
-    ``expand`` view, say) is converted: ``per_config`` float64 values a configuration."""
-    shape = getattr(q, "shape", None)
-    if shape is not None and len(shape) > 0:
-        dims = tuple(int(k) for k in shape)
-        check_batch_size(dims, max(per_config, dims[-1]))
-
-
 def gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -155,33 +130,6 @@ def gravity_torques(
     with ``q``'s dtype and device, differentiable and traceable (``jax.jit``, ``vmap``,
     ``grad``; ``torch.compile``).
     """
-    if (
-        payload is None
-        and gravity is DEFAULT_GRAVITY
-        and base_orientation is DEFAULT_BASE_ORIENTATION
-        and type(q) is np.ndarray
-        and 0 < q.ndim < 3
-        and core is not None
-    ):
-        # the common call: the model's own kernel, which checks the shape and counts NaN
-        # and infinity in C; anything it does not take goes to its careful path
-        result: Array = model.default_kernel(q)
-        return result
-    route = _route(q, gravity, base_orientation, payload)
-    if route == _TENSOR:
-        _check_size(model, q, model.n)
-        qv = cpu_values(q)
-        found = gravity_torques(
-            model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return tensor_like(q, found)  # type: ignore[no-any-return]
-    if route == _ARRAYS:
-        from ..arrays import api
-
-        out: Array = api.gravity_torques(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return out
     if core is None:
         warn_missing()
         return _fallback.gravity_torques(
@@ -208,21 +156,6 @@ def passes(
     Arguments as for :func:`gravity_torques`; other libraries' arrays run
     :func:`dqgravity.arrays.api.passes`.
     """
-    route = _route(q, gravity, base_orientation, payload)
-    if route == _TENSOR:
-        _check_size(model, q, 8 * model.n)
-        qv = cpu_values(q)
-        values = passes(
-            model, qv, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return tuple(tensor_like(q, v) for v in values)
-    if route == _ARRAYS:
-        from ..arrays import api
-
-        found: tuple[Array, Array, Array] = api.passes(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return found
     if core is None:
         warn_missing()
         return _fallback.passes(
@@ -253,13 +186,6 @@ def centroids(
     included. ``gravity`` and ``base_orientation`` do not change the result; they are
     accepted so the same keyword arguments work for every call.
     """
-    if _route(q, gravity, base_orientation, payload) == _ARRAYS:
-        from ..arrays import api
-
-        found: Array = api.centroids(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return found
     return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
 
 
@@ -272,13 +198,6 @@ def local_gravity(
     payload: PayloadLike = None,
 ) -> Array:
     """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
-    if _route(q, gravity, base_orientation, payload) == _ARRAYS:
-        from ..arrays import api
-
-        found: Array = api.local_gravity(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-        return found
     return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]
 
 

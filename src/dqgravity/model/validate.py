@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._bounds import MAX_GRAVITY, MAX_RESULT_BYTES
-from .._errors import DQGravityError, InputError, quoted
+from .._errors import DQGravityError, InputError, quoted, user_stacklevel
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
 from .joint_types import JOINT_PRISMATIC
@@ -193,7 +193,7 @@ def warn_outside_limits(model: Model, q: Array) -> None:
     """Warn (:class:`JointLimitWarning`) when ``q`` leaves the model's joint limits."""
     text = outside_limits(model, q)
     if text:
-        warnings.warn(text, JointLimitWarning, stacklevel=5)
+        warnings.warn(text, JointLimitWarning, stacklevel=user_stacklevel())
 
 
 def check_gravity(gravity: ArrayLike) -> Array:
