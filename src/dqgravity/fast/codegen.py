@@ -37,7 +37,7 @@ from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.joint_types import JOINT_PRISMATIC, JOINT_REVOLUTE
 from ..model.motors import Motor, check_motors
-from ..model.validate import PayloadLike, check_base_orientation, payload_bodies
+from ..model.validate import PayloadLike, check_base_orientation, payload_bodies, payload_entries
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -290,6 +290,11 @@ def _motor_functions(
     return "".join(parts)
 
 
+def _payload_links(payload: PayloadLike) -> list[str]:
+    """The links a payload loads, each once, in the order given."""
+    return list(dict.fromkeys(link for link, _ in payload_entries(payload)))
+
+
 def comment_text(name: str) -> str:
     """``name`` as text a C comment can hold, whatever the robot file put in it.
 
@@ -458,7 +463,7 @@ def generate_c(
         ""
         if payload is None
         else "\n * The payload on "
-        + ", ".join(comment_text(str(link)) for link in payload)
+        + ", ".join(comment_text(str(name)) for name in _payload_links(payload))
         + " is folded in."
     )
     if motors is not None:

@@ -27,6 +27,7 @@ from .._errors import InputError
 from .._typing import Array
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.validate import (
+    Payload,
     PayloadLike,
     as_float_array,
     check_base_orientation,
@@ -34,6 +35,7 @@ from ..model.validate import (
     check_gravity,
     check_q,
     payload_bodies,
+    payload_value,
 )
 from ..reference import gravity as _reference
 from . import fallback as _fallback
@@ -61,7 +63,7 @@ _DEFAULT_G0 = np.array(DEFAULT_GRAVITY)
 _DEFAULT_G0.setflags(write=False)
 
 
-def _payload_plan(model: Model, payload: Mapping[str, Any] | None) -> Plan:
+def _payload_plan(model: Model, payload: Any) -> Plan:
     """The model's own plan, or a new one with the payload added to the body centroids."""
     if payload is None:
         return model.plan
@@ -249,7 +251,7 @@ class _State(NamedTuple):
 
     gravity: Array  # (3,), read-only
     base: Array  # (4,), read-only
-    payload: Mapping[str, Any] | None  # a private copy
+    payload: Payload | None  # parsed once, with a private copy of the mapping
     body_plan: Plan  # the model's plan with the payload, row n unused
     plan: Any  # body_plan with g0 in row n: a core.Plan, or the array without the core
     g0: Array  # (3,), read-only: gravity in the base frame
@@ -268,19 +270,6 @@ def _setting(field: str, name: str, doc: str) -> Any:
         self.set(**{name: value})
 
     return property(get, put, doc=doc)
-
-
-def _copy_payload(payload: Any) -> Mapping[str, Any] | None:
-    """A private copy of a payload mapping, so that later changes to the caller's dict
-    cannot make ``kernel.payload`` disagree with what the kernel computes."""
-    if payload is None:
-        return None
-    if not isinstance(payload, Mapping):
-        raise InputError(f"payload must be a mapping or None, got {payload!r:.80}")
-    return {
-        name: (type(value)(value) if isinstance(value, (list, tuple)) else value)
-        for name, value in payload.items()
-    }
 
 
 class CompiledGravity(_KernelBase):  # type: ignore[misc]
@@ -340,7 +329,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
         self.model = model
         self._n = model.n
         self._set_threads(THREADS)
-        p = _copy_payload(payload)
+        p = payload_value(model, payload)
         self._install(
             check_gravity(model_gravity(model, gravity)).copy(),
             check_base_orientation(base_orientation),
@@ -348,7 +337,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
             _payload_plan(model, p),
         )
 
-    def _install(self, g: Array, b: Array, p: Mapping[str, Any] | None, body_plan: Plan) -> None:
+    def _install(self, g: Array, b: Array, p: Payload | None, body_plan: Plan) -> None:
         """Make the state of validated values and swap it in, with the core's plan."""
         g0 = _reference.base_gravity(g, b)
         plan = body_plan.copy()
@@ -384,7 +373,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
             if payload != "unchanged":
                 raise InputError(f"payload must be a mapping or None, got {payload!r:.80}")
         else:
-            p = _copy_payload(payload)
+            p = payload_value(self.model, payload)
             body_plan = _payload_plan(self.model, p)
         self._install(g, b, p, body_plan)
 
@@ -408,15 +397,10 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
         return value
 
     @property
-    def _payload(self) -> Mapping[str, Any] | None:
-        value: Mapping[str, Any] | None = self._state.payload
-        return value
-
-    @property
     def payload(self) -> Mapping[str, Any] | None:
         """A copy of the payload mapping set last, or None."""
-        p = self._state.payload
-        return None if p is None else dict(p)
+        p: Payload | None = self._state.payload
+        return None if p is None else p.as_mapping()
 
     @payload.setter
     def payload(self, value: Mapping[str, Any] | None) -> None:
@@ -452,7 +436,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
 
     def __repr__(self) -> str:
         state: _State = self._state
-        payload = "None" if state.payload is None else sorted(state.payload)
+        payload = "None" if state.payload is None else sorted(state.payload.mapping)
         return (
             f"CompiledGravity({self.model.name!r}, gravity={state.gravity.tolist()}, "
             f"base_orientation={state.base.tolist()}, payload={payload})"

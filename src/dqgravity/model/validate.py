@@ -17,12 +17,14 @@ from numpy.typing import ArrayLike
 from .._bounds import MAX_GRAVITY, MAX_RESULT_BYTES
 from .._errors import DQGravityError, InputError, quoted, user_stacklevel
 from .._typing import Array
-from ..algebra.centroid import Centroid, centroid_transform
+from ..algebra.centroid import Centroid
 from .joint_types import JOINT_PRISMATIC
+from .payload import Payload, payload_bodies, payload_centroids, payload_entries, payload_value
 
 __all__ = [
     "UNIT_TOLERANCE",
     "JointLimitWarning",
+    "Payload",
     "PayloadLike",
     "as_float_array",
     "check_base_orientation",
@@ -31,6 +33,8 @@ __all__ = [
     "check_q",
     "payload_bodies",
     "payload_centroids",
+    "payload_entries",
+    "payload_value",
     "quoted",
 ]
 
@@ -39,7 +43,9 @@ if TYPE_CHECKING:
 
 
 #: A payload argument: ``{link_name: Centroid}`` or a list of centroids per link, or None.
-PayloadLike: TypeAlias = "Mapping[str, Centroid | list[Centroid] | tuple[Centroid, ...]] | None"
+PayloadLike: TypeAlias = (
+    "Mapping[str, Centroid | list[Centroid] | tuple[Centroid, ...]] | Payload | None"
+)
 
 #: How far from 1 the norm of a base orientation quaternion may be (it is then normalised).
 UNIT_TOLERANCE = 1e-6
@@ -223,54 +229,3 @@ def check_base_orientation(base_orientation: ArrayLike) -> Array:
             f"and it must be within {UNIT_TOLERANCE:g} of 1"
         )
     return arr / norm
-
-
-def payload_centroids(model: Model, payload: Mapping[str, Any] | None) -> tuple[Array, Array]:
-    """Payload centroids summed per body: ``(extra_body (n, 4), extra_base (4,))``.
-
-    Each centroid, given in its link's frame, is moved into the frame of the joint that
-    carries the link (eq. 24) and added there (eq. 19).
-    """
-    extra = np.zeros((model.n + 1, 4))
-    for link, c in payload_entries(payload):
-        index = model.link_index(link)
-        moved = centroid_transform(model.link_placement[index], c.as_compact())
-        extra[model.link_joint[index] + 1] += moved
-    return extra[1:], extra[0]
-
-
-_PAYLOAD_FORM = "a mapping {link_name: Centroid}, e.g. {'flange': Centroid(2.0, (0, 0, 0.05))}"
-
-
-def _given(value: object) -> str:
-    """What a caller gave, for an error message: its type and (cut) repr."""
-    return f"{type(value).__name__} {quoted(value)}"
-
-
-def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Centroid]]:
-    """``(link name, centroid)`` of every centroid of a payload mapping ``{link: Centroid
-    or list of Centroids}``, in order; anything else is an :class:`InputError` that says
-    what was given and the form expected (``what`` names the argument)."""
-    if payload is None:
-        return []
-    if not isinstance(payload, Mapping):
-        raise InputError(f"{what} must be {_PAYLOAD_FORM}; got the {_given(payload)}")
-    out = []
-    for link, value in payload.items():
-        if not isinstance(link, str):
-            raise InputError(f"{what} keys must be link names, got {quoted(link)}")
-        items = value if isinstance(value, (list, tuple)) else [value]
-        for c in items:
-            if not isinstance(c, Centroid):
-                raise InputError(
-                    f"{what} on link {quoted(link)} must be a Centroid or a list of Centroids, "
-                    f"as in {{{link!r}: Centroid(2.0, (0, 0, 0.05))}}; got the {_given(value)}"
-                )
-            out.append((link, c))
-    return out
-
-
-def payload_bodies(model: Model, payload: Mapping[str, Any] | None) -> Array:
-    """The body centroids ``C_i`` (n, 4) with the payload's added (:func:`payload_centroids`)."""
-    extra, _ = payload_centroids(model, payload)
-    return model.body_centroid + extra
