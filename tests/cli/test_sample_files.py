@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity.cli import _samples, main
-from dqgravity.cli._samples import read_samples, read_table
+from dqgravity.cli import main
+from dqgravity.io import samples as _samples
+from dqgravity.io.samples import read_samples, read_table
 
 ROBOT = dqg.load("ur5")
 NAMES = [f"{kind}_{j}" for kind in ("q", "tau") for j in ROBOT.joint_names]

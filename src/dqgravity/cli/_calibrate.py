@@ -16,10 +16,10 @@ import numpy as np
 from .._errors import InputError
 from ..algebra.centroid import Centroid
 from ..identification.calibration import Calibration, calibrate
+from ..io.samples import read_table
 from ..model.joint_types import effort_units
 from ..model.validate import as_number
 from ._common import add_json_option, add_pose_options, load_model, model_command
-from ._samples import read_table
 
 __all__ = ["register"]
 

@@ -3,7 +3,7 @@
 ``identify-payload`` exits with status 1 when a plausibility check warns (on stderr, and
 under ``warnings`` with ``--json``), 2 for an error.
 
-Sample files: :mod:`dqgravity.cli._samples`. ``suggest-poses`` prints a header row
+Sample files: :mod:`dqgravity.io.samples`. ``suggest-poses`` prints a header row
 ``q_<joint>,...`` and one pose a line, so its output, with ``tau_<joint>`` columns added
 from the measurements, is a sample file.
 """
@@ -20,6 +20,7 @@ from ..analysis.limits import search_limits
 from ..identification import PayloadEstimate, identify_payload, suggest_poses
 from ..identification.poses import calibration_margin
 from ..io.load import load
+from ..io.samples import read_samples
 from ..model.joint_types import effort_units
 from ._common import (
     add_json_option,
@@ -29,7 +30,6 @@ from ._common import (
     model_command,
     seed,
 )
-from ._samples import read_samples
 
 __all__ = ["read_samples", "register"]
 
