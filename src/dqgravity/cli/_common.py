@@ -6,24 +6,20 @@ import argparse
 import warnings
 from typing import Any
 
-import numpy as np
-
 from .._bounds import without_noise
 from .._errors import InputError, quoted
 from ..algebra.centroid import Centroid
-from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
+from ..analysis.diagnostics import far_centroids, no_mass
 from ..io.load import load
 from ..model.model import Model
 from ..model.motors import Motor
 from ..model.validate import as_number
-from ..reference.kinematics import base_from_link
 
 __all__ = [
     "add_json_option",
     "add_limits_option",
     "add_motors_option",
     "add_pose_options",
-    "far_centroids",
     "limits_from",
     "load_model",
     "model_command",
@@ -48,49 +44,14 @@ def one_line(text: str, keep: str = "") -> str:
     )
 
 
-#: A centroid is "far" beyond ``max(FAR_CENTROID_FACTOR * R, FAR_CENTROID_FLOOR)`` [m].
-FAR_CENTROID_FACTOR = 2.0
-FAR_CENTROID_FLOOR = 1.0
-
-
-def far_centroids(model: Model) -> list[str]:
-    """A sentence per link whose centroid lies far outside the robot: at ``q = 0``
-    farther from the base origin than ``max(2 R, 1 m)``, ``R`` the largest distance of a
-    link origin from it. Millimetres read as metres, or a centroid in the wrong frame,
-    trip this rule (``info`` lists it among its warnings; the other commands warn)."""
-    pose = base_from_link(model, np.asarray(model.joint_neutral))
-    origins = dqtranslation(pose)
-    extent = float(np.max(np.linalg.norm(origins, axis=-1), initial=0.0))
-    limit = max(FAR_CENTROID_FACTOR * extent, FAR_CENTROID_FLOOR)
-    mass = model.link_centroid[:, 0]
-    heavy = np.flatnonzero(mass > 0)
-    out: list[str] = []
-    if heavy.size:
-        com = model.link_centroid[heavy, 1:] / mass[heavy, None]
-        where = dqtransform_point(pose[heavy], com)
-        distance = np.linalg.norm(where, axis=-1)
-        for k, d in zip(heavy, distance, strict=True):
-            if d > limit:
-                out.append(
-                    f"link {model.link_names[k]!r}: its centroid lies {d:.4g} m from the base "
-                    f"origin at q = 0, beyond max(2 x extent, 1 m) = {limit:.4g} m (extent: the "
-                    "farthest link origin); check its units (mm read as m?) and frame"
-                )
-    return out
-
-
 def load_model(name: str, root: str | None = None) -> Model:
     """:func:`dqgravity.load`, warning on stderr (one line each) when no link has mass
     (every effort of such a model is 0, which a mesh-only URDF without ``<inertial>``
-    gives) and for each centroid far outside the robot (:func:`far_centroids`)."""
+    gives) and for each centroid far outside the robot
+    (:func:`~dqgravity.analysis.diagnostics.far_centroids`)."""
     robot = load(name, robot_root=root)
-    if robot.total_mass == 0.0:
-        warnings.warn(
-            f"no link of model {quoted(robot.name)} has mass: every effort is 0 "
-            "(a URDF without <inertial> elements?)",
-            MasslessModelWarning,
-            stacklevel=2,
-        )
+    for sentence in no_mass(robot, name_model=True):
+        warnings.warn(sentence, MasslessModelWarning, stacklevel=2)
     for sentence in far_centroids(robot):
         warnings.warn(sentence, FarCentroidWarning, stacklevel=2)
     return robot

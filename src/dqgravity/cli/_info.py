@@ -1,17 +1,10 @@
 """``dqgravity info MODEL``: what a model contains, and what in it looks wrong.
 
 It lists the movable joints (type, parent, axis, limits), the links (mass, centroid in the
-link frame, the joint whose body carries the link), the total mass, and warnings:
-
-- a movable joint whose whole subtree is massless: its effort is identically zero, which
-  usually means missing ``<inertial>`` elements (only the topmost such joint is named);
-- a centroid far outside the robot: at ``q = 0`` it lies farther from the base origin
-  than ``max(2 R, 1 m)``, where the extent ``R`` is the largest distance of a link origin
-  from the base origin at ``q = 0``. Millimetres read as metres, or a centroid given in
-  the wrong frame, trip this rule; a real link's centroid lies within the robot;
-- a revolute, prismatic or helical joint without finite limits (URDF ``continuous`` joints
-  are unlimited by definition and not reported), or with ``lower == upper`` (a URDF
-  ``<limit>`` without ``lower`` and ``upper`` gives 0 and 0: the joint cannot move).
+link frame, the joint whose body carries the link), the total mass, and warnings (the
+diagnostics of :mod:`dqgravity.analysis.diagnostics`): a model without mass, a movable
+joint whose whole subtree is massless, a centroid far outside the robot, a joint without
+finite limits or with zero range.
 
 It also says which path computes the efforts: the compiled C core (with the instruction
 set its batch loop runs and the thread count) or, where the core was not built, the NumPy
@@ -31,20 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.diagnostics import model_warnings
 from ..fast.core import describe as describe_fast_path
 from ..io.load import load
 from ..model.joint_types import position_units
 from ..model.model import Model
-from ._common import (
-    FAR_CENTROID_FACTOR,
-    FAR_CENTROID_FLOOR,
-    add_json_option,
-    far_centroids,
-    model_command,
-    one_line,
-)
+from ._common import add_json_option, model_command, one_line
 
-__all__ = ["FAR_CENTROID_FACTOR", "FAR_CENTROID_FLOOR", "describe", "register"]
+__all__ = ["describe", "register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -103,59 +90,8 @@ def describe(model: Model) -> dict[str, Any]:
         "links": links,
         "total_mass": model.total_mass,
         "floating_base": model.floating_base,
-        "warnings": warnings(model),
+        "warnings": model_warnings(model),
     }
-
-
-def warnings(model: Model) -> list[str]:
-    """Everything in ``model`` a user should look at, as sentences (see the module doc)."""
-    out: list[str] = []
-    if model.total_mass == 0.0:
-        out.append(
-            "no link has mass: every effort is 0 (a URDF without <inertial> elements, meshes only?)"
-        )
-    n = model.n
-    parent = model.joint_parent
-    # subtree masses, leaves to root: a subtree is complete before it is added to its parent
-    subtree = np.array(model.body_centroid[:, 0])
-    below = [0] * n
-    for i in range(n - 1, -1, -1):
-        if parent[i] >= 0:
-            subtree[parent[i]] += subtree[i]
-            below[parent[i]] += below[i] + 1
-    for i in range(n):
-        if subtree[i] == 0.0 and (parent[i] < 0 or subtree[parent[i]] > 0.0):
-            count = below[i]
-            tail = (
-                ""
-                if not count
-                else ", nor does the joint below it"
-                if count == 1
-                else f", nor do the {count} joints below it"
-            )
-            out.append(
-                f"joint {model.joint_names[i]!r} moves no mass{tail}: every link it carries "
-                "is massless, so its effort is always 0 (missing <inertial>?)"
-            )
-
-    out += far_centroids(model)
-
-    for i in range(n):
-        kind, lo, hi = model.joint_kinds[i], model.joint_lower[i], model.joint_upper[i]
-        name = model.joint_names[i]
-        if kind == "continuous":
-            continue
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            out.append(
-                f"joint {name!r} ({kind}) has no finite limits [{lo:g}, {hi:g}]: give it "
-                "<limit lower upper>, or make it continuous if it turns without end"
-            )
-        elif lo == hi:
-            out.append(
-                f"joint {name!r} ({kind}) has zero range: lower = upper = {lo:g} (a URDF "
-                "<limit> without lower and upper gives 0 and 0)"
-            )
-    return out
 
 
 def _fmt(values: list[float] | None) -> str:
