@@ -18,12 +18,30 @@ from typing import NoReturn, TextIO
 import numpy as np
 
 from .._errors import DQGravityError
-from . import _calibrate, _codegen, _envelope, _identify, _info, _torques
+from . import (
+    _calibrate,
+    _codegen,
+    _envelope,
+    _identify_payload,
+    _info,
+    _suggest_poses,
+    _sweep,
+    _torques,
+)
 from ._common import one_line
 
 __all__ = ["main"]
 
-_COMMANDS = [_torques, _info, _envelope, _codegen, _identify, _calibrate]
+_COMMANDS = [
+    _torques,
+    _info,
+    _envelope,
+    _sweep,
+    _codegen,
+    _identify_payload,
+    _suggest_poses,
+    _calibrate,
+]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,9 +1,13 @@
-"""Options shared by several sub-commands: the model, gravity, base orientation, payload."""
+"""Options shared by several sub-commands: the model, gravity, base orientation, payload,
+and the ``--plot`` file of ``envelope`` and ``sweep``."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 from .._bounds import without_noise
@@ -16,10 +20,12 @@ from ..model.motors import Motor
 from ..model.validate import as_number
 
 __all__ = [
+    "PLOT_FORMATS",
     "add_json_option",
     "add_limits_option",
     "add_motors_option",
     "add_pose_options",
+    "draw_plot",
     "limits_from",
     "load_model",
     "model_command",
@@ -28,6 +34,7 @@ __all__ = [
     "one_line",
     "payload_from",
     "pose_kwargs",
+    "refuse_plot",
     "seed",
     "without_noise",
 ]
@@ -219,3 +226,47 @@ def pose_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "base_orientation": tuple(args.base_quat),
         "payload": payload_from(getattr(args, "payload", None)),
     }
+
+
+def draw_plot(draw: Callable[[], None]) -> int:
+    """Draw a plot; a missing matplotlib is a one-line error, not a traceback."""
+    try:
+        draw()
+    except ImportError as exc:
+        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    return 0
+
+
+#: What ``--plot`` writes, by the file's extension.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def refuse_plot(args: argparse.Namespace) -> bool:
+    """With ``--plot``: refuse before any work is done what would fail after it (no
+    matplotlib, an unknown format, a directory or a folder that does not exist)."""
+    if not args.plot:
+        return False
+    path = str(args.plot)
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    problem = ""
+    if os.path.isdir(path):
+        problem = f"--plot {quoted(path)} is a directory; give a file name such as plot.png"
+    elif suffix not in PLOT_FORMATS:
+        problem = (
+            f"--plot {quoted(path)}: unknown format {quoted(suffix)}; the file name must end "
+            f"in {', '.join('.' + f for f in PLOT_FORMATS)}"
+        )
+    elif not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        problem = f"--plot {quoted(path)}: the folder does not exist"
+    elif not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+        problem = f"--plot {quoted(path)}: the folder cannot be written to"
+    else:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            problem = "plotting needs matplotlib: pip install 'dqgravity[plot]'"
+    if problem:
+        print(f"dqgravity: error: {one_line(problem)}", file=sys.stderr)
+        return True
+    return False

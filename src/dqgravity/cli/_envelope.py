@@ -1,34 +1,31 @@
-"""``dqgravity envelope MODEL`` and ``dqgravity sweep MODEL --joint JOINT``: motor sizing."""
+"""``dqgravity envelope MODEL``: the peak holding effort of every joint (motor sizing)."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import textwrap
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from .._errors import quoted
 from ..analysis.envelope import TorqueEnvelope, torque_envelope
-from ..analysis.plots import plot_envelope, plot_sweep
-from ..analysis.sweep import torque_sweep
+from ..analysis.plots import plot_envelope
 from ..model.motors import Motor, holding_limits
 from ._common import (
     add_json_option,
     add_limits_option,
     add_motors_option,
     add_pose_options,
+    draw_plot,
     limits_from,
     load_model,
     model_command,
     motors_from,
-    number,
     one_line,
     pose_kwargs,
+    refuse_plot,
     seed,
     without_noise,
 )
@@ -62,80 +59,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--plot", metavar="FILE", help="save a bar chart of the peaks to this file")
     add_json_option(p)
     p.set_defaults(handler=run_envelope)
-
-    s = model_command(
-        sub,
-        "sweep",
-        """every joint's holding effort while one joint sweeps its range
-
-        Sweep joint JOINT over its range (unlimited revolute joints: [-pi, pi]) with the other
-        joints at 0 or at --q, and plot every joint's torque or force.""",
-    )
-    s.add_argument(
-        "--joint",
-        required=True,
-        metavar="JOINT",
-        help="the joint to sweep: a name, or its index in q",
-    )
-    s.add_argument("--plot", metavar="FILE", help="save the plot to this file")
-    s.add_argument(
-        "--points", type=int, default=181, metavar="N", help="positions in the sweep (default: 181)"
-    )
-    s.add_argument(
-        "--q",
-        nargs="+",
-        type=number,
-        metavar="Q",
-        help="positions of the other joints (default: 0)",
-    )
-    add_pose_options(s)
-    add_limits_option(s, "sweep")
-    s.add_argument("--json", action="store_true", help="print the sweep as one JSON object")
-    s.set_defaults(handler=run_sweep)
-
-
-def _plot(draw: Callable[[], None]) -> int:
-    """Draw a plot; a missing matplotlib is a one-line error, not a traceback."""
-    try:
-        draw()
-    except ImportError as exc:
-        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
-        return 2
-    return 0
-
-
-#: What ``--plot`` writes, by the file's extension.
-PLOT_FORMATS = ("png", "pdf", "svg")
-
-
-def _no_matplotlib(args: argparse.Namespace) -> bool:
-    """With ``--plot``: refuse before any work is done what would fail after it (no
-    matplotlib, an unknown format, a directory or a folder that does not exist)."""
-    if not args.plot:
-        return False
-    path = str(args.plot)
-    suffix = os.path.splitext(path)[1].lower().lstrip(".")
-    problem = ""
-    if os.path.isdir(path):
-        problem = f"--plot {quoted(path)} is a directory; give a file name such as plot.png"
-    elif suffix not in PLOT_FORMATS:
-        problem = (
-            f"--plot {quoted(path)}: unknown format {quoted(suffix)}; the file name must end "
-            f"in {', '.join('.' + f for f in PLOT_FORMATS)}"
-        )
-    elif not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-        problem = f"--plot {quoted(path)}: the folder does not exist"
-    elif not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
-        problem = f"--plot {quoted(path)}: the folder cannot be written to"
-    else:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            problem = "plotting needs matplotlib: pip install 'dqgravity[plot]'"
-    if problem:
-        print(f"dqgravity: error: {one_line(problem)}", file=sys.stderr)
-        return True
-    return False
 
 
 class _ProgressBar:
@@ -241,7 +164,7 @@ def _fail_line(name: str, i: int, env: TorqueEnvelope, m: Motor, limit: float) -
 
 
 def run_envelope(args: argparse.Namespace) -> int:
-    if _no_matplotlib(args):
+    if refuse_plot(args):
         return 2
     robot = load_model(args.model, args.root)
     motors = motors_from(robot, args.motors)
@@ -319,7 +242,7 @@ def run_envelope(args: argparse.Namespace) -> int:
             mass = sum(c.mass for cs in kwargs["payload"].values() for c in cs)
             title += f" ({mass:g} kg payload)"
         limits = None if check is None else check["limit"]
-        status = _plot(lambda: plot_envelope(env, args.plot, title=title, limits=limits))
+        status = draw_plot(lambda: plot_envelope(env, args.plot, title=title, limits=limits))
         if status:
             return status
     return FAIL_STATUS if failed else 0
@@ -364,47 +287,3 @@ def _print_verdict(
         )
     else:
         print("no motor has a limit (current_limit or torque_limit): nothing to check")
-
-
-def run_sweep(args: argparse.Namespace) -> int:
-    if _no_matplotlib(args):
-        return 2
-    robot = load_model(args.model, args.root)
-    joint: str | int = args.joint
-    if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
-        joint = int(args.joint)
-    sweep = torque_sweep(
-        robot,
-        joint,
-        points=args.points,
-        q=None if args.q is None else np.asarray(args.q),
-        joint_limits=limits_from(robot, args.limit),
-        **pose_kwargs(args),
-    )
-    if args.json:
-        doc = {
-            "model": robot.name,
-            "joint": sweep.joint,
-            "joint_names": list(sweep.joint_names),
-            "units": list(sweep.units),
-            "values": sweep.values.tolist(),
-            "torques": sweep.torques.tolist(),
-        }
-        print(json.dumps(doc))
-    else:
-        lo, hi = sweep.values[0], sweep.values[-1]
-        print(f"{one_line(sweep.joint)} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
-        rows = [("joint", "min", "max")]
-        for i, name in enumerate(map(one_line, sweep.joint_names)):
-            t = without_noise(sweep.torques)[:, i]
-            rows.append(
-                (name, f"{t.min():.6g} {sweep.units[i]}", f"{t.max():.6g} {sweep.units[i]}")
-            )
-        widths = [max(len(r[k]) for r in rows) for k in range(3)]
-        for r in rows:
-            print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
-    if args.plot:
-        return _plot(
-            lambda: plot_sweep(sweep, args.plot, title=f"{robot.name}: {sweep.joint} sweep")
-        )
-    return 0
