@@ -10,16 +10,23 @@ import argparse
 import json
 import math
 import os
+from typing import Any
 
 import numpy as np
 
 from .._errors import InputError
-from ..algebra.centroid import Centroid
-from ..identification.calibration import Calibration, calibrate
+from ..identification import Calibration, LinkChange, calibrate
 from ..io.samples import read_table
 from ..model.joint_types import effort_units
-from ..model.validate import as_number
-from ._common import add_json_option, add_pose_options, load_model, model_command
+from ..model.model import Model
+from ._common import (
+    add_json_option,
+    add_payload_option,
+    add_pose_options,
+    load_model,
+    model_command,
+    payload_from,
+)
 
 __all__ = ["register"]
 
@@ -40,12 +47,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         Exit status 1 when a plausibility check warns.""",
     )
     p.add_argument("data", metavar="DATA", help="CSV file of poses, signals and velocities")
-    p.add_argument(
+    add_payload_option(
+        p,
         "--known-payload",
-        nargs=5,
-        action="append",
-        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
-        help="a load of known MASS [kg] and centre (CX, CY, CZ) [m] in LINK's frame, "
+        "a load of known MASS [kg] and centre (CX, CY, CZ) [m] in LINK's frame, "
         "mounted on the rows whose payload column is 1; repeat for more loads",
     )
     p.add_argument("--no-gains", action="store_true", help="the signals are efforts: gains 1")
@@ -61,19 +66,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_pose_options(p, payload=False)
     add_json_option(p)
     p.set_defaults(handler=run)
-
-
-def _known_payload(values: list[list[str]] | None) -> dict[str, list[Centroid]] | None:
-    if not values:
-        return None
-    out: dict[str, list[Centroid]] = {}
-    for link, *fields in values:
-        what = f"--known-payload {' '.join([link, *fields])}"
-        mass, x, y, z = (as_number(f, what) for f in fields)
-        if not 0.0 < mass < math.inf:
-            raise InputError(f"{what}: the mass must be a positive number of kg")
-        out.setdefault(link, []).append(Centroid(mass, [x, y, z]))
-    return out
 
 
 def _by_joint(cal: Calibration, values: np.ndarray, std: np.ndarray) -> dict[str, float | None]:
@@ -99,7 +91,7 @@ def _cell(value: float, std: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     robot = load_model(args.model, args.root)
-    payload = _known_payload(args.known_payload)
+    payload = payload_from(args.known_payload, "--known-payload")
     if payload is not None:
         for link in payload:
             robot.link_index(link)  # an unknown link is reported before the file is read
@@ -127,38 +119,57 @@ def run(args: argparse.Namespace) -> int:
         written = cal.write_urdf(args.output)
     changes = cal.link_changes()
     if args.json:
-        doc = {
-            "model": robot.name,
-            "n_samples": cal.n_samples,
-            "gains": _by_joint(cal, cal.gains, cal.gains_std),
-            "offsets": _by_joint(cal, cal.offsets, cal.offsets_std),
-            "coulomb": _by_joint(cal, cal.coulomb, cal.coulomb_std),
-            "viscous": _by_joint(cal, cal.viscous, cal.viscous_std),
-            "gains_std": _std_by_joint(cal, cal.gains_std),
-            "offsets_std": _std_by_joint(cal, cal.offsets_std),
-            "coulomb_std": _std_by_joint(cal, cal.coulomb_std),
-            "viscous_std": _std_by_joint(cal, cal.viscous_std),
-            "residual_rms": {
-                name: float(v) for name, v in zip(robot.joint_names, cal.residual_rms, strict=True)
-            },
-            "links": {
-                c.link: {
-                    "prior_mass": c.prior_mass,
-                    "mass": c.mass,
-                    "prior_com": list(c.prior_com),
-                    "com": list(c.com),
-                    "changed": c.changed,
-                }
-                for c in changes
-            },
-            "undetermined": dict(cal.undetermined),
-            "notes": list(cal.notes),
-            "warnings": list(cal.warnings),
-            "consistent": cal.consistent,
-            "output": None if args.output is None else os.fspath(args.output),
-        }
-        print(json.dumps(doc))
-        return 1 if cal.warnings else 0
+        print(json.dumps(_document(args, robot, cal, changes)))
+    else:
+        _print_report(args, robot, cal, changes, written)
+    return 1 if cal.warnings else 0
+
+
+def _document(
+    args: argparse.Namespace, robot: Model, cal: Calibration, changes: tuple[LinkChange, ...]
+) -> dict[str, Any]:
+    """The ``--json`` object of the calibration of ``robot``."""
+    return {
+        "model": robot.name,
+        "n_samples": cal.n_samples,
+        "gains": _by_joint(cal, cal.gains, cal.gains_std),
+        "offsets": _by_joint(cal, cal.offsets, cal.offsets_std),
+        "coulomb": _by_joint(cal, cal.coulomb, cal.coulomb_std),
+        "viscous": _by_joint(cal, cal.viscous, cal.viscous_std),
+        "gains_std": _std_by_joint(cal, cal.gains_std),
+        "offsets_std": _std_by_joint(cal, cal.offsets_std),
+        "coulomb_std": _std_by_joint(cal, cal.coulomb_std),
+        "viscous_std": _std_by_joint(cal, cal.viscous_std),
+        "residual_rms": {
+            name: float(v) for name, v in zip(robot.joint_names, cal.residual_rms, strict=True)
+        },
+        "links": {
+            c.link: {
+                "prior_mass": c.prior_mass,
+                "mass": c.mass,
+                "prior_com": list(c.prior_com),
+                "com": list(c.com),
+                "changed": c.changed,
+            }
+            for c in changes
+        },
+        "undetermined": dict(cal.undetermined),
+        "notes": list(cal.notes),
+        "warnings": list(cal.warnings),
+        "consistent": cal.consistent,
+        "output": None if args.output is None else os.fspath(args.output),
+    }
+
+
+def _print_report(
+    args: argparse.Namespace,
+    robot: Model,
+    cal: Calibration,
+    changes: tuple[LinkChange, ...],
+    written: tuple[str, ...],
+) -> None:
+    """The text report of the calibration of ``robot``: the drives' table, the links
+    changed, what the data left undetermined, the notes."""
     print(
         f"calibration of model {robot.name!r} from {cal.n_samples} poses in {args.data} "
         "(signal = (gravity + coulomb sign(qd) + viscous qd) / gain + offset)"
@@ -202,4 +213,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: {note}")
     if args.output is not None:
         print(f"wrote {args.output} ({len(written)} links with new values)")
-    return 1 if cal.warnings else 0

@@ -4,6 +4,7 @@ and the ``--plot`` file of ``envelope`` and ``sweep``."""
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import warnings
@@ -20,10 +21,12 @@ from ..model.motors import Motor
 from ..model.validate import as_number
 
 __all__ = [
+    "PAYLOAD_FIELDS",
     "PLOT_FORMATS",
     "add_json_option",
     "add_limits_option",
     "add_motors_option",
+    "add_payload_option",
     "add_pose_options",
     "draw_plot",
     "limits_from",
@@ -192,30 +195,55 @@ def add_pose_options(
         help="unit quaternion of the base frame in the world frame (default: 1 0 0 0); "
         "e.g. a wall mount turned 90 deg about x: 0.7071068 0.7071068 0 0",
     )
-    if not payload:
-        return
-    parser.add_argument(
-        "--payload",
-        nargs=5,
-        action="append",
-        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
-        help="a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
-    )
+    if payload:
+        add_payload_option(
+            parser,
+            "--payload",
+            "a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
+        )
 
 
-def payload_from(values: list[list[str]] | None) -> dict[str, list[Centroid]] | None:
-    """Payload mapping from repeated ``--payload LINK MASS CX CY CZ`` options."""
+#: The fields of one ``LINK MASS CX CY CZ`` group (``--payload``, ``--known-payload``).
+PAYLOAD_FIELDS = ("LINK", "MASS", "CX", "CY", "CZ")
+
+
+def add_payload_option(parser: argparse.ArgumentParser, option: str, text: str) -> None:
+    """``option LINK MASS CX CY CZ`` (repeatable), read by :func:`payload_from`."""
+    parser.add_argument(option, nargs=5, action="append", metavar=PAYLOAD_FIELDS, help=text)
+
+
+def payload_from(
+    values: list[list[str]] | None, option: str = "--payload"
+) -> dict[str, list[Centroid]] | None:
+    """The payload mapping ``{link: [Centroid, ...]}`` of repeated ``option LINK MASS CX CY
+    CZ`` groups, or None without any.
+
+    Every option that takes such groups is read here, with one set of checks: four numbers
+    in ASCII decimal notation, a finite mass >= 0 [kg] (0 is a load that weighs nothing),
+    a finite centre within the library's bounds. An error names the option, the group as
+    given (so the link) and the bad value. Whether the link exists is the model's to say.
+    """
     if not values:
         return None
     out: dict[str, list[Centroid]] = {}
-    for link, *numbers in values:
+    for link, *fields in values:
+        what = f"{option} {link} {' '.join(fields)}"
+        numbers = []
+        for name, text in zip(PAYLOAD_FIELDS[1:], fields, strict=True):
+            try:
+                numbers.append(as_number(text, name))
+            except InputError:
+                raise InputError(
+                    f"{what}: MASS CX CY CZ must be numbers, got {quoted(text)} for {name}"
+                ) from None
+        mass, *com = numbers
+        if not 0.0 <= mass < math.inf:
+            raise InputError(f"{what}: the mass must be >= 0 and finite [kg], got {mass!r}")
         try:
-            mass, cx, cy, cz = (as_number(x, "MASS CX CY CZ") for x in numbers)
-        except InputError:
-            raise InputError(
-                f"--payload {link} {' '.join(numbers)}: MASS CX CY CZ must be numbers"
-            ) from None
-        out.setdefault(link, []).append(Centroid(mass, (cx, cy, cz)))
+            centroid = Centroid(mass, com)
+        except InputError as exc:
+            raise InputError(f"{what}: {exc}") from None
+        out.setdefault(link, []).append(centroid)
     return out
 
 
