@@ -1,29 +1,34 @@
-"""Options shared by several sub-commands: the model, gravity, base orientation, payload."""
+"""Options shared by several sub-commands: the model, gravity, base orientation, payload,
+and the ``--plot`` file of ``envelope`` and ``sweep``."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import sys
 import warnings
+from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from .._bounds import without_noise
 from .._errors import InputError, quoted
 from ..algebra.centroid import Centroid
-from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
+from ..analysis.diagnostics import far_centroids, no_mass
 from ..io.load import load
 from ..model.model import Model
 from ..model.motors import Motor
 from ..model.validate import as_number
-from ..reference.kinematics import base_from_link
 
 __all__ = [
+    "PAYLOAD_FIELDS",
+    "PLOT_FORMATS",
     "add_json_option",
     "add_limits_option",
     "add_motors_option",
+    "add_payload_option",
     "add_pose_options",
-    "far_centroids",
+    "draw_plot",
     "limits_from",
     "load_model",
     "model_command",
@@ -32,6 +37,7 @@ __all__ = [
     "one_line",
     "payload_from",
     "pose_kwargs",
+    "refuse_plot",
     "seed",
     "without_noise",
 ]
@@ -48,49 +54,14 @@ def one_line(text: str, keep: str = "") -> str:
     )
 
 
-#: A centroid is "far" beyond ``max(FAR_CENTROID_FACTOR * R, FAR_CENTROID_FLOOR)`` [m].
-FAR_CENTROID_FACTOR = 2.0
-FAR_CENTROID_FLOOR = 1.0
-
-
-def far_centroids(model: Model) -> list[str]:
-    """A sentence per link whose centroid lies far outside the robot: at ``q = 0``
-    farther from the base origin than ``max(2 R, 1 m)``, ``R`` the largest distance of a
-    link origin from it. Millimetres read as metres, or a centroid in the wrong frame,
-    trip this rule (``info`` lists it among its warnings; the other commands warn)."""
-    pose = base_from_link(model, np.asarray(model.joint_neutral))
-    origins = dqtranslation(pose)
-    extent = float(np.max(np.linalg.norm(origins, axis=-1), initial=0.0))
-    limit = max(FAR_CENTROID_FACTOR * extent, FAR_CENTROID_FLOOR)
-    mass = model.link_centroid[:, 0]
-    heavy = np.flatnonzero(mass > 0)
-    out: list[str] = []
-    if heavy.size:
-        com = model.link_centroid[heavy, 1:] / mass[heavy, None]
-        where = dqtransform_point(pose[heavy], com)
-        distance = np.linalg.norm(where, axis=-1)
-        for k, d in zip(heavy, distance, strict=True):
-            if d > limit:
-                out.append(
-                    f"link {model.link_names[k]!r}: its centroid lies {d:.4g} m from the base "
-                    f"origin at q = 0, beyond max(2 x extent, 1 m) = {limit:.4g} m (extent: the "
-                    "farthest link origin); check its units (mm read as m?) and frame"
-                )
-    return out
-
-
 def load_model(name: str, root: str | None = None) -> Model:
     """:func:`dqgravity.load`, warning on stderr (one line each) when no link has mass
     (every effort of such a model is 0, which a mesh-only URDF without ``<inertial>``
-    gives) and for each centroid far outside the robot (:func:`far_centroids`)."""
+    gives) and for each centroid far outside the robot
+    (:func:`~dqgravity.analysis.diagnostics.far_centroids`)."""
     robot = load(name, robot_root=root)
-    if robot.total_mass == 0.0:
-        warnings.warn(
-            f"no link of model {quoted(robot.name)} has mass: every effort is 0 "
-            "(a URDF without <inertial> elements?)",
-            MasslessModelWarning,
-            stacklevel=2,
-        )
+    for sentence in no_mass(robot, name_model=True):
+        warnings.warn(sentence, MasslessModelWarning, stacklevel=2)
     for sentence in far_centroids(robot):
         warnings.warn(sentence, FarCentroidWarning, stacklevel=2)
     return robot
@@ -224,30 +195,55 @@ def add_pose_options(
         help="unit quaternion of the base frame in the world frame (default: 1 0 0 0); "
         "e.g. a wall mount turned 90 deg about x: 0.7071068 0.7071068 0 0",
     )
-    if not payload:
-        return
-    parser.add_argument(
-        "--payload",
-        nargs=5,
-        action="append",
-        metavar=("LINK", "MASS", "CX", "CY", "CZ"),
-        help="a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
-    )
+    if payload:
+        add_payload_option(
+            parser,
+            "--payload",
+            "a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
+        )
 
 
-def payload_from(values: list[list[str]] | None) -> dict[str, list[Centroid]] | None:
-    """Payload mapping from repeated ``--payload LINK MASS CX CY CZ`` options."""
+#: The fields of one ``LINK MASS CX CY CZ`` group (``--payload``, ``--known-payload``).
+PAYLOAD_FIELDS = ("LINK", "MASS", "CX", "CY", "CZ")
+
+
+def add_payload_option(parser: argparse.ArgumentParser, option: str, text: str) -> None:
+    """``option LINK MASS CX CY CZ`` (repeatable), read by :func:`payload_from`."""
+    parser.add_argument(option, nargs=5, action="append", metavar=PAYLOAD_FIELDS, help=text)
+
+
+def payload_from(
+    values: list[list[str]] | None, option: str = "--payload"
+) -> dict[str, list[Centroid]] | None:
+    """The payload mapping ``{link: [Centroid, ...]}`` of repeated ``option LINK MASS CX CY
+    CZ`` groups, or None without any.
+
+    Every option that takes such groups is read here, with one set of checks: four numbers
+    in ASCII decimal notation, a finite mass >= 0 [kg] (0 is a load that weighs nothing),
+    a finite centre within the library's bounds. An error names the option, the group as
+    given (so the link) and the bad value. Whether the link exists is the model's to say.
+    """
     if not values:
         return None
     out: dict[str, list[Centroid]] = {}
-    for link, *numbers in values:
+    for link, *fields in values:
+        what = f"{option} {link} {' '.join(fields)}"
+        numbers = []
+        for name, text in zip(PAYLOAD_FIELDS[1:], fields, strict=True):
+            try:
+                numbers.append(as_number(text, name))
+            except InputError:
+                raise InputError(
+                    f"{what}: MASS CX CY CZ must be numbers, got {quoted(text)} for {name}"
+                ) from None
+        mass, *com = numbers
+        if not 0.0 <= mass < math.inf:
+            raise InputError(f"{what}: the mass must be >= 0 and finite [kg], got {mass!r}")
         try:
-            mass, cx, cy, cz = (as_number(x, "MASS CX CY CZ") for x in numbers)
-        except InputError:
-            raise InputError(
-                f"--payload {link} {' '.join(numbers)}: MASS CX CY CZ must be numbers"
-            ) from None
-        out.setdefault(link, []).append(Centroid(mass, (cx, cy, cz)))
+            centroid = Centroid(mass, com)
+        except InputError as exc:
+            raise InputError(f"{what}: {exc}") from None
+        out.setdefault(link, []).append(centroid)
     return out
 
 
@@ -258,3 +254,47 @@ def pose_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "base_orientation": tuple(args.base_quat),
         "payload": payload_from(getattr(args, "payload", None)),
     }
+
+
+def draw_plot(draw: Callable[[], None]) -> int:
+    """Draw a plot; a missing matplotlib is a one-line error, not a traceback."""
+    try:
+        draw()
+    except ImportError as exc:
+        print(f"dqgravity: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    return 0
+
+
+#: What ``--plot`` writes, by the file's extension.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def refuse_plot(args: argparse.Namespace) -> bool:
+    """With ``--plot``: refuse before any work is done what would fail after it (no
+    matplotlib, an unknown format, a directory or a folder that does not exist)."""
+    if not args.plot:
+        return False
+    path = str(args.plot)
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    problem = ""
+    if os.path.isdir(path):
+        problem = f"--plot {quoted(path)} is a directory; give a file name such as plot.png"
+    elif suffix not in PLOT_FORMATS:
+        problem = (
+            f"--plot {quoted(path)}: unknown format {quoted(suffix)}; the file name must end "
+            f"in {', '.join('.' + f for f in PLOT_FORMATS)}"
+        )
+    elif not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        problem = f"--plot {quoted(path)}: the folder does not exist"
+    elif not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+        problem = f"--plot {quoted(path)}: the folder cannot be written to"
+    else:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            problem = "plotting needs matplotlib: pip install 'dqgravity[plot]'"
+    if problem:
+        print(f"dqgravity: error: {one_line(problem)}", file=sys.stderr)
+        return True
+    return False
