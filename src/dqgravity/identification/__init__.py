@@ -11,7 +11,9 @@ With the centroid ``C = m + eps m c`` (eq. 15) it is linear least squares:
   sensor with the sensor's force and torque bias;
 * :mod:`.calibration`: :func:`calibrate`, a real robot's link centroids, drive gains,
   offsets and friction from its own signals, the corrected model physically consistent
-  (:mod:`.consistent`);
+  (:mod:`.consistent`), in stages: :mod:`.problem` (the inputs and the parameters
+  fitted), :mod:`.linear` (the linear problem), :mod:`.drives` (the fit in signal units),
+  the data reduced by :mod:`.reduced`;
 * :mod:`.plausibility`: the checks that warn when a fit cannot be trusted;
 * :mod:`.leastsq`: the weighted fits, conditioning and uncertainty they share.
 """

@@ -24,6 +24,17 @@ friction varied speeds.
 
 The corrected model is the physically consistent one nearest the prior that reproduces
 ``beta`` (:mod:`.consistent`).
+
+The stages of :func:`calibrate`, each a function of the values the one before returns:
+
+1. :func:`prepare`: the inputs checked and the poses reduced (:mod:`.reduced`);
+2. :func:`asked_for`: the drive parameters asked for that the inputs can give (a
+   :class:`FittedSet`);
+3. :func:`drop_free`: the linear problem above (:func:`linear_problem`), solved while
+   giving up the parameters the data leave free;
+4. :func:`refine`: from that solution, the fit in signal units (:mod:`.drives`), which
+   keeps weakly determined gains at their prior;
+5. :func:`report`: the corrected model, the warnings, the :class:`Calibration`.
 """
 
 from __future__ import annotations
@@ -50,29 +61,29 @@ from ..reference.gravity import checked_base_gravity
 from . import plausibility as _checks
 from .calibrated import Calibration, LinkChange
 from .consistent import COM_BOX, nearest_consistent
-from .drives import fit_signals
+from .drives import WEAK_GAIN as WEAK_GAIN
+from .drives import Refined, SignalFit, refine
 from .leastsq import (
     IdentificationError,
     _check_like,
     _check_samples,
     _check_weights,
-    _fit,
-    _require_dof,
 )
-from .reduced import ONE, SIGN, SIGNAL, SPEED, YP, check_size, memory_named, reduce_samples
+from .linear import drop_free
+from .problem import _COULOMB, _GAIN, _VISCOUS, FittedSet, Problem, asked_for
+from .reduced import (
+    ONE,
+    SIGNAL,
+    check_size,
+    memory_named,
+    reduce_samples,
+)
 from .robot import _structure
 
 if TYPE_CHECKING:
     from ..model.model import Model
 
 __all__ = ["Calibration", "LinkChange", "calibrate"]
-
-#: A fitted gain whose standard error exceeds this fraction of it is kept at its prior.
-WEAK_GAIN = 0.5
-
-# Parameter kinds, in the order in which an undetermined one is given up (kept at its prior).
-_GAIN, _COULOMB, _VISCOUS, _OFFSET = "gain", "coulomb", "viscous", "offset"
-_KINDS = (_GAIN, _COULOMB, _VISCOUS, _OFFSET)
 
 
 # -- the fit -----------------------------------------------------------------------------
@@ -173,6 +184,53 @@ def calibrate(
     joint (:mod:`dqgravity.identification.reduced`), so that memory does not grow with the
     number of poses beyond the inputs themselves: ``dqgravity calibrate`` of a million
     poses of a UR5 peaks at 0.33 GB (``benchmarks/bench_calibration_scale.py``).
+    The stages (module docstring): :func:`prepare`, :func:`asked_for`,
+    :func:`drop_free` (on :func:`linear_problem`), :func:`refine`, :func:`report`.
+    """
+    problem = prepare(
+        robot,
+        q,
+        signal,
+        qd=qd,
+        known_payload=known_payload,
+        payload_mounted=payload_mounted,
+        gains=gains,
+        offsets=offsets,
+        friction=friction,
+        weights=weights,
+        gravity=gravity,
+        base_orientation=base_orientation,
+        com_box=com_box,
+    )
+    asked = asked_for(problem)
+    fitted, linear, dropped = drop_free(problem, asked.fitted)
+    start = linear.start(problem.prior_gain)
+    refined = refine(problem, fitted.with_gains(asked.unloaded), start, asked.unloaded)
+    undetermined = {**asked.undetermined, **dropped, **refined.undetermined}
+    return report(problem, refined, undetermined, asked.notes)
+
+
+# -- the inputs ------------------------------------------------------------------------------
+def prepare(
+    robot: Model,
+    q: ArrayLike,
+    signal: ArrayLike,
+    *,
+    qd: ArrayLike | None,
+    known_payload: Mapping[str, Any] | None,
+    payload_mounted: ArrayLike | None,
+    gains: bool | ArrayLike,
+    offsets: bool,
+    friction: bool,
+    weights: ArrayLike | None,
+    gravity: ArrayLike,
+    base_orientation: ArrayLike,
+    com_box: float,
+) -> Problem:
+    """The arguments of :func:`calibrate` checked, and the poses reduced a chunk at a time.
+
+    Raises the :class:`InputError` or :class:`IdentificationError` that :func:`calibrate`
+    documents for bad inputs and for a robot no effort of which depends on a centroid.
     """
     qa, sa = _check_samples(robot, q, signal, "signal")
     k_rows, n = qa.shape
@@ -191,270 +249,115 @@ def calibrate(
     mounted = _mounted(payload_mounted, k_rows, known_payload is not None)
     loads = _payload_centroids(robot, known_payload)
     prior_gain, fit_gains = _gain_prior(gains, n)
-    names = robot.joint_names
-    undetermined: dict[str, str] = {}
-    notes: list[str] = []
-    units = effort_units(robot.joint_type)
-
     # the data, reduced a chunk of poses at a time to a factor per joint (.reduced)
     chunk = check_size(robot, r, r + 4 * n)
     data = reduce_samples(robot, qa, sa, qda, g0, structure.columns, loads, mounted, w, chunk)
-    # columns: beta, then per joint [coulomb, viscous, offset, gain], each a feature
-    feature = {
-        _COULOMB: (r + SIGN, 1.0),
-        _VISCOUS: (r + SPEED, 1.0),
-        _OFFSET: (r + ONE, 1.0),
-        _GAIN: (r + SIGNAL, -1.0),
-    }
-    available = {_COULOMB: qda is not None, _VISCOUS: qda is not None, _OFFSET: True, _GAIN: True}
-    wanted = {_COULOMB: friction, _VISCOUS: friction, _OFFSET: offsets, _GAIN: fit_gains}
-    active = {kind: np.array(wanted[kind] and available[kind]).repeat(n) for kind in _KINDS}
-    if friction and qda is None:
-        for j in range(n):
-            undetermined[f"coulomb {names[j]!r}"] = "no velocities (qd) given"
-            undetermined[f"viscous {names[j]!r}"] = "no velocities (qd) given"
-    if (fit_gains and not np.any(mounted)) or (fit_gains and np.all(mounted)):
-        why = (
-            "no known payload: nothing in the data fixes the scale of the signals"
-            if not np.any(mounted)
-            else "the known payload is mounted on every row: mount it on some rows only"
-        )
-        notes.append(f"gains not fitted: {why}; they keep their prior values")
-        for j in range(n):
-            undetermined[f"gain {names[j]!r}"] = why
-        active[_GAIN][:] = False
-    unloaded: list[int] = []
-    if fit_gains and np.any(active[_GAIN]):
-        # Rows of a joint the payload exerts no effort on are homogeneous in that joint's
-        # own unknowns here (g_i s_i = friction + b_i), which zero fits exactly: its gain
-        # starts at the prior and is left to the fit in signal units, where the link
-        # centroids seen by other joints may fix it.
-        size = np.sqrt(data.payload_ms)
-        unloaded = np.flatnonzero(size <= 1e-6 * float(size.max())).tolist()
-        active[_GAIN][unloaded] = False
-        # a joint on which no gravity effort acts at all (an axis along gravity) has none
-        seen = data.seen
-        for j in [j for j in unloaded if seen[j] <= 1e-9 * float(seen.max())]:
-            unloaded.remove(j)
-            undetermined[f"gain {names[j]!r}"] = _why(_GAIN, True)
+    return Problem(
+        robot=robot,
+        data=data,
+        structure=structure,
+        prior_gain=prior_gain,
+        fit_gains=fit_gains,
+        offsets=offsets,
+        friction=friction,
+        has_velocities=qda is not None,
+        mounted=mounted,
+        weighted=w is not None,
+        com_box=float(com_box),
+        gravity=check_gravity(g_world),
+        base_orientation=check_base_orientation(base_orientation),
+    )
 
-    def columns() -> tuple[Array, list[tuple[str, int]]]:
-        """The columns over the features (n, r + 5, unknowns), and their labels."""
-        labels = [("beta", i) for i in range(r)]
-        for kind in (_COULOMB, _VISCOUS, _OFFSET, _GAIN):
-            if available[kind]:
-                labels += [(kind, int(j)) for j in np.flatnonzero(active[kind])]
-        maps = np.zeros((n, r + 5, len(labels)))
-        maps[:, :r, :r] = np.eye(r)
-        for c, (kind, j) in enumerate(labels[r:], start=r):
-            row, value = feature[kind]
-            maps[j, row, c] = value
-        return maps, labels
 
-    maps, labels = columns()
-    if k_rows * n <= maps.shape[2]:
-        raise IdentificationError(
-            f"{k_rows} poses give {k_rows * n} signals, fewer than the {maps.shape[2]} unknowns "
-            f"({r} base parameters of the link centroids and the drives' gains, offsets and "
-            f"friction): record at least {maps.shape[2] // n + 2} poses, e.g. from "
-            "dqgravity suggest-poses --calibration",
-            undetermined=("all",),
-        )
-    while True:
-        fixed = np.where(active[_GAIN], 0.0, prior_gain) if fit_gains else prior_gain
-        target = np.zeros((n, r + 5))  # fixed s - y_P
-        target[:, r + SIGNAL] = fixed
-        target[:, r + YP] = -1.0
-        rhs = data.apply(target)
-        norms = np.linalg.norm(data.stack(maps, weighted=False), axis=0)
-        scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
-        dead = [labels[c] for c in np.flatnonzero(norms == 0.0) if labels[c][0] != "beta"]
-        if dead:
-            for kind, j in dead:
-                active[kind][j] = False
-                undetermined[f"{kind} {names[j]!r}"] = _why(kind, False)
-            maps, labels = columns()
-            continue
-        fit = _fit(data.stack(maps), rhs, None, scale, rows=data.rows)
-        if not len(fit.null):
-            break
-        weight = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
-        weight = (weight / weight.max(axis=1, keepdims=True)).max(axis=0)
-        involved = [labels[c] for c in np.flatnonzero(weight > 1e-3)]
-        for kind in _KINDS:
-            chosen = [(kd, j) for kd, j in involved if kd == kind]
-            if chosen:
-                for kd, j in chosen:
-                    active[kd][j] = False
-                    undetermined[f"{kd} {names[j]!r}"] = _why(kd, False)
-                maps, labels = columns()
-                break
-        else:
-            raise IdentificationError(
-                f"these {k_rows} poses do not determine the link centroids' base parameters "
-                f"(condition number {fit.condition_number:.3g}): add varied poses, e.g. from "
-                "dqgravity suggest-poses --calibration",
-                undetermined=("base parameters",),
-            )
-
-    _require_dof(fit, f"unknowns ({maps.shape[2]})")
-    # -- the linear solution starts the fit in signal units -----------------------------
-    index = {label: c for c, label in enumerate(labels)}
-
-    def start(kind: str, default: Array) -> Array:
-        v: Array = default.copy()
-        for j in range(n):
-            c = index.get((kind, j))
-            if c is not None:
-                v[j] = fit.x[c]
-        return v
-
-    gain0 = start(_GAIN, prior_gain)
-    fitted = {kind: np.array([(kind, j) in index for j in range(n)]) for kind in _KINDS}
-    fitted[_GAIN][unloaded] = True
-    starts = {
-        "beta": fit.x[:r],
-        "gain": gain0,
-        "coulomb": start(_COULOMB, np.zeros(n)),
-        "viscous": start(_VISCOUS, np.zeros(n)),
-        "offset": start(_OFFSET, np.zeros(n)) / gain0,
-    }
-    free_beta: list[Array] = []  # base-parameter directions that go with a free gain
-    while True:
-        refined = fit_signals(data, fitted, starts)
-        free_beta.append(refined.null_beta)
-        # a gain the data do not fix, or know to worse than WEAK_GAIN of itself, is no
-        # calibration: keep the prior
-        weak = [
-            j
-            for j in np.flatnonzero(fitted[_GAIN]).tolist()
-            if j in refined.null_gains or refined.gain_std[j] > WEAK_GAIN * abs(refined.gain[j])
-        ]
-        if not weak:
-            break
-        starts = {
-            "beta": refined.beta,
-            "gain": refined.gain.copy(),
-            "coulomb": refined.coulomb.copy(),
-            "viscous": refined.viscous.copy(),
-            "offset": refined.offset.copy(),
-        }
-        for j in weak:
-            g, std = refined.gain[j], refined.gain_std[j]
-            fitted[_GAIN][j] = False
-            for kind in (_COULOMB, _VISCOUS):  # what the data give is c / g: keep it
-                starts[kind][j] *= prior_gain[j] / g
-            starts["gain"][j] = prior_gain[j]
-            if j in refined.null_gains:
-                why = _why(_GAIN, j in unloaded)
-            else:
-                why = (
-                    f"too weakly determined (estimate {g:.4g} with a standard error of "
-                    f"{std:.2g}): the known payload barely loads this joint in these poses; "
-                    "kept at its prior"
-                )
-            undetermined[f"gain {names[j]!r}"] = why
-    gain = refined.gain
-    # friction asked for but not determined is NaN; not asked for, it is 0
-    coulomb = np.where(friction & ~fitted[_COULOMB], math.nan, refined.coulomb)
-    viscous = np.where(friction & ~fitted[_VISCOUS], math.nan, refined.viscous)
-    for j in range(n):
-        if f"gain {names[j]!r}" in undetermined and not math.isnan(coulomb[j]):
-            notes.append(
-                f"the friction of joint {names[j]!r} is in units of its prior gain "
-                f"{prior_gain[j]:g}, as its own gain is not determined"
-            )
-    residual_rms = np.sqrt(data.squares(refined.residual, weighted=False) / k_rows)
-    beta, beta_std = refined.beta, refined.beta_std
-
+# -- the fitted set --------------------------------------------------------------------------
+# -- the report ------------------------------------------------------------------------------
+def report(
+    problem: Problem, refined: Refined, undetermined: dict[str, str], notes: tuple[str, ...]
+) -> Calibration:
+    """The :class:`Calibration` of a refined fit: the physically consistent model nearest
+    the prior that reproduces the base parameters, friction asked for but not determined
+    as NaN, and the plausibility warnings (emitted, and kept in ``warnings``)."""
+    fit, fitted, names = refined.fit, refined.fitted, problem.names
+    friction = problem.friction
+    coulomb = np.where(friction & ~fitted.mask(_COULOMB), math.nan, fit.coulomb)
+    viscous = np.where(friction & ~fitted.mask(_VISCOUS), math.nan, fit.viscous)
+    unit_notes = [
+        f"the friction of joint {names[j]!r} is in units of its prior gain "
+        f"{problem.prior_gain[j]:g}, as its own gain is not determined"
+        for j in range(problem.n)
+        if f"gain {names[j]!r}" in undetermined and not math.isnan(coulomb[j])
+    ]
+    data = problem.data
     # the base parameters that trade off with a gain the data leave free are not
     # determined either: the corrected model takes them from the prior
     consistent = nearest_consistent(
-        np.asarray(robot.link_centroid),
-        structure.base_matrix,
-        beta,
-        beta_std,
-        box=float(com_box),
-        free_directions=np.vstack(free_beta),
+        np.asarray(problem.robot.link_centroid),
+        problem.structure.base_matrix,
+        fit.beta,
+        fit.beta_std,
+        box=problem.com_box,
+        free_directions=refined.free_beta,
     )
-    corrected = replace(robot, link_centroid=consistent.theta.reshape(-1, 4))
+    found = _warnings(problem, fit, fitted, consistent.exact, consistent.worst)
+    _checks.warn_all(found)
+    return Calibration(
+        model=replace(problem.robot, link_centroid=consistent.theta.reshape(-1, 4)),
+        prior=problem.robot,
+        gains=fit.gain,
+        offsets=fit.offset,
+        coulomb=coulomb,
+        viscous=viscous,
+        gains_std=fit.gain_std,
+        offsets_std=fit.offset_std,
+        coulomb_std=fit.coulomb_std,
+        viscous_std=fit.viscous_std,
+        residual_rms=np.sqrt(data.squares(fit.residual, weighted=False) / data.k_rows),
+        undetermined=undetermined,
+        notes=(*notes, *unit_notes),
+        warnings=tuple(found),
+        base_parameters=fit.beta,
+        base_std=fit.beta_std,
+        base_matrix=problem.structure.base_matrix,
+        consistent=consistent.exact,
+        gravity=problem.gravity,
+        base_orientation=problem.base_orientation,
+        n_samples=data.k_rows,
+        condition_number=fit.condition_number,
+    )
 
+
+def _warnings(
+    problem: Problem, fit: SignalFit, fitted: FittedSet, exact: bool, worst: float
+) -> list[str]:
+    """The plausibility checks (:mod:`.plausibility`) of a calibration."""
+    data, names, r, gain = problem.data, problem.names, problem.data.r, fit.gain
     found: list[str] = []
     # in effort units, so that joints with different gains compare
-    measured = np.zeros((n, r + 5))  # gain (s - offset), over the features
+    measured = np.zeros((problem.n, r + 5))  # gain (s - offset), over the features
     measured[:, r + SIGNAL] = 1.0
-    measured[:, r + ONE] = -refined.offset
-    unit = " " + "/".join(sorted(set(units))) + ("" if w is None else " (weighted)")
+    measured[:, r + ONE] = -fit.offset
+    units = effort_units(problem.robot.joint_type)
+    unit = " " + "/".join(sorted(set(units))) + (" (weighted)" if problem.weighted else "")
     found += _checks.residual_sums_checks(
         names,
-        gain**2 * data.squares(refined.residual) / data.w_max,
+        gain**2 * data.squares(fit.residual) / data.w_max,
         gain**2 * data.squares(measured) / data.w_max,
         data.counts,
         unit,
     )
-    found += _checks.few_rows(k_rows * n, refined.unknowns, k_rows)
-    for j in range(n):
-        if not fitted[_GAIN][j]:
-            continue
-        found += _checks.uncertain(
-            f"the gain of joint {names[j]!r}", gain[j], refined.gain_std[j], ""
-        )
+    found += _checks.few_rows(data.k_rows * problem.n, fit.unknowns, data.k_rows)
+    for j in np.flatnonzero(fitted.mask(_GAIN)):
+        found += _checks.uncertain(f"the gain of joint {names[j]!r}", gain[j], fit.gain_std[j], "")
         if gain[j] < 0:
             found.append(
                 f"the gain of joint {names[j]!r} is negative ({gain[j]:.4g}): its signal runs "
                 "against the joint (direction -1 in a motors file) or its column's sign is "
                 "flipped"
             )
-    if not consistent.exact:
-        worst = consistent.worst
+    if not exact:
         found.append(
             "no physically consistent model (masses >= 0, centres within "
-            f"{com_box:g} m of the prior's) reproduces the identified base parameters; the "
-            f"nearest misses them by up to {worst:.3g} standard errors"
+            f"{problem.com_box:g} m of the prior's) reproduces the identified base parameters; "
+            f"the nearest misses them by up to {worst:.3g} standard errors"
         )
-    _checks.warn_all(found)
-    return Calibration(
-        model=corrected,
-        prior=robot,
-        gains=gain,
-        offsets=refined.offset,
-        coulomb=coulomb,
-        viscous=viscous,
-        gains_std=refined.gain_std,
-        offsets_std=refined.offset_std,
-        coulomb_std=refined.coulomb_std,
-        viscous_std=refined.viscous_std,
-        residual_rms=residual_rms,
-        undetermined=undetermined,
-        notes=tuple(notes),
-        warnings=tuple(found),
-        base_parameters=beta,
-        base_std=beta_std,
-        base_matrix=structure.base_matrix,
-        consistent=consistent.exact,
-        gravity=check_gravity(g_world),
-        base_orientation=check_base_orientation(base_orientation),
-        n_samples=k_rows,
-        condition_number=refined.condition_number,
-    )
-
-
-def _why(kind: str, unloaded: bool) -> str:
-    """Why the data do not determine parameter ``kind`` of a joint (``unloaded``: the known
-    payload exerts no effort on it)."""
-    if kind == _GAIN:
-        if unloaded:
-            return (
-                "the known payload exerts no effort on this joint in these poses (an axis "
-                "along gravity, or the load on its axis), and no link the other joints "
-                "weigh fixes its scale; kept at its prior"
-            )
-        return "the data do not separate it from the joint's offset and friction"
-    if kind == _COULOMB:
-        return (
-            "the velocity never changes sign (or is zero): Coulomb friction acts like the "
-            "offset; move the joint both ways"
-        )
-    if kind == _VISCOUS:
-        return "the speeds are too little varied (or zero) to tell viscous friction apart"
-    return "the data do not separate the offset from gravity and friction"
+    return found

@@ -17,15 +17,21 @@ v)`` to first order.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .._typing import Array, BoolArray
-from .leastsq import _fit
+from .._typing import Array, BoolArray, IntArray
+from .leastsq import _Fit, _fit
+from .problem import _COULOMB, _GAIN, _VISCOUS, FittedSet, Problem, _why
 from .reduced import ONE, SIGN, SIGNAL, SPEED, YP, Reduced
 
-__all__ = ["SignalFit", "fit_signals"]
+__all__ = ["WEAK_GAIN", "Refined", "SignalFit", "fit_signals", "refine"]
+
+#: A fitted gain whose standard error exceeds this fraction of it is kept at its prior.
+WEAK_GAIN = 0.5
 
 _STEPS = 30
 _TOLERANCE = 1e-10  # relative fall of the cost below which the fit has converged
@@ -52,6 +58,150 @@ class SignalFit:
     null_beta: Array  # (k, r) the base-parameter part of those directions
 
 
+class _Unknowns(NamedTuple):
+    """The unknowns in signal units: ``beta`` (r,), per joint (n,) ``kappa = 1 / g``,
+    ``c' = c / g``, ``v' = v / g`` and the offset ``o``."""
+
+    beta: Array
+    kappa: Array
+    coulomb: Array
+    viscous: Array
+    offset: Array
+
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """Where the fitted unknowns sit in a Gauss-Newton step ``x``: blocks of ``beta``
+    (r), then the fitted ``kappa``, ``c'``, ``v'`` and offsets (``free[kind]`` joints)."""
+
+    n: int
+    r: int
+    free: dict[str, IntArray]
+    cuts: IntArray  # (6,) the blocks' bounds in x
+
+    @classmethod
+    def of(cls, data: Reduced, active: Mapping[str, BoolArray]) -> _Layout:
+        free = {kind: np.flatnonzero(mask) for kind, mask in active.items()}
+        sizes = [len(free[kind]) for kind in ("gain", "coulomb", "viscous", "offset")]
+        return cls(data.n, data.r, free, np.cumsum([0, data.r, *sizes]))
+
+    @property
+    def size(self) -> int:
+        return int(self.cuts[-1])
+
+    def split(self, x: Array) -> list[Array]:
+        """``x`` cut into its five blocks."""
+        return [x[self.cuts[i] : self.cuts[i + 1]] for i in range(5)]
+
+    def moved(self, u: _Unknowns, x: Array) -> _Unknowns:
+        """``u`` moved by the step ``x`` on its fitted entries."""
+        d_beta, d_kappa, d_c, d_v, d_o = self.split(x)
+        trial = _Unknowns(
+            u.beta + d_beta, u.kappa.copy(), u.coulomb.copy(), u.viscous.copy(), u.offset.copy()
+        )
+        trial.kappa[self.free["gain"]] += d_kappa
+        trial.coulomb[self.free["coulomb"]] += d_c
+        trial.viscous[self.free["viscous"]] += d_v
+        trial.offset[self.free["offset"]] += d_o
+        return trial
+
+    def residual(self, u: _Unknowns) -> Array:
+        """The residual ``s - (kappa (Y_1 beta + y_P) + c' sign + v' qd + o)`` over the
+        features (n, p)."""
+        r = self.r
+        t = np.zeros((self.n, r + 5))
+        t[:, :r] = -u.kappa[:, None] * u.beta[None, :]
+        t[:, r + YP] = -u.kappa
+        t[:, r + SIGN] = -u.coulomb
+        t[:, r + SPEED] = -u.viscous
+        t[:, r + ONE] = -u.offset
+        t[:, r + SIGNAL] = 1.0
+        return t
+
+    def jacobian(self, u: _Unknowns) -> Array:
+        """The Jacobian of the prediction over the features (n, p, size): d (kappa (Y_1
+        beta + y_P) + ...) / d x."""
+        r, cuts = self.r, self.cuts
+        maps = np.zeros((self.n, r + 5, self.size))
+        for kind, block, feature in (
+            ("coulomb", 2, SIGN),
+            ("viscous", 3, SPEED),
+            ("offset", 4, ONE),
+        ):
+            for a, j in enumerate(self.free[kind]):
+                maps[j, r + feature, cuts[block] + a] = 1.0
+        maps[:, :r, :r] = u.kappa[:, None, None] * np.eye(r)
+        for a, j in enumerate(self.free["gain"]):
+            maps[j, :r, cuts[1] + a] = u.beta
+            maps[j, r + YP, cuts[1] + a] = 1.0
+        return maps
+
+
+def _cost(data: Reduced, layout: _Layout, u: _Unknowns) -> float:
+    return float(np.sum(data.squares(layout.residual(u))))
+
+
+def _gauss_newton(data: Reduced, layout: _Layout, u: _Unknowns) -> tuple[_Unknowns, _Fit, Array]:
+    """Gauss-Newton with backtracking from ``u``: the unknowns, the last step's fit and its
+    column scale."""
+    current = _cost(data, layout, u)
+    for _ in range(_STEPS):
+        maps = layout.jacobian(u)
+        norms = np.linalg.norm(data.stack(maps, weighted=False), axis=0)
+        # a column of round-off (a gain of a joint no effort reaches) is no column
+        live = norms > 1e-9 * float(norms.max(initial=0.0))
+        scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
+        here = layout.residual(u)
+        fit = _fit(data.stack(maps), data.apply(here), None, scale, rows=data.rows)
+        # halve the step until the cost does not rise
+        step = 1.0
+        for _halving in range(30):
+            trial = layout.moved(u, step * fit.x)
+            new = _cost(data, layout, trial)
+            if new <= current * (1.0 + 1e-12):
+                break
+            step /= 2.0
+        u = trial
+        done = current - new <= _TOLERANCE * current
+        current = new
+        if done:  # the cost no longer falls: converged
+            break
+    return u, fit, scale
+
+
+def _free_gains(fit: _Fit, scale: Array, layout: _Layout) -> tuple[tuple[int, ...], Array]:
+    """The joints whose gain lies in a direction the data leave free, and the
+    base-parameter part (k, r) of those directions."""
+    if not len(fit.null):
+        return (), np.zeros((0, layout.r))
+    # the directions in scaled units: a gain takes part when its share is not round-off
+    unit = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
+    unit /= unit.max(axis=1, keepdims=True)
+    share = unit.max(axis=0)[layout.cuts[1] : layout.cuts[2]]
+    joints = tuple(int(layout.free["gain"][a]) for a in np.flatnonzero(share > 1e-3))
+    return joints, (fit.null[:, : layout.r] if joints else np.zeros((0, layout.r)))
+
+
+def _standard_errors(fit: _Fit, layout: _Layout, u: _Unknowns) -> Array:
+    """Standard errors (size,) of ``(beta, g, c, v, o)``, to first order from the
+    covariance of ``(beta, kappa, c', v', o)``."""
+    cuts, free = layout.cuts, layout.free
+    t = np.eye(layout.size)
+    gain = 1.0 / u.kappa
+    for a, j in enumerate(free["gain"]):
+        t[cuts[1] + a, cuts[1] + a] = -(gain[j] ** 2)
+    for kind, block, values in (("coulomb", 2, u.coulomb), ("viscous", 3, u.viscous)):
+        for a, j in enumerate(free[kind]):
+            row = cuts[block] + a
+            t[row, row] = gain[j]
+            b = np.flatnonzero(free["gain"] == j)
+            if len(b):
+                t[row, cuts[1] + int(b[0])] = -values[j] * gain[j] ** 2
+    cov = t @ fit.covariance @ t.T
+    out: Array = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return out
+
+
 def fit_signals(data: Reduced, active: dict[str, BoolArray], start: dict[str, Array]) -> SignalFit:
     """Minimise the signal residuals (module docstring) from the linear solution ``start``.
 
@@ -61,123 +211,101 @@ def fit_signals(data: Reduced, active: dict[str, BoolArray], start: dict[str, Ar
     (prior where not fitted), ``"coulomb"``, ``"viscous"``, ``"offset"`` (0 where not
     fitted).
     """
-    n, r = data.n, data.r
-    p = r + 5
-    free = {kind: np.flatnonzero(mask) for kind, mask in active.items()}
+    layout = _Layout.of(data, active)
     kappa = 1.0 / start["gain"]
-    beta = start["beta"].copy()
-    c1 = start["coulomb"] * kappa
-    v1 = start["viscous"] * kappa
-    offset = start["offset"].copy()
-    sizes = [r, len(free["gain"]), len(free["coulomb"]), len(free["viscous"]), len(free["offset"])]
-    cuts = np.cumsum([0, *sizes])
+    u = _Unknowns(
+        start["beta"].copy(),
+        kappa,
+        start["coulomb"] * kappa,
+        start["viscous"] * kappa,
+        start["offset"].copy(),
+    )
+    u, fit, scale = _gauss_newton(data, layout, u)
+    null_gains, null_beta = _free_gains(fit, scale, layout)
+    std = layout.split(_standard_errors(fit, layout, u))
+    gain = 1.0 / u.kappa
 
-    def split(x: Array) -> list[Array]:
-        return [x[cuts[i] : cuts[i + 1]] for i in range(5)]
+    def per_joint(kind: str, block: int) -> Array:
+        out_std = np.full(data.n, np.nan)
+        out_std[layout.free[kind]] = std[block]
+        return out_std
 
-    def theta(b: Array, kap: Array, c: Array, v: Array, o: Array) -> Array:
-        """The residual ``s - (kap (Y_1 b + y_P) + c sign + v qd + o)`` over the features."""
-        t = np.zeros((n, p))
-        t[:, :r] = -kap[:, None] * b[None, :]
-        t[:, r + YP] = -kap
-        t[:, r + SIGN] = -c
-        t[:, r + SPEED] = -v
-        t[:, r + ONE] = -o
-        t[:, r + SIGNAL] = 1.0
-        return t
-
-    def cost(b: Array, kap: Array, c: Array, v: Array, o: Array) -> float:
-        return float(np.sum(data.squares(theta(b, kap, c, v, o))))
-
-    # the Jacobian of the prediction over the features: d (Y_1 b + ...) / d parameters
-    jac_maps = np.zeros((n, p, int(cuts[-1])))
-    for kind, block, feature in (("coulomb", 2, SIGN), ("viscous", 3, SPEED), ("offset", 4, ONE)):
-        for a, j in enumerate(free[kind]):
-            jac_maps[j, r + feature, cuts[block] + a] = 1.0
-    fit = None
-    current = cost(beta, kappa, c1, v1, offset)
-    for _ in range(_STEPS):
-        jac_maps[:, :r, :r] = kappa[:, None, None] * np.eye(r)
-        for a, j in enumerate(free["gain"]):
-            jac_maps[j, :r, cuts[1] + a] = beta
-            jac_maps[j, r + YP, cuts[1] + a] = 1.0
-        norms = np.linalg.norm(data.stack(jac_maps, weighted=False), axis=0)
-        # a column of round-off (a gain of a joint no effort reaches) is no column
-        live = norms > 1e-9 * float(norms.max(initial=0.0))
-        scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
-        here = theta(beta, kappa, c1, v1, offset)
-        fit = _fit(data.stack(jac_maps), data.apply(here), None, scale, rows=data.rows)
-        # Gauss-Newton with backtracking: halve the step until the cost does not rise
-        step = 1.0
-        for _halving in range(30):
-            d_beta, d_kappa, d_c, d_v, d_o = split(step * fit.x)
-            trial = (beta + d_beta, kappa.copy(), c1.copy(), v1.copy(), offset.copy())
-            trial[1][free["gain"]] += d_kappa
-            trial[2][free["coulomb"]] += d_c
-            trial[3][free["viscous"]] += d_v
-            trial[4][free["offset"]] += d_o
-            new = cost(*trial)
-            if new <= current * (1.0 + 1e-12):
-                break
-            step /= 2.0
-        beta, kappa, c1, v1, offset = trial
-        done = current - new <= _TOLERANCE * current
-        current = new
-        if done:  # the cost no longer falls: converged
-            break
-    assert fit is not None
-    null_gains: tuple[int, ...] = ()
-    null_beta = np.zeros((0, r))
-    if len(fit.null):
-        # the directions in scaled units: a gain takes part when its share is not round-off
-        unit = np.abs(fit.null / np.where(scale > 0, scale, 1.0))
-        unit /= unit.max(axis=1, keepdims=True)
-        share = unit.max(axis=0)[cuts[1] : cuts[2]]
-        null_gains = tuple(int(free["gain"][a]) for a in np.flatnonzero(share > 1e-3))
-        if null_gains:
-            null_beta = fit.null[:, :r]
-    residual = theta(beta, kappa, c1, v1, offset)
-
-    # first-order covariance of (beta, g, c, v, o) from that of (beta, kappa, c', v', o)
-    p = int(cuts[-1])
-    t = np.eye(p)
-    gain = 1.0 / kappa
-    for a, j in enumerate(free["gain"]):
-        t[cuts[1] + a, cuts[1] + a] = -(gain[j] ** 2)
-    for kind, block, values in (("coulomb", 2, c1), ("viscous", 3, v1)):
-        for a, j in enumerate(free[kind]):
-            row = cuts[block] + a
-            t[row, row] = gain[j]
-            b = np.flatnonzero(free["gain"] == j)
-            if len(b):
-                t[row, cuts[1] + int(b[0])] = -values[j] * gain[j] ** 2
-    cov = t @ fit.covariance @ t.T
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    std_parts = split(std)
-
-    def per_joint(kind: str, block: int, values: Array) -> tuple[Array, Array]:
-        out_std = np.full(n, np.nan)
-        out_std[free[kind]] = std_parts[block]
-        return values, out_std
-
-    g, g_std = per_joint("gain", 1, gain)
-    c, c_std = per_joint("coulomb", 2, c1 * gain)
-    v, v_std = per_joint("viscous", 3, v1 * gain)
-    o, o_std = per_joint("offset", 4, offset)
     return SignalFit(
-        beta=beta,
-        beta_std=std_parts[0],
-        gain=g,
-        gain_std=g_std,
-        coulomb=c,
-        coulomb_std=c_std,
-        viscous=v,
-        viscous_std=v_std,
-        offset=o,
-        offset_std=o_std,
-        residual=residual,
+        beta=u.beta,
+        beta_std=std[0],
+        gain=gain,
+        gain_std=per_joint("gain", 1),
+        coulomb=u.coulomb * gain,
+        coulomb_std=per_joint("coulomb", 2),
+        viscous=u.viscous * gain,
+        viscous_std=per_joint("viscous", 3),
+        offset=u.offset,
+        offset_std=per_joint("offset", 4),
+        residual=layout.residual(u),
         condition_number=fit.condition_number,
-        unknowns=p,
+        unknowns=layout.size,
         null_gains=null_gains,
         null_beta=null_beta,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Refined:
+    """What :func:`refine` gives."""
+
+    fit: SignalFit
+    fitted: FittedSet  # the parameters fitted in the last round
+    free_beta: Array  # (k, r) base-parameter directions that go with a free gain
+    undetermined: dict[str, str]  # "gain 'joint'" -> why it was given up
+
+
+def refine(
+    problem: Problem, fitted: FittedSet, start: dict[str, Array], unloaded: tuple[int, ...]
+) -> Refined:
+    """Fit in signal units (:func:`.drives.fit_signals`) from ``start``, keeping weak gains.
+
+    A gain the data do not fix, or know to worse than :data:`WEAK_GAIN` of itself, is no
+    calibration: it goes back to its prior, its joint's friction keeps the ratio
+    ``c_i / g_i`` the data give, and the fit is run again without it. ``unloaded``: the
+    joints the known payload exerts no effort on (:func:`.problem.asked_for`), for the
+    reason given.
+    """
+    prior_gain, names = problem.prior_gain, problem.names
+    reasons: dict[str, str] = {}
+    free_beta: list[Array] = []
+    for _ in range(problem.n + 1):  # each round but the last gives a gain up
+        signal_fit = fit_signals(problem.data, fitted.masks(), start)
+        free_beta.append(signal_fit.null_beta)
+        weak = [
+            j
+            for j in np.flatnonzero(fitted.mask(_GAIN)).tolist()
+            if j in signal_fit.null_gains
+            or signal_fit.gain_std[j] > WEAK_GAIN * abs(signal_fit.gain[j])
+        ]
+        if not weak:
+            return Refined(signal_fit, fitted, np.vstack(free_beta), reasons)
+        start = {
+            "beta": signal_fit.beta,
+            "gain": signal_fit.gain.copy(),
+            "coulomb": signal_fit.coulomb.copy(),
+            "viscous": signal_fit.viscous.copy(),
+            "offset": signal_fit.offset.copy(),
+        }
+        for j in weak:
+            g = signal_fit.gain[j]
+            for kind in (_COULOMB, _VISCOUS):  # what the data give is c / g: keep it
+                start[kind][j] *= prior_gain[j] / g
+            start["gain"][j] = prior_gain[j]
+            reasons[f"gain {names[j]!r}"] = _weak_why(signal_fit, j, j in unloaded)
+        fitted = fitted.without((_GAIN, j) for j in weak)
+    raise AssertionError("every round gives a gain up")  # pragma: no cover
+
+
+def _weak_why(fit: SignalFit, j: int, unloaded: bool) -> str:
+    if j in fit.null_gains:
+        return _why(_GAIN, unloaded)
+    return (
+        f"too weakly determined (estimate {fit.gain[j]:.4g} with a standard error of "
+        f"{fit.gain_std[j]:.2g}): the known payload barely loads this joint in these poses; "
+        "kept at its prior"
     )
