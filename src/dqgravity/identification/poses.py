@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -116,26 +117,7 @@ def suggest_poses(
     limits = _inside(robot, np.stack(search_limits(robot, joint_limits), axis=-1), margin)
     g0 = checked_base_gravity(model_gravity(robot, gravity), base_orientation)
     rng = np.random.default_rng(seed)
-    if link is not None:
-        index = np.array([robot.link_index(link)], dtype=np.int64)
-        scale = _payload_scale(robot, int(index[0]))
-
-        def blocks(qs: Array) -> Array:
-            out: Array = link_columns(robot, qs, g0, index)[..., 0, :] * scale
-            return out
-
-    else:
-        structure = _structure(robot, g0)
-        every = np.arange(len(robot.link_names), dtype=np.int64)
-        if len(structure.columns) == 0:
-            raise IdentificationError("no joint effort depends on any link centroid")
-
-        def blocks(qs: Array) -> Array:
-            y = link_columns(robot, qs, g0, every)
-            y = y.reshape(y.shape[:-2] + (-1,))
-            out: Array = y[..., structure.columns] * structure.scale
-            return out
-
+    blocks = _scaled_blocks(robot, link, g0)
     n_cand = max(200, 20 * k) if candidates is None else int(candidates)
     if n_cand < 1:
         raise InputError(f"candidates must be a positive number of poses, got {candidates!r}")
@@ -145,7 +127,6 @@ def suggest_poses(
         )
     pool = _random_poses(rng, limits, n_cand)
     pool_blocks = blocks(pool)  # (M, n, p)
-    p = pool_blocks.shape[-1]
     # scaled blocks are accelerations [m/s^2]; round-off leaves ~1e-16 g where none acts
     if float(np.abs(pool_blocks).max(initial=0.0)) <= _ZERO * float(np.linalg.norm(g0)):
         raise IdentificationError(
@@ -154,6 +135,42 @@ def suggest_poses(
             "can identify it",
             undetermined=("mass", "com"),
         )
+    poses = pool[_d_optimal(pool_blocks, k)]
+    while len(poses) < k:  # more poses asked for than candidates
+        poses = np.vstack([poses, _random_poses(rng, limits, 1)])
+    return _improved(poses, blocks, limits, rng)
+
+
+def _scaled_blocks(robot: Model, link: str | None, g0: Array) -> Callable[[Array], Array]:
+    """The scaled regressor blocks (..., n, p) of poses (..., n): of a payload on ``link``
+    (its 4 columns), or of the whole robot's base parameters when ``link`` is ``None``."""
+    if link is not None:
+        index = np.array([robot.link_index(link)], dtype=np.int64)
+        scale = _payload_scale(robot, int(index[0]))
+
+        def payload_blocks(qs: Array) -> Array:
+            out: Array = link_columns(robot, qs, g0, index)[..., 0, :] * scale
+            return out
+
+        return payload_blocks
+    structure = _structure(robot, g0)
+    every = np.arange(len(robot.link_names), dtype=np.int64)
+    if len(structure.columns) == 0:
+        raise IdentificationError("no joint effort depends on any link centroid")
+
+    def robot_blocks(qs: Array) -> Array:
+        y = link_columns(robot, qs, g0, every)
+        y = y.reshape(y.shape[:-2] + (-1,))
+        out: Array = y[..., structure.columns] * structure.scale
+        return out
+
+    return robot_blocks
+
+
+def _d_optimal(pool_blocks: Array, k: int) -> list[int]:
+    """Up to ``k`` candidates (rows of ``pool_blocks`` (M, n, p)) picked greedily, each
+    maximising ``log det`` of the information matrix ``sum B^T B`` of those before it."""
+    n_cand, n, p = pool_blocks.shape
     info = np.eye(p) * 1e-9 * float(np.mean(np.sum(pool_blocks**2, axis=(1, 2))))
     chosen: list[int] = []
     available = np.ones(n_cand, dtype=bool)
@@ -161,25 +178,29 @@ def suggest_poses(
         # log det(F + B^T B) - log det F = log det(I + B F^-1 B^T), an n x n determinant
         f_inv = np.linalg.inv(info)
         gain = np.linalg.slogdet(
-            np.eye(robot.n) + pool_blocks @ f_inv @ np.swapaxes(pool_blocks, -1, -2)
+            np.eye(n) + pool_blocks @ f_inv @ np.swapaxes(pool_blocks, -1, -2)
         )[1]
         gain[~available] = -np.inf
         best = int(np.argmax(gain))
         chosen.append(best)
         available[best] = False
         info = info + pool_blocks[best].T @ pool_blocks[best]
-    poses = pool[chosen]
-    while len(poses) < k:  # more poses asked for than candidates
-        poses = np.vstack([poses, _random_poses(rng, limits, 1)])
+    return chosen
 
-    # Local improvement: move one pose at a time, keep a move that lowers the condition.
+
+def _improved(
+    poses: Array, blocks: Callable[[Array], Array], limits: Array, rng: np.random.Generator
+) -> Array:
+    """Local improvement: move one pose at a time, keep a move that lowers the condition."""
+    k, n = poses.shape
     current = blocks(poses)
+    p = current.shape[-1]
     best_cond = float(_condition(current.reshape(1, -1, p))[0])
     span = limits[:, 1] - limits[:, 0]
     trials = 8
     for step in (0.2, 0.1, 0.05):
         for j in range(k):
-            moved = poses[j] + rng.normal(0.0, step, (trials, robot.n)) * span
+            moved = poses[j] + rng.normal(0.0, step, (trials, n)) * span
             moved = np.clip(moved, limits[:, 0], limits[:, 1])
             trial = np.repeat(current[None], trials, axis=0)
             trial[:, j] = blocks(moved)

@@ -20,6 +20,7 @@ from .leastsq import (
     IdentificationError,
     _check_weights,
     _com_covariance,
+    _Fit,
     _fit,
     _require_dof,
     _Uncertainty,
@@ -179,61 +180,12 @@ def identify_tool(
         When the orientations do not separate the mass from the force bias, or the centre
         of mass (along some direction) from the torque bias; the message says which.
     """
-    try:
-        wr = np.asarray(wrenches, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"wrenches must be numbers, got {wrenches!r}") from None
-    if wr.ndim != 2 or wr.shape[1] != 6:
-        raise InputError(f"wrenches must have shape (K, 6) (force, torque), got {wr.shape}")
-    if not np.all(np.isfinite(wr)):
-        raise InputError("wrenches must be finite")
-    r = _check_orientations(sensor_orientations)
-    if r.shape != (wr.shape[0], 4):
-        raise InputError(
-            f"sensor_orientations has shape {r.shape}, expected ({wr.shape[0]}, 4), one per wrench"
-        )
-    g = check_gravity(gravity)
+    wr, r, g, w6 = _checked(wrenches, sensor_orientations, gravity, weights)
     g_norm = float(np.linalg.norm(g))
-    if g_norm == 0.0:
-        raise InputError("gravity is zero: a tool's weight cannot be measured")
-    w = _check_weights(weights, wr.shape)
-    w6 = None if w is None else w.reshape(-1, 6)
     g_s = qrotate_inverse(r, g)  # (K, 3)
     k = wr.shape[0]
-    eye = np.broadcast_to(np.eye(3), (k, 3, 3))
-
-    # force: f = m g_s + b_f
-    a_f = np.concatenate([g_s[:, :, None], eye], axis=-1).reshape(3 * k, 4)
-    fit_f = _fit(
-        a_f,
-        wr[:, :3].reshape(-1),
-        None if w6 is None else w6[:, :3].reshape(-1),
-        np.array([1.0 / g_norm, 1.0, 1.0, 1.0]),
-    )
-    if len(fit_f.null):
-        raise IdentificationError(
-            "the tool mass and the sensor's force bias are not separable: gravity has the "
-            "same direction in the sensor frame in every sample; tilt the sensor",
-            undetermined=("mass", "force bias"),
-        )
-    # torque: t = -[g_s]x h + b_t
-    a_t = np.concatenate([-_skew(g_s), eye], axis=-1).reshape(3 * k, 6)
-    fit_t = _fit(
-        a_t,
-        wr[:, 3:].reshape(-1),
-        None if w6 is None else w6[:, 3:].reshape(-1),
-        np.array([1.0 / g_norm] * 3 + [1.0] * 3),
-    )
-    if len(fit_t.null):
-        dirs = fit_t.null[:, :3]
-        dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
-        text = " and ".join(_vector_text(d) for d in dirs)
-        raise IdentificationError(
-            f"the tool's centre of mass along {text} (sensor frame) and the sensor's torque "
-            "bias are not separable: gravity has fewer than three different directions in "
-            "the sensor frame over the samples; tilt the sensor to a third direction",
-            undetermined=("com", "torque bias"),
-        )
+    fit_f = _fit_force(g_s, wr[:, :3], None if w6 is None else w6[:, :3], g_norm)
+    fit_t = _fit_torque(g_s, wr[:, 3:], None if w6 is None else w6[:, 3:], g_norm)
     _require_dof(fit_f, "force unknowns (mass and force bias, 4)")
     _require_dof(fit_t, "torque unknowns (moment and torque bias, 6)")
     mass = float(fit_f.x[0])
@@ -260,3 +212,72 @@ def identify_tool(
         condition_number=max(fit_f.condition_number, fit_t.condition_number),
         n_samples=k,
     )
+
+
+def _checked(
+    wrenches: ArrayLike, orientations: ArrayLike, gravity: ArrayLike, weights: ArrayLike | None
+) -> tuple[Array, Array, Array, Array | None]:
+    """The inputs of :func:`identify_tool` checked: wrenches (K, 6), orientations (K, 4),
+    gravity (3,) and the weights (K, 6) or ``None``."""
+    try:
+        wr = np.asarray(wrenches, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"wrenches must be numbers, got {wrenches!r}") from None
+    if wr.ndim != 2 or wr.shape[1] != 6:
+        raise InputError(f"wrenches must have shape (K, 6) (force, torque), got {wr.shape}")
+    if not np.all(np.isfinite(wr)):
+        raise InputError("wrenches must be finite")
+    r = _check_orientations(orientations)
+    if r.shape != (wr.shape[0], 4):
+        raise InputError(
+            f"sensor_orientations has shape {r.shape}, expected ({wr.shape[0]}, 4), one per wrench"
+        )
+    g = check_gravity(gravity)
+    if float(np.linalg.norm(g)) == 0.0:
+        raise InputError("gravity is zero: a tool's weight cannot be measured")
+    w = _check_weights(weights, wr.shape)
+    return wr, r, g, None if w is None else w.reshape(-1, 6)
+
+
+def _fit_force(g_s: Array, force: Array, w: Array | None, g_norm: float) -> _Fit:
+    """``f = m g_s + b_f`` over the samples (K, 3): unknowns ``(m, b_f)``."""
+    k = len(g_s)
+    eye = np.broadcast_to(np.eye(3), (k, 3, 3))
+    a_f = np.concatenate([g_s[:, :, None], eye], axis=-1).reshape(3 * k, 4)
+    fit_f = _fit(
+        a_f,
+        force.reshape(-1),
+        None if w is None else w.reshape(-1),
+        np.array([1.0 / g_norm, 1.0, 1.0, 1.0]),
+    )
+    if len(fit_f.null):
+        raise IdentificationError(
+            "the tool mass and the sensor's force bias are not separable: gravity has the "
+            "same direction in the sensor frame in every sample; tilt the sensor",
+            undetermined=("mass", "force bias"),
+        )
+    return fit_f
+
+
+def _fit_torque(g_s: Array, torque: Array, w: Array | None, g_norm: float) -> _Fit:
+    """``t = -[g_s]x h + b_t`` over the samples (K, 3): unknowns ``(h, b_t)``."""
+    k = len(g_s)
+    eye = np.broadcast_to(np.eye(3), (k, 3, 3))
+    a_t = np.concatenate([-_skew(g_s), eye], axis=-1).reshape(3 * k, 6)
+    fit_t = _fit(
+        a_t,
+        torque.reshape(-1),
+        None if w is None else w.reshape(-1),
+        np.array([1.0 / g_norm] * 3 + [1.0] * 3),
+    )
+    if len(fit_t.null):
+        dirs = fit_t.null[:, :3]
+        dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
+        text = " and ".join(_vector_text(d) for d in dirs)
+        raise IdentificationError(
+            f"the tool's centre of mass along {text} (sensor frame) and the sensor's torque "
+            "bias are not separable: gravity has fewer than three different directions in "
+            "the sensor frame over the samples; tilt the sensor to a third direction",
+            undetermined=("com", "torque bias"),
+        )
+    return fit_t
