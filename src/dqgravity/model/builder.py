@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -326,6 +326,15 @@ class Builder:
         child link does not exist, a link with two parent joints, no root or more than
         one root, a cycle, an empty robot.
         """
+        root, children, parent_joint_of = self._tree()
+        flat = _flatten(self._links, children, root)
+        if len(flat.link_names) != len(self._links):
+            raise self._cycle(parent_joint_of, set(flat.link_names), root)
+        return flat.model(self.name, self.default_gravity, self.source_file, self.floating_base)
+
+    def _tree(self) -> tuple[str, dict[str, list[_Joint]], dict[str, _Joint]]:
+        """The root link, each link's child joints and each child link's parent joint,
+        after the checks of :meth:`build` that need no walk of the tree."""
         links, joints = self._links, self._joints
         if not links:
             raise self._error("the robot has no links")
@@ -357,80 +366,101 @@ class Builder:
             raise self._error(f"the robot has more than one root link: {shown}{more}")
         if not roots:
             raise self._cycle(parent_joint_of, set())
+        return roots[0], children, parent_joint_of
 
-        # Depth-first pre-order keeps each chain contiguous, like Pinocchio's order, and an
-        # explicit stack handles chains of any length.
-        link_names: list[str] = []
-        link_parent: list[int] = []
-        link_joint: list[int] = []
-        link_placement: list[tuple[float, ...]] = []
-        link_centroid: list[tuple[float, float, float, float]] = []
-        joint_names: list[str] = []
-        joint_kinds: list[str] = []
-        joint_type: list[int] = []
-        joint_parent: list[int] = []
-        joint_axis: list[tuple[float, float, float]] = []
-        joint_pitch: list[float] = []
-        joint_neutral: list[tuple[float, ...]] = []
-        joint_lower: list[float] = []
-        joint_upper: list[float] = []
-        stack: list[tuple[str, _Joint | None, int]] = [(roots[0], None, -1)]
-        while stack:
-            name, via, parent_link = stack.pop()
-            index = len(link_names)
-            link = links[name]
-            if via is None:
-                body, placement = -1, _IDENTITY
-            elif via.kind == "fixed":
-                body = link_joint[parent_link]
-                above = link_placement[parent_link]
-                placement = via.origin if above == _IDENTITY else _dq_product(above, via.origin)
-            else:
-                above = link_placement[parent_link]
-                body = len(joint_names)
-                joint_names.append(via.name)
-                joint_kinds.append(via.kind)
-                joint_type.append(TYPE_OF_KIND[via.kind])
-                joint_parent.append(link_joint[parent_link])
-                joint_axis.append(via.axis)
-                joint_pitch.append(via.pitch if via.kind == "helical" else 0.0)
-                joint_neutral.append(
-                    via.origin if above == _IDENTITY else _dq_product(above, via.origin)
-                )
-                joint_lower.append(via.lower)
-                joint_upper.append(via.upper)
-                placement = _IDENTITY
-            link_names.append(name)
-            link_parent.append(parent_link)
-            link_joint.append(body)
-            link_placement.append(placement)
-            m, c = link.mass, link.com
-            link_centroid.append((m, m * c[0], m * c[1], m * c[2]))
-            for j in reversed(children[name]):
-                stack.append((j.child, j, index))
-        if len(link_names) != len(links):
-            raise self._cycle(parent_joint_of, set(link_names), roots[0])
-        n = len(joint_names)
+
+@dataclass
+class _Flat:
+    """The model's arrays as lists, filled a link at a time in topological order."""
+
+    link_names: list[str] = field(default_factory=list)
+    link_parent: list[int] = field(default_factory=list)
+    link_joint: list[int] = field(default_factory=list)
+    link_placement: list[tuple[float, ...]] = field(default_factory=list)
+    link_centroid: list[tuple[float, float, float, float]] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=list)
+    joint_kinds: list[str] = field(default_factory=list)
+    joint_type: list[int] = field(default_factory=list)
+    joint_parent: list[int] = field(default_factory=list)
+    joint_axis: list[tuple[float, float, float]] = field(default_factory=list)
+    joint_pitch: list[float] = field(default_factory=list)
+    joint_neutral: list[tuple[float, ...]] = field(default_factory=list)
+    joint_lower: list[float] = field(default_factory=list)
+    joint_upper: list[float] = field(default_factory=list)
+
+    def add(self, name: str, link: _Link, via: _Joint | None, parent_link: int) -> None:
+        """Link ``name``, reached from link ``parent_link`` through joint ``via`` (``None``
+        for the root); a fixed joint folds into the placement of the link on the body."""
+        if via is None:
+            body, placement = -1, _IDENTITY
+        elif via.kind == "fixed":
+            body = self.link_joint[parent_link]
+            above = self.link_placement[parent_link]
+            placement = via.origin if above == _IDENTITY else _dq_product(above, via.origin)
+        else:
+            above = self.link_placement[parent_link]
+            body = len(self.joint_names)
+            self.joint_names.append(via.name)
+            self.joint_kinds.append(via.kind)
+            self.joint_type.append(TYPE_OF_KIND[via.kind])
+            self.joint_parent.append(self.link_joint[parent_link])
+            self.joint_axis.append(via.axis)
+            self.joint_pitch.append(via.pitch if via.kind == "helical" else 0.0)
+            self.joint_neutral.append(
+                via.origin if above == _IDENTITY else _dq_product(above, via.origin)
+            )
+            self.joint_lower.append(via.lower)
+            self.joint_upper.append(via.upper)
+            placement = _IDENTITY
+        self.link_names.append(name)
+        self.link_parent.append(parent_link)
+        self.link_joint.append(body)
+        self.link_placement.append(placement)
+        m, c = link.mass, link.com
+        self.link_centroid.append((m, m * c[0], m * c[1], m * c[2]))
+
+    def model(
+        self,
+        name: str,
+        default_gravity: tuple[float, float, float],
+        source_file: str | None,
+        floating_base: str | None,
+    ) -> Model:
+        n = len(self.joint_names)
         return Model(
-            name=self.name,
-            joint_names=tuple(joint_names),
-            joint_kinds=tuple(joint_kinds),
-            joint_type=np.array(joint_type, dtype=np.int64).reshape(n),
-            joint_parent=np.array(joint_parent, dtype=np.int64).reshape(n),
-            joint_axis=np.array(joint_axis, dtype=float).reshape(n, 3),
-            joint_pitch=np.array(joint_pitch, dtype=float).reshape(n),
-            joint_neutral=np.array(joint_neutral, dtype=float).reshape(n, 8),
-            joint_lower=np.array(joint_lower, dtype=float).reshape(n),
-            joint_upper=np.array(joint_upper, dtype=float).reshape(n),
-            link_names=tuple(link_names),
-            link_parent=np.array(link_parent, dtype=np.int64),
-            link_joint=np.array(link_joint, dtype=np.int64),
-            link_placement=np.array(link_placement, dtype=float).reshape(-1, 8),
-            link_centroid=np.array(link_centroid, dtype=float).reshape(-1, 4),
-            default_gravity=self.default_gravity,
-            source_file=self.source_file,
-            floating_base=self.floating_base,
+            name=name,
+            joint_names=tuple(self.joint_names),
+            joint_kinds=tuple(self.joint_kinds),
+            joint_type=np.array(self.joint_type, dtype=np.int64).reshape(n),
+            joint_parent=np.array(self.joint_parent, dtype=np.int64).reshape(n),
+            joint_axis=np.array(self.joint_axis, dtype=float).reshape(n, 3),
+            joint_pitch=np.array(self.joint_pitch, dtype=float).reshape(n),
+            joint_neutral=np.array(self.joint_neutral, dtype=float).reshape(n, 8),
+            joint_lower=np.array(self.joint_lower, dtype=float).reshape(n),
+            joint_upper=np.array(self.joint_upper, dtype=float).reshape(n),
+            link_names=tuple(self.link_names),
+            link_parent=np.array(self.link_parent, dtype=np.int64),
+            link_joint=np.array(self.link_joint, dtype=np.int64),
+            link_placement=np.array(self.link_placement, dtype=float).reshape(-1, 8),
+            link_centroid=np.array(self.link_centroid, dtype=float).reshape(-1, 4),
+            default_gravity=default_gravity,
+            source_file=source_file,
+            floating_base=floating_base,
         )
+
+
+def _flatten(links: dict[str, _Link], children: dict[str, list[_Joint]], root: str) -> _Flat:
+    """The links reachable from ``root`` in depth-first pre-order, which keeps each chain
+    contiguous, like Pinocchio's order; an explicit stack handles chains of any length."""
+    flat = _Flat()
+    stack: list[tuple[str, _Joint | None, int]] = [(root, None, -1)]
+    while stack:
+        name, via, parent_link = stack.pop()
+        index = len(flat.link_names)
+        flat.add(name, links[name], via, parent_link)
+        for j in reversed(children[name]):
+            stack.append((j.child, j, index))
+    return flat
 
 
 def _dq_product(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
