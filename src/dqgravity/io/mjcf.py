@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import ParseError, check_robot_file
+from .._typing import BoolArray, IntArray
 from ..algebra.quaternion import qmul, qrotate
 from ..model.builder import Builder
 from ..model.model import Model
@@ -112,26 +113,13 @@ def from_mujoco(
     m = mj_model
     where = source if source is not None else f"MuJoCo model {name!r}"
     nbody = int(m.nbody)
-    parent = np.asarray(m.body_parentid, dtype=np.int64)
 
     def error(message: str, element: str) -> ParseError:
         return ParseError(message, path=where, element=element)
 
-    try:
-        raw_bodies = [m.body(b).name for b in range(1, nbody)]
-        raw_joints = [m.joint(j).name for j in range(int(m.njnt))]
-    except UnicodeDecodeError as exc:
-        raise error(
-            f"a name is not UTF-8 text (byte {exc.object[exc.start]:#04x}): names must be UTF-8",
-            "names",
-        ) from None
-    links = _Names(raw_bodies)
-    joints = _Names(raw_joints)
-    body_names = ["world"] + [raw_bodies[b - 1] or links.fresh(f"body{b}") for b in range(1, nbody)]
+    links, joints, body_names, joint_names = _mj_names(m, error)
     jnt_type = np.asarray(m.jnt_type, dtype=np.int64)
     jnt_body = np.asarray(m.jnt_bodyid, dtype=np.int64)
-    joint_names = [raw_joints[j] or joints.fresh(f"joint{j}") for j in range(int(m.njnt))]
-
     balls = [int(j) for j in np.flatnonzero(jnt_type == _BALL)]
     if balls:
         j = balls[0]
@@ -141,14 +129,7 @@ def from_mujoco(
             f"joint {joint_names[j]!r}",
         )
     root, left_out = _root_body(m, body_names, joint_names, error, robot_root)
-
-    # The robot is the subtree of the root; bodies are stored parent before child. With
-    # the world as root, the free bodies (a ball, a target) are not part of it.
-    free_tops = {int(jnt_body[j]) for j in np.flatnonzero(jnt_type == _FREE)}
-    inside = np.zeros(nbody, dtype=bool)
-    inside[root] = True
-    for b in range(root + 1, nbody):
-        inside[b] = inside[parent[b]] and not (root == 0 and b in free_tops)
+    inside = _robot_bodies(m, root, jnt_type, jnt_body)
     if left_out:
         warnings.warn(
             f"{where}: {', '.join(repr(name) for name in left_out)} move but are not part of "
@@ -156,7 +137,6 @@ def from_mujoco(
             LeftOutWarning,
             stacklevel=3,
         )
-
     builder = Builder(name, source=where)
     builder.source_file = source
     builder.floating_base = next(
@@ -168,60 +148,109 @@ def from_mujoco(
     builder.default_gravity = (float(gravity[0]), float(gravity[1]), float(gravity[2]))
     builder.add_link(body_names[root], mass=float(m.body_mass[root]), com=m.body_ipos[root])
     for b in range(root + 1, nbody):
-        if not inside[b]:
-            continue
-        body = body_names[b]
-        builder.add_link(body, mass=float(m.body_mass[b]), com=m.body_ipos[b])
-        above = body_names[parent[b]]
-        r = np.asarray(m.body_quat[b], dtype=float)
-        t = np.asarray(m.body_pos[b], dtype=float)
-        first, count = int(m.body_jntadr[b]), int(m.body_jntnum[b])
-        if count == 0:
-            builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=t, quat=r)
-            continue
-        offset = np.zeros(3)  # jnt_pos of the previous joint: the current frame's origin
-        for k, j in enumerate(range(first, first + count)):
-            axis = np.asarray(m.jnt_axis[j], dtype=float)
-            pos = np.asarray(m.jnt_pos[j], dtype=float)
-            ref = float(m.qpos0[m.jnt_qposadr[j]])
-            if not math.isfinite(ref):
-                raise error(
-                    f"ref={ref!r}: a joint's reference position must be finite",
-                    f"joint {joint_names[j]!r}",
-                )
-            # the joint frame sits at jnt_pos in the current body frame and is already
-            # moved by J(-ref), so that J(qpos) there turns by qpos - ref, as MuJoCo does.
-            step = pos - offset
-            if jnt_type[j] == _HINGE:
-                turn = np.concatenate([[math.cos(-0.5 * ref)], math.sin(-0.5 * ref) * axis])
-                kind = "revolute" if m.jnt_limited[j] else "continuous"
-            else:
-                step = step - ref * axis
-                turn = np.array([1.0, 0.0, 0.0, 0.0])
-                kind = "prismatic"
-            xyz, quat = (t + qrotate(r, step), qmul(r, turn)) if k == 0 else (step, turn)
-            last = k == count - 1
-            child = body if last and not np.any(pos) else links.fresh(f"{joint_names[j]}_frame")
-            if child != body:
-                builder.add_link(child)
-            lower, upper = (-math.inf, math.inf)
-            if m.jnt_limited[j]:
-                lower, upper = (float(v) for v in m.jnt_range[j])
-            builder.add_joint(
-                joint_names[j],
-                above,
-                child,
-                kind,
-                xyz=xyz,
-                quat=quat,
-                axis=axis,
-                lower=lower,
-                upper=upper,
-            )
-            above, offset = child, pos
-        if above != body:
-            builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=-offset)
+        if inside[b]:
+            _add_body(builder, m, b, body_names, joint_names, links, joints, error)
     return builder.build()
+
+
+def _mj_names(
+    m: Any, error: Callable[[str, str], ParseError]
+) -> tuple[_Names, _Names, list[str], list[str]]:
+    """The names in use for links and joints, and every body's and joint's name (made up
+    where the file has none; body 0 is ``world``)."""
+    nbody = int(m.nbody)
+    try:
+        raw_bodies = [m.body(b).name for b in range(1, nbody)]
+        raw_joints = [m.joint(j).name for j in range(int(m.njnt))]
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"a name is not UTF-8 text (byte {exc.object[exc.start]:#04x}): names must be UTF-8",
+            "names",
+        ) from None
+    links = _Names(raw_bodies)
+    joints = _Names(raw_joints)
+    body_names = ["world"] + [raw_bodies[b - 1] or links.fresh(f"body{b}") for b in range(1, nbody)]
+    joint_names = [raw_joints[j] or joints.fresh(f"joint{j}") for j in range(int(m.njnt))]
+    return links, joints, body_names, joint_names
+
+
+def _robot_bodies(m: Any, root: int, jnt_type: IntArray, jnt_body: IntArray) -> BoolArray:
+    """Which bodies (nbody,) are in the robot: the subtree of the root (bodies are stored
+    parent before child). With the world as root, the free bodies (a ball, a target) are
+    not part of it."""
+    nbody = int(m.nbody)
+    parent = np.asarray(m.body_parentid, dtype=np.int64)
+    free_tops = {int(jnt_body[j]) for j in np.flatnonzero(jnt_type == _FREE)}
+    inside = np.zeros(nbody, dtype=bool)
+    inside[root] = True
+    for b in range(root + 1, nbody):
+        inside[b] = inside[parent[b]] and not (root == 0 and b in free_tops)
+    return inside
+
+
+def _add_body(
+    builder: Builder,
+    m: Any,
+    b: int,
+    body_names: list[str],
+    joint_names: list[str],
+    links: _Names,
+    joints: _Names,
+    error: Callable[[str, str], ParseError],
+) -> None:
+    """Body ``b`` as a link, with its joints from its parent: a fixed joint when it has
+    none, else a chain of them through a frame link per joint (module docstring)."""
+    body = body_names[b]
+    builder.add_link(body, mass=float(m.body_mass[b]), com=m.body_ipos[b])
+    above = body_names[int(m.body_parentid[b])]
+    r = np.asarray(m.body_quat[b], dtype=float)
+    t = np.asarray(m.body_pos[b], dtype=float)
+    first, count = int(m.body_jntadr[b]), int(m.body_jntnum[b])
+    if count == 0:
+        builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=t, quat=r)
+        return
+    offset = np.zeros(3)  # jnt_pos of the previous joint: the current frame's origin
+    for k, j in enumerate(range(first, first + count)):
+        axis = np.asarray(m.jnt_axis[j], dtype=float)
+        pos = np.asarray(m.jnt_pos[j], dtype=float)
+        ref = float(m.qpos0[m.jnt_qposadr[j]])
+        if not math.isfinite(ref):
+            raise error(
+                f"ref={ref!r}: a joint's reference position must be finite",
+                f"joint {joint_names[j]!r}",
+            )
+        # the joint frame sits at jnt_pos in the current body frame and is already
+        # moved by J(-ref), so that J(qpos) there turns by qpos - ref, as MuJoCo does.
+        step = pos - offset
+        if m.jnt_type[j] == _HINGE:
+            turn = np.concatenate([[math.cos(-0.5 * ref)], math.sin(-0.5 * ref) * axis])
+            kind = "revolute" if m.jnt_limited[j] else "continuous"
+        else:
+            step = step - ref * axis
+            turn = np.array([1.0, 0.0, 0.0, 0.0])
+            kind = "prismatic"
+        xyz, quat = (t + qrotate(r, step), qmul(r, turn)) if k == 0 else (step, turn)
+        last = k == count - 1
+        child = body if last and not np.any(pos) else links.fresh(f"{joint_names[j]}_frame")
+        if child != body:
+            builder.add_link(child)
+        lower, upper = (-math.inf, math.inf)
+        if m.jnt_limited[j]:
+            lower, upper = (float(v) for v in m.jnt_range[j])
+        builder.add_joint(
+            joint_names[j],
+            above,
+            child,
+            kind,
+            xyz=xyz,
+            quat=quat,
+            axis=axis,
+            lower=lower,
+            upper=upper,
+        )
+        above, offset = child, pos
+    if above != body:
+        builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=-offset)
 
 
 #: ``mjtDisableBit.mjDSBL_GRAVITY``: ``<flag gravity="disable"/>``.
