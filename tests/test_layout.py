@@ -19,6 +19,14 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "dqgravity"
 MAX_LINES = 600
+MAX_FUNCTION_LINES = 100
+
+#: Functions allowed over :data:`MAX_FUNCTION_LINES` lines, by qualified name (the module
+#: below ``dqgravity``, then the function's ``__qualname__``), with the reason.
+LONG_FUNCTIONS: dict[str, str] = {
+    "fast.codegen.generate_c": "being split",
+    "cli._calibrate.run": "being split",
+}
 
 
 def _module_name(path: Path) -> str:
@@ -179,3 +187,46 @@ def test_every_module_is_readable_in_one_sitting() -> None:
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES
     }
     assert not long, long
+
+
+def _long_functions(tree: ast.Module, prefix: str, limit: int) -> dict[str, int]:
+    """Lines of every function of ``tree`` (methods and nested functions included) over
+    ``limit``, counted from its ``def`` to its last line, docstring included."""
+    found: dict[str, int] = {}
+
+    def visit(node: ast.AST, qualname: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                name = qualname + child.name
+                lines = (child.end_lineno or child.lineno) - child.lineno + 1
+                if lines > limit:
+                    found[name] = lines
+                visit(child, name + ".")
+            elif isinstance(child, ast.ClassDef):
+                visit(child, qualname + child.name + ".")
+            else:
+                visit(child, qualname)
+
+    visit(tree, prefix)
+    return found
+
+
+def test_no_function_is_over_100_lines() -> None:
+    found: dict[str, int] = {}
+    for path in sorted(SRC.rglob("*.py")):
+        module = _module_name(path).removeprefix("dqgravity").lstrip(".")
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        found.update(_long_functions(tree, module + "." if module else "", MAX_FUNCTION_LINES))
+    long = {name: n for name, n in found.items() if name not in LONG_FUNCTIONS}
+    assert not long, long
+
+
+def test_the_function_counter_sees_long_functions() -> None:
+    body = "        x = 1\n" * 100
+    deeper = "    " + body.replace("\n", "\n    ").rstrip(" ")
+    source = (
+        f"class A:\n    def f(self):\n{body}"
+        f"def g():\n    if True:\n        def h():\n{deeper}"
+        "def short():\n    pass\n"
+    )
+    assert _long_functions(ast.parse(source), "m.", 100) == {"m.A.f": 101, "m.g": 103, "m.g.h": 101}
