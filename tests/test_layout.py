@@ -25,7 +25,6 @@ MAX_FUNCTION_LINES = 100
 #: below ``dqgravity``, then the function's ``__qualname__``), with the reason.
 LONG_FUNCTIONS: dict[str, str] = {
     "fast.codegen.generate_c": "being split",
-    "cli._calibrate.run": "being split",
 }
 
 

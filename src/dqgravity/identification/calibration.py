@@ -55,7 +55,7 @@ from ..model.validate import (
     as_float_array,
     check_base_orientation,
     check_gravity,
-    payload_entries,
+    payload_value,
 )
 from ..reference.gravity import checked_base_gravity
 from . import plausibility as _checks
@@ -87,15 +87,11 @@ __all__ = ["Calibration", "LinkChange", "calibrate"]
 
 
 # -- the fit -----------------------------------------------------------------------------
-def _payload_centroids(robot: Model, payload: Mapping[str, Any] | None) -> list[tuple[int, Array]]:
-    """The known loads as (link index, compact centroid (4,))."""
-    out: list[tuple[int, Array]] = []
-    if payload is None:
-        return out
-    for link, c in payload_entries(payload, "known_payload"):
-        index = robot.link_index(link)
-        out.append((index, np.asarray(c.as_compact(), dtype=float)))
-    return out
+def _payload_centroids(robot: Model, payload: Any) -> list[tuple[int, Array]]:
+    """The known loads as (link index, compact centroid (4,)), from the one payload value."""
+    value = payload_value(robot, payload, "known_payload")
+    entries = () if value is None else value.entries
+    return [(index, np.asarray(c.as_compact(), dtype=float)) for _, index, c in entries]
 
 
 def _mounted(value: ArrayLike | None, k: int, has_payload: bool) -> Array:
