@@ -11,29 +11,31 @@ on ``q``'s device. Every argument is differentiable: ``q``, ``gravity``,
 Each call validates its arguments (:mod:`dqgravity.arrays.checks`: shapes and dtypes
 always, values only when not traced), turns the model's constants into arrays of the
 namespace once (kept in :attr:`dqgravity.Model.levels`), and runs the level passes of
-:mod:`dqgravity.arrays.passes`: a Python loop over the depth levels, or for JAX on trees
-at least :data:`SCAN_DEPTH` levels deep and for single configurations under ``jit``,
-one ``jax.lax.scan`` (:func:`_use_scan`). Nothing is converted to
-NumPy inside, so the calls work under ``jax.jit``, ``vmap``, ``grad``, ``jacfwd``,
-``jacrev`` and ``torch.compile``.
+:mod:`dqgravity.arrays.passes`: a Python loop over the depth levels, or, where the
+namespace's adapter asks for it (:meth:`~dqgravity.arrays.backends.base.Backend.use_scan`:
+JAX on trees at least :data:`SCAN_DEPTH` levels deep and single configurations under
+``jit``), one scan over the levels. What differs between libraries is in their adapters
+(:mod:`dqgravity.arrays.backends`); this module is written against the adapter only.
+Nothing is converted to NumPy inside, so the calls work under ``jax.jit``, ``vmap``,
+``grad``, ``jacfwd``, ``jacrev`` and ``torch.compile``.
 """
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._dispatch import is_foreign, is_traced, namespace
+from .._dispatch import is_foreign, namespace
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
 from ..model.joint_types import JOINT_REVOLUTE
 from . import passes as P
+from .backends import Backend, backend_for
+from .backends.jax import SCAN_DEPTH
 from .checks import check_q, float_dtype, gravity_vector, payload_items, unit_quaternion
 from .levels import Layout, Levels, carried_links
 
@@ -51,10 +53,6 @@ __all__ = [
     "potential_energy",
 ]
 
-#: JAX runs the passes as one ``jax.lax.scan`` over the levels for trees at least this many
-#: levels deep (a loop over fewer levels traces fast and runs faster).
-SCAN_DEPTH = 24
-
 
 @dataclass(frozen=True, eq=False)
 class _Call:
@@ -62,6 +60,7 @@ class _Call:
     transforms ``r, t``, ``g_0``, the body centroids with the payload, and the base's."""
 
     xp: ModuleType
+    be: Backend
     c: P.Constants
     scan: bool
     batch: tuple[int, ...]
@@ -72,61 +71,22 @@ class _Call:
     base: P.Parts
 
 
-def _is_jax(xp: ModuleType) -> bool:
-    return xp.__name__.partition(".")[0] == "jax"
-
-
-@contextlib.contextmanager
-def _eager(xp: ModuleType) -> Iterator[None]:
-    """Make constants as concrete arrays even inside a JAX trace (so they can be kept)."""
-    if _is_jax(xp):
-        import jax
-
-        with jax.ensure_compile_time_eval():
-            yield
-    else:
-        yield
-
-
-def _use_scan(q: Any, levels: Levels) -> bool:
-    """Whether JAX runs the passes as a scan over the levels: for trees at least
-    :data:`SCAN_DEPTH` deep (the trace stays small), and for one configuration of a chain
-    traced by ``jit`` (a compiled loop of small steps costs less than the unrolled
-    levels, which XLA fuses into a few kernels that each recompute the chain above them;
-    measured on a UR5, 10 us against 25 us a call). A branching tree's scan gathers at
-    every step and runs slower than its unrolled levels, and so does a batch (``vmap``
-    included: its tracer is a ``BatchTracer``), whose every step is wide."""
-    depth = levels.depth
-    if depth >= SCAN_DEPTH:
-        return True
-    if depth < 2 or q.ndim != 1 or not is_traced(q) or levels.padded.width != 1:
-        return False
-    return type(q).__name__ != "BatchTracer"
-
-
-def _device(xp: ModuleType, x: Any) -> Any:
-    if _is_jax(xp) and is_traced(x):
-        return None
-    import array_api_compat
-
-    return array_api_compat.device(x)
-
-
 def _constants(
-    levels: Levels, xp: ModuleType, dtype: Any, device: Any, layout: Layout, nb: int
+    levels: Levels, be: Backend, dtype: Any, device: Any, layout: Layout, nb: int
 ) -> P.Constants:
-    """The per-slot constants of ``layout`` as ``xp`` arrays of shape (S, 1 x nb), kept."""
-    key = (xp.__name__, str(dtype), str(device), layout.padded, nb)
+    """The per-slot constants of ``layout`` as arrays of shape (S, 1 x nb), kept."""
+    key = (*be.key, str(dtype), str(device), layout.padded, nb)
     found: P.Constants | None = levels.cache.get(key)
     if found is None:
-        with _eager(xp):
-            found = levels.cache[key] = _make_constants(levels, xp, dtype, device, layout, nb)
+        with be.eager():
+            found = levels.cache[key] = _make_constants(levels, be, dtype, device, layout, nb)
     return found
 
 
 def _make_constants(
-    levels: Levels, xp: ModuleType, dtype: Any, device: Any, layout: Layout, nb: int
+    levels: Levels, be: Backend, dtype: Any, device: Any, layout: Layout, nb: int
 ) -> P.Constants:
+    xp = be.xp
     values = levels.constants(layout)
     shape = (layout.slots,) + (1,) * nb
 
@@ -162,6 +122,7 @@ def _make_constants(
     n = levels.model.n
     identity = layout.slots == n and bool(np.all(layout.joint_of_slot == np.arange(n)))
     return P.Constants(
+        backend=be,
         xp=xp,
         layout=layout,
         RN=parts("RN"),
@@ -185,7 +146,7 @@ def _make_constants(
 
 
 def _payload_parts(
-    model: Model, xp: ModuleType, c: P.Constants, payload: Any, dtype: Any, nb: int
+    model: Model, c: P.Constants, payload: Any, dtype: Any, nb: int
 ) -> tuple[Any, P.Parts]:
     """Body centroids ``C_i`` (4 components, (S, 1 x nb); per level for the compact layout)
     and the base's (4 components, ()) with every payload centroid moved into its body's
@@ -198,7 +159,8 @@ def _payload_parts(
         return body, base
     per_slot: dict[int, list[Any]] = {}
     base_parts: list[Any] = list(base)
-    device = _device(xp, c.turn)
+    xp = c.xp
+    device = c.backend.device(c.turn)
     for link, centroid in items:
         compact = centroid.as_compact()
         if not is_foreign(compact):
@@ -248,6 +210,7 @@ def _setup(
     """Validate, convert, and compute the joint transforms of one call."""
     fields = [f for _, c in payload_items(model, payload) if c.is_array for f in (c.mass, c.com)]
     xp = namespace(q, gravity, base_orientation, *fields)
+    be = backend_for(xp)
     like = next(v for v in (q, gravity, base_orientation, *fields) if is_foreign(v))
     if is_foreign(q):
         dtype = float_dtype(xp, q, "q")
@@ -256,28 +219,26 @@ def _setup(
         from ..model.validate import as_float_array
 
         dtype = float_dtype(xp, like, "q")
-        qa = xp.asarray(as_float_array(q, "q"), dtype=dtype, device=_device(xp, like))
+        qa = xp.asarray(as_float_array(q, "q"), dtype=dtype, device=be.device(like))
     check_q(model, xp, qa, limits=limits)
-    device = _device(xp, qa)
+    device = be.device(qa)
     g = gravity_vector(xp, model_gravity(model, gravity), dtype, device)
     b = unit_quaternion(xp, base_orientation, dtype, device)
     g0 = P.rotate_inverse(tuple(b[k] for k in range(4)), tuple(g[k] for k in range(3)))
     levels: Levels = model.levels
-    scan = _is_jax(xp) and _use_scan(qa, levels)
+    scan = be.use_scan(qa, levels)
     layout = levels.padded if scan else levels.compact
     batch = tuple(qa.shape[:-1])
-    c = _constants(levels, xp, dtype, device, layout, len(batch))
-    body, base = _payload_parts(model, xp, c, payload, dtype, len(batch))
+    c = _constants(levels, be, dtype, device, layout, len(batch))
+    body, base = _payload_parts(model, c, payload, dtype, len(batch))
     r: Any = ()
     t: Any = ()
     if motion and model.n:
         qt = xp.moveaxis(qa, -1, 0)
         if c.joint_of_slot is not None:
-            qt = xp.take(qt, c.joint_of_slot, axis=0)
-        if hasattr(qt, "contiguous"):  # PyTorch: rows of the slot axis contiguous in memory
-            qt = qt.contiguous()
-        r, t = P.joint_motion(c, qt, scan)
-    return _Call(xp, c, scan, batch, r, t, g0, body, base)
+            qt = be.gather(qt, c.joint_of_slot)
+        r, t = P.joint_motion(c, be.contiguous(qt), scan)
+    return _Call(xp, be, c, scan, batch, r, t, g0, body, base)
 
 
 def _last(xp: ModuleType, x: Any) -> Any:
@@ -295,7 +256,7 @@ def _empty(model: Model, q: Any, tail: tuple[int, ...]) -> Any:
     xp = namespace(q)
     dtype = float_dtype(xp, q, "q")
     check_q(model, xp, q, limits=False)
-    return xp.zeros((*q.shape[:-1], *tail), dtype=dtype, device=_device(xp, q))
+    return xp.zeros((*q.shape[:-1], *tail), dtype=dtype, device=backend_for(xp).device(q))
 
 
 def passes(
@@ -425,12 +386,12 @@ def gravity_regressor(
     if not call.r:
         return xp.zeros((*call.batch, 0, 4 * n_links), dtype=call.g0[0].dtype)
     rx, tx = P.pose_pass(c, call.r, call.t, call.scan)
-    links = _link_constants(model.levels, xp, c, call.g0[0].dtype, len(call.batch))
+    links = _link_constants(model.levels, c, call.g0[0].dtype, len(call.batch))
     # base_from_link = base_from_joint(link_joint) joint_from_link; the base row is 1
     picked = []
     for k, v in enumerate(rx + tx):
         row = xp.ones_like(v[:1, ...]) if k in (0, 4, 8) else xp.zeros_like(v[:1, ...])
-        picked.append(xp.take(xp.concat([v, row], axis=0), links["index"], axis=0))
+        picked.append(call.be.gather(xp.concat([v, row], axis=0), links["index"]))
     rj, tj = tuple(picked[:9]), tuple(picked[9:])
     rl = P.matmul(rj, links["r"])
     tl = P.add(tj, P.matvec(rj, links["t"]))
@@ -460,13 +421,13 @@ def gravity_regressor(
     return xp.reshape(y, (*call.batch, model.n, 4 * n_links))
 
 
-def _link_constants(levels: Levels, xp: ModuleType, c: P.Constants, dtype: Any, nb: int) -> Any:
+def _link_constants(levels: Levels, c: P.Constants, dtype: Any, nb: int) -> Any:
     """Per-link constants of the regressor, kept: ``index`` (L,) the slot of each link's
     joint (``S`` for the base), ``r``, ``t`` the placements ``joint_from_link`` (1, L, 1 x nb)
     ... as (L, 1 x nb), ``carries`` (S, L, 1 x nb): joint in slot s carries link l."""
-    layout = c.layout
-    device = _device(xp, c.turn)
-    key = ("links", xp.__name__, str(dtype), str(device), layout.padded, nb)
+    be, xp, layout = c.backend, c.xp, c.layout
+    device = be.device(c.turn)
+    key = ("links", *be.key, str(dtype), str(device), layout.padded, nb)
     found = levels.cache.get(key)
     if found is not None:
         return found
@@ -476,7 +437,7 @@ def _link_constants(levels: Levels, xp: ModuleType, c: P.Constants, dtype: Any, 
     carries = np.zeros((layout.slots, len(model.link_names)))
     carries[layout.slot_of_joint] = carried_links(model)
     shape = (len(model.link_names),) + (1,) * nb
-    with _eager(xp):
+    with be.eager():
 
         def arr(v: Any, s: tuple[int, ...]) -> Any:
             return xp.reshape(xp.asarray(np.array(v), dtype=dtype, device=device), s)

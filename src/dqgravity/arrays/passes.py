@@ -1,8 +1,10 @@
 """The two passes of the paper in any array API namespace, one depth level at a time.
 
 The same functions run on JAX, PyTorch, ``array_api_strict`` and NumPy arrays: they use
-only the standard's elementwise arithmetic, ``sin``/``cos``, ``take``, ``concat``,
-``reshape`` and ``sum`` of the namespace ``xp`` they are given. Vectors are tuples of
+only the standard's elementwise arithmetic, ``sin``/``cos``, ``concat``, ``reshape`` and
+``sum`` of the namespace ``xp`` they are given, and for everything in which libraries
+differ (gathers, segment sums, the loop over the levels, where the joint transforms are
+made) the namespace's adapter (:mod:`dqgravity.arrays.backends`). Vectors are tuples of
 component arrays ``(x, y, z)``, compact centroids ``(m, m cx, m cy, m cz)``, rotations
 3 x 3 matrices row by row ``(R00, R01, ..., R22)``; each component has shape
 ``(S, *batch)``: the slot axis first (:mod:`dqgravity.arrays.levels`), then the batch,
@@ -21,9 +23,9 @@ With ``R_i, t_i`` the rotation and translation of ``B_i = N_i J_i(q_i)`` (eq. 35
   (eq. 28-29 and the joint-type rule of :mod:`dqgravity.model.joint_types`).
 
 Each pass is one *step* function applied level after level: by a Python loop over the
-compact layout (a trace of ``O(depth)`` operations), or, for JAX and deep trees, by one
-``jax.lax.scan`` over the padded layout (a trace of ``O(1)`` operations, whatever the
-depth).
+compact layout (a trace of ``O(depth)`` operations), or, where the adapter asks for it
+(JAX and deep trees), by one :meth:`~dqgravity.arrays.backends.base.Backend.scan` over
+the padded layout (``jax.lax.scan``: a trace of ``O(1)`` operations, whatever the depth).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
+from .backends import Backend
 from .levels import Layout
 
 __all__ = [
@@ -68,8 +71,10 @@ class Constants:
     padded layout's (D, W) and (D, W k) arrays; ``joint_of_slot``, ``slot_of_joint`` the
     reorderings (None when they are the identity). ``per_level`` holds the same constants
     cut level by level (each (w_d, 1, ..., 1)), for the loop over the compact layout.
+    ``backend`` is the adapter of ``xp``.
     """
 
+    backend: Backend
     xp: ModuleType
     layout: Layout
     RN: Parts
@@ -147,30 +152,22 @@ def move(rot: Parts, t: Parts, a: Parts) -> Parts:
 # -- gathers and segment sums ------------------------------------------------------------
 
 
-def _up(xp: ModuleType, values: Parts, spec: Any) -> Parts:
+def _up(be: Backend, values: Parts, spec: Any) -> Parts:
     """The parents' values of a level: ``spec`` None (the same rows), a slice or indices."""
     if spec is None:
         return values
     if isinstance(spec, slice):
         return tuple(v[spec, ...] for v in values)
-    return tuple(xp.take(v, spec, axis=0) for v in values)
+    return tuple(be.gather(v, spec) for v in values)
 
 
-def _down(xp: ModuleType, values: Parts, spec: Any) -> Parts:
+def _down(be: Backend, values: Parts, spec: Any) -> Parts:
     """Segment sums of the children's values per parent: ``spec`` None (one child each,
     the same rows) or ``(index, k)`` (a zero row appended, gathered, ``k`` rows summed)."""
     if spec is None:
         return values
     index, k = spec
-    out = []
-    for v in values:
-        padded = xp.concat([v, xp.zeros_like(v[:1, ...])], axis=0)
-        picked = xp.take(padded, index, axis=0)
-        if k > 1:
-            rows = picked.shape[0] // k
-            picked = xp.sum(xp.reshape(picked, (rows, k, *picked.shape[1:])), axis=1)
-        out.append(picked)
-    return tuple(out)
+    return tuple(be.segment_sum(v, index, k) for v in values)
 
 
 def _full(xp: ModuleType, values: Parts, batch: tuple[int, ...]) -> Parts:
@@ -205,12 +202,6 @@ def _flat(xp: ModuleType, values: Parts) -> Parts:
     return tuple(xp.reshape(v, (v.shape[0] * v.shape[1], *v.shape[2:])) for v in values)
 
 
-def _scan() -> Any:
-    from jax import lax
-
-    return lax.scan
-
-
 # -- the passes --------------------------------------------------------------------------
 
 
@@ -237,12 +228,12 @@ def joint_motion(c: Constants, q: Any, scan: bool) -> tuple[Any, Any]:
     formula about ``u``, ``K = [u]_x``) and ``t_i = t_N + (slide q) R_N u``. For the
     scan, component tuples over all slots; for the loop, lists of them level by level
     (each level's constants cut beforehand, so that only ``q`` and the sines are sliced).
-    JAX always takes the all-slots form, which XLA runs faster.
+    An adapter with ``all_slots_motion`` (JAX: XLA keeps each ``R_i`` in one buffer)
+    always takes the all-slots form; the others run the per-level form faster (each
+    level's small products stay small).
     """
     xp = c.xp
-    # XLA runs the all-slots form faster (it keeps each R_i in one buffer); PyTorch and
-    # the others run the per-level form faster (each level's small products stay small)
-    if scan or xp.__name__.partition(".")[0] == "jax":
+    if scan or c.backend.all_slots_motion:
         full = {"RN": c.RN, "RNK": c.RNK, "RNK2": c.RNK2, "tN": c.tN, "RNu": c.RNu}
         return _motion(xp, {**full, "turn": c.turn, "slide": c.slide}, c.revolute, q)
     rots, shifts = [], []
@@ -264,10 +255,10 @@ def _batch(r: Any) -> tuple[int, ...]:
 def gravity_pass(c: Constants, r: Any, g0: Parts, scan: bool) -> Parts:
     """``g_i = R_i^T g_parent`` (3 components, each (S, *batch)) in every ``O_i``, root to
     leaves (eq. 34), from ``g_0`` (3 components, each ())."""
-    xp, layout = c.xp, c.layout
+    xp, be, layout = c.xp, c.backend, c.layout
 
     def step(above: Parts, rd: Parts, spec: Any) -> Parts:
-        return matvec_t(rd, _up(xp, above, spec))
+        return matvec_t(rd, _up(be, above, spec))
 
     if scan:
         rs = _stacked(xp, r, layout)
@@ -277,7 +268,7 @@ def gravity_pass(c: Constants, r: Any, g0: Parts, scan: bool) -> Parts:
             g = step(above, xs[0], xs[1])
             return g, g
 
-        _, rest = _scan()(body, first, (tuple(v[1:, ...] for v in rs), c.up_index[1:, ...]))
+        _, rest = be.scan(body, first, (tuple(v[1:, ...] for v in rs), c.up_index[1:, ...]))
         return _flat(
             xp,
             tuple(xp.concat([f[None, ...], s], axis=0) for f, s in zip(first, rest, strict=True)),
@@ -298,11 +289,11 @@ def centroid_pass(c: Constants, r: Any, t: Any, body: Any, scan: bool) -> tuple[
     ``body`` holds the body centroids ``C_i`` (4 components, each (S, 1, ...) or
     (S, *batch)).
     """
-    xp, layout = c.xp, c.layout
+    xp, be, layout = c.xp, c.backend, c.layout
     batch = _batch(r)
 
     def step(below: Parts, cd: Parts, rd: Parts, td: Parts, spec: Any) -> tuple[Parts, Parts]:
-        a = cd if spec == () else add(cd, _down(xp, below, spec))
+        a = cd if spec == () else add(cd, _down(be, below, spec))
         return move(rd, td, a), a
 
     if scan:
@@ -320,7 +311,7 @@ def centroid_pass(c: Constants, r: Any, t: Any, body: Any, scan: bool) -> tuple[
             _stacked(xp, t, layout),
             c.down_index,
         )
-        moved, a = _scan()(body_fn, init, xs, reverse=True)
+        moved, a = be.scan(body_fn, init, xs, reverse=True)
         return _flat(xp, a), tuple(xp.sum(v, axis=0) for v in moved)
     parts: list[Parts] = []
     below: Parts = ()
@@ -337,12 +328,12 @@ def centroid_pass(c: Constants, r: Any, t: Any, body: Any, scan: bool) -> tuple[
 def pose_pass(c: Constants, r: Any, t: Any, scan: bool) -> tuple[Parts, Parts]:
     """``base_from_joint`` poses ``X_i = X_parent B_i`` (eq. 12): rotations (9 components)
     and translations (3 components), each (S, *batch), root to leaves."""
-    xp, layout = c.xp, c.layout
+    xp, be, layout = c.xp, c.backend, c.layout
     batch = _batch(r)
     t = [_full(xp, v, batch) for v in t] if isinstance(t, list) else _full(xp, t, batch)
 
     def step(above: Parts, rd: Parts, td: Parts, spec: Any) -> Parts:
-        x = _up(xp, above, spec)
+        x = _up(be, above, spec)
         rp, tp = x[:9], x[9:]
         return matmul(rp, rd) + add(tp, matvec(rp, td))
 
@@ -354,7 +345,7 @@ def pose_pass(c: Constants, r: Any, t: Any, scan: bool) -> tuple[Parts, Parts]:
             x = step(above, xs[0], xs[1], xs[2])
             return x, x
 
-        _, rest = _scan()(
+        _, rest = be.scan(
             body,
             first,
             (tuple(v[1:, ...] for v in rs), tuple(v[1:, ...] for v in ts), c.up_index[1:, ...]),
@@ -388,4 +379,4 @@ def to_joints(c: Constants, x: Any) -> Any:
     """Slot values (S, ...) in the order of the model's joints (n, ...)."""
     if c.slot_of_joint is None:
         return x
-    return c.xp.take(x, c.slot_of_joint, axis=0)
+    return c.backend.gather(x, c.slot_of_joint)
