@@ -30,6 +30,7 @@ from ..model.validate import (
     as_float_array,
     outside_limits,
 )
+from .backends import backend_for
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -91,8 +92,9 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
     if is_traced(q) or n == 0:
         return
     if limits and model.joint_lower.size:
-        lower = xp.asarray(np.array(model.joint_lower), dtype=q.dtype, device=_device_of(q))
-        upper = xp.asarray(np.array(model.joint_upper), dtype=q.dtype, device=_device_of(q))
+        device = backend_for(xp).device(q)
+        lower = xp.asarray(np.array(model.joint_lower), dtype=q.dtype, device=device)
+        upper = xp.asarray(np.array(model.joint_upper), dtype=q.dtype, device=device)
         if bool(xp.all((q >= lower) & (q <= upper))):
             return  # NaN fails both comparisons, so this is finite as well
     elif bool(xp.all(xp.isfinite(q))):
@@ -102,12 +104,6 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
         text = outside_limits(model, to_numpy(q).astype(float))
         if text:
             warnings.warn(text, JointLimitWarning, stacklevel=5)
-
-
-def _device_of(x: Any) -> Any:
-    import array_api_compat
-
-    return array_api_compat.device(x)
 
 
 def vector(xp: ModuleType, value: Any, what: str, size: int, dtype: Any, device: Any) -> Any:
