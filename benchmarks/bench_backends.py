@@ -3,6 +3,7 @@
     python benchmarks/bench_backends.py                 # UR5, Panda, Talos, batches of 100,000
     python benchmarks/bench_backends.py --quick         # UR5 only, batches of 10,000
     python benchmarks/bench_backends.py --robots UR5 --batch 20000
+    python benchmarks/bench_backends.py --formulation   # level passes: matrices vs quaternions
 
 Both libraries read the same example-robot-data URDFs (UR5, Panda, Talos
 ``talos_full_v2.urdf``) with the same joints, gravity (0, 0, -9.81) m/s^2 and float64
@@ -21,6 +22,13 @@ dqgravity computes, and the two are checked to agree before anything is timed. T
   differentiates runs the C core; the row "torch batch, autograd" is the same batch with
   ``requires_grad`` (the level passes in eager PyTorch, building the autograd graph);
 - on a GPU (JAX or PyTorch sees one): the same batches there, in configurations per second.
+
+With ``--formulation`` it times only the formulation of the level passes: the library's
+rotation matrices (Rodrigues' formula once per joint, ``R^T g`` and ``R h + m t`` per level)
+against the same level loop written with unit quaternions as the reference has them
+(``r_i = n_i exp(u q / 2)``, ``r^* g r`` and ``r h r^* + m t``), for a jit-vmap JAX batch
+and an eager PyTorch batch through the level passes (float64, revolute robots); both
+agree to round-off before they are timed.
 
 adam's JAX factory records the device of its reference array, which JAX 0.7 and later
 refuse inside ``vmap``; the benchmark sets it to None (the default device), which changes
@@ -225,6 +233,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--no-adam-torch", action="store_true", help="skip adam's PyTorch batch")
+    parser.add_argument(
+        "--formulation", action="store_true", help="only matrices against quaternions"
+    )
     args = parser.parse_args()
     if args.quick:
         args.robots, args.batch, args.repeats = ["UR5"], 10_000, 3
@@ -232,6 +243,10 @@ def main() -> None:
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    if args.formulation:
+        robots = [r for r in args.robots if r != "Panda"]  # Panda has fixed fingers: UR5, Talos
+        formulation_rows(robots, args.batch, args.repeats)
+        return
     import torch
 
     args.gpu = any(d.platform == "gpu" for d in jax.devices()) or torch.cuda.is_available()
@@ -258,6 +273,167 @@ def main() -> None:
         "'torch batch' runs the C core (a CPU tensor without requires_grad), 'torch batch, "
         "autograd' the level passes."
     )
+
+
+# -- the formulation of the level passes: rotation matrices against quaternions -----------
+
+
+class LevelPasses:
+    """The efforts of the level passes (revolute joints) in one formulation: the compact
+    layout, the adapter's gathers and segment sums, efforts level by level; the rotation of
+    ``B_i`` as the unit quaternion ``r_i = n_i (cos q/2, sin q/2 u)`` (``quaternion``) or
+    the matrix ``R_N + sin q R_N K + (1 - cos q) R_N K^2`` (``matrix``)."""
+
+    def __init__(self, robot: dqg.Model, xp: Any, nb: int, formulation: str) -> None:
+        from dqgravity.algebra.dual_quaternion import dqtranslation
+        from dqgravity.arrays.backends import backend_for
+
+        assert all(k == "revolute" for k in robot.joint_kinds), "revolute joints only"
+        self.be = backend_for(xp)
+        self.matrix = formulation == "matrix"
+        layout = robot.levels.compact
+        j = layout.joint_of_slot
+        self.layout = layout
+        per_slot = {
+            "n": robot.joint_neutral[j, :4].T,
+            "u": robot.joint_axis[j].T,
+            "t": dqtranslation(robot.joint_neutral[j]).T,
+            "body": robot.body_centroid[j].T,
+        }
+        if self.matrix:
+            kept = robot.levels.constants(layout)
+            per_slot.update({name: kept[name] for name in ("RN", "RNK", "RNK2")})
+        shape = (1,) * nb
+
+        def arr(v: np.ndarray) -> Any:
+            return xp.reshape(xp.asarray(np.array(v), dtype=xp.float64), (len(v), *shape))
+
+        self.levels = [
+            {name: tuple(arr(row[a:b]) for row in v) for name, v in per_slot.items()}
+            for a, b in layout.bounds
+        ]
+        self.joint_of_slot = xp.asarray(np.array(j))
+        self.slot_of_joint = xp.asarray(np.array(layout.slot_of_joint))
+
+        def index(spec: Any) -> Any:
+            return xp.asarray(np.array(spec)) if isinstance(spec, np.ndarray) else spec
+
+        self.up = [index(u) for u in layout.up]
+        self.down = [(index(d[0]), d[1]) if d else d for d in layout.down]
+
+    def __call__(self, q: Any) -> Any:
+        from dqgravity.arrays import passes as P
+
+        be, xp = self.be, self.be.xp
+        qs = be.contiguous(be.gather(xp.moveaxis(q, -1, 0), self.joint_of_slot))
+        if self.matrix:
+            sin, cos = xp.sin(qs), 1.0 - xp.cos(qs)
+        else:
+            half = 0.5 * qs
+            cos, sin = xp.cos(half), xp.sin(half)
+        rots, gs = [], []
+        above: Any = (0.0, 0.0, -9.81)
+        for (a, b), k, spec in zip(self.layout.bounds, self.levels, self.up, strict=True):
+            c, s = cos[a:b, ...], sin[a:b, ...]
+            if spec is not None:
+                above = tuple(
+                    v[spec, ...] if isinstance(spec, slice) else be.gather(v, spec) for v in above
+                )
+            if self.matrix:
+                r = tuple(
+                    n + s * p + c * m for n, p, m in zip(k["RN"], k["RNK"], k["RNK2"], strict=True)
+                )
+                above = P.matvec_t(r, above)  # R^T g
+            else:
+                w, x, y, z = k["n"]
+                ux, uy, uz = (s * v for v in k["u"])
+                r = (
+                    w * c - x * ux - y * uy - z * uz,
+                    w * ux + x * c + y * uz - z * uy,
+                    w * uy - x * uz + y * c + z * ux,
+                    w * uz + x * uy - y * ux + z * c,
+                )
+                above = P.rotate_inverse(r, above)  # r^* g r
+            rots.append(r)
+            gs.append(above)
+        out: list[Any] = [None] * len(rots)
+        below: Any = ()
+        for d in range(len(rots) - 1, -1, -1):
+            k, spec, r = self.levels[d], self.down[d], rots[d]
+            a_d = k["body"]
+            if spec != ():
+                sums = below if spec is None else tuple(be.segment_sum(v, *spec) for v in below)
+                a_d = tuple(p + v for p, v in zip(a_d, sums, strict=True))
+            out[d] = -P.dot(k["u"], P.cross(a_d[1:], gs[d]))
+            if self.matrix:
+                h = P.matvec(r, a_d[1:])  # R h
+            else:
+                h = P.rotate_inverse((r[0], -r[1], -r[2], -r[3]), a_d[1:])  # r h r^*
+            below = (a_d[0], *(hv + a_d[0] * tv for hv, tv in zip(h, k["t"], strict=True)))
+        batch = tuple(qs.shape[1:])
+        efforts = xp.concat([xp.broadcast_to(v, (v.shape[0], *batch)) for v in out], axis=0)
+        return xp.moveaxis(be.gather(efforts, self.slot_of_joint), 0, -1)
+
+
+def formulation_rows(labels: list[str], count: int, repeats: int) -> None:
+    """Level passes, rotation matrices (the library's) against quaternions, per
+    configuration: a jit-vmap JAX batch and an eager PyTorch batch."""
+    print(f"\nlevel passes, float64, batch N = {count:,}, per configuration (best of {repeats})")
+    print(
+        f"{'robot':<7} {'library':<8} {'dqgravity':>10} {'matrices':>10} {'quaternions':>12} "
+        f"{'q / m':>7}"
+    )
+    for label in labels:
+        for library, (t_lib, t_mat, t_quat) in _formulation(label, count, repeats).items():
+            print(
+                f"{label:<7} {library:<8} {_fmt(t_lib / count, 'us'):>10} "
+                f"{_fmt(t_mat / count, 'us'):>10} {_fmt(t_quat / count, 'us'):>12} "
+                f"{t_quat / t_mat:>6.2f}x"
+            )
+    print(
+        "dqgravity: the library's call (arguments checked, levels joined before the "
+        "efforts); matrices, quaternions: the same level loop in either formulation"
+    )
+
+
+def _formulation(label: str, count: int, repeats: int) -> dict[str, tuple[float, ...]]:
+    """(library, matrices, quaternions) batch times [s] of one robot, JAX and PyTorch."""
+    import jax
+    import jax.numpy as jnp
+    import torch
+
+    from dqgravity.arrays import api
+
+    robot = dqg.load(robots_dir() / ROBOTS[label])
+    configs = random_configs(robot, count, seed=0)
+    expected = robot.gravity_torques(configs[:4])
+    batch = jnp.asarray(configs)
+    qt = torch.asarray(configs)
+    xt = api.namespace(qt)
+    jitted = [
+        jax.jit(jax.vmap(f))
+        for f in (
+            robot.gravity_torques,
+            LevelPasses(robot, jnp, 0, "matrix"),
+            LevelPasses(robot, jnp, 0, "quaternion"),
+        )
+    ]
+    on_torch = [LevelPasses(robot, xt, 1, kind) for kind in ("matrix", "quaternion")]
+    eager = [
+        lambda: api.gravity_torques(robot, qt),
+        lambda: on_torch[0](qt),
+        lambda: on_torch[1](qt),
+    ]
+    runs = {
+        "JAX": [lambda f=f: f(batch).block_until_ready() for f in jitted],
+        "PyTorch": eager,
+    }
+    out = {}
+    for library, fs in runs.items():
+        for run in fs:
+            assert np.max(np.abs(np.asarray(run())[:4] - expected)) < 1e-10
+        out[library] = tuple(best(run, repeats, 1) for run in fs)
+    return out
 
 
 if __name__ == "__main__":
