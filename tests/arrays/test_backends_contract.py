@@ -165,3 +165,28 @@ def test_a_registered_adapter_runs_the_passes() -> None:
     assert type(backend_for(xp)) is Backend  # the generic adapter again
     ur5, q = dqg.load("ur5"), np.linspace(0.1, 0.6, 6)
     assert_close(back(ur5.gravity_torques(to(q))), ur5.gravity_torques(q), rtol=1e-12)
+
+
+@pytest.mark.parametrize("all_slots", (True, False))
+def test_both_forms_of_the_joint_transforms_agree_with_numpy(all_slots: bool) -> None:
+    """The loop takes the joint transforms made over all slots or level by level, as the
+    adapter says (JAX: by the tree's shape); either gives the NumPy results to 1e-12."""
+    jax = pytest.importorskip("jax")
+    from dqgravity.arrays.backends.jax import JaxBackend
+
+    class Forced(JaxBackend):
+        def all_slots_motion(self, layout: Any) -> bool:
+            return all_slots
+
+    to, back = backend("jax")
+    previous = register("jax", Forced)
+    try:
+        for robot in (dqg.load("ur5"), *tree_robots((0, 3))):
+            q = random_q(np.random.default_rng(9), robot, (3,))
+            for name in ("gravity_torques", "centroids", "local_gravity"):
+                expected = getattr(robot, name)(q)
+                got = jax.jit(jax.vmap(getattr(robot, name)))(to(q))
+                assert_close(back(got), expected, rtol=1e-12, what=f"{robot.name} {name}")
+    finally:
+        register("jax", previous)
+    assert type(backend_for(jax.numpy)) is JaxBackend

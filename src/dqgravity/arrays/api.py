@@ -296,7 +296,8 @@ def gravity_torques(
     if model.n == 0 and is_foreign(q):
         return _empty(model, q, (0,))
     call = _setup(model, q, gravity, base_orientation, payload, limits=True)
-    return _both_passes(call)[0]
+    efforts = P.torques(call.c, call.r, call.t, call.body, call.g0, call.scan)
+    return _last(call.xp, P.to_joints(call.c, efforts))
 
 
 def _pose_call(model: Model, q: Any, pose: dict[str, Any]) -> _Call:

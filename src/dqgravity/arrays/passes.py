@@ -53,6 +53,7 @@ __all__ = [
     "pose_pass",
     "rotate_inverse",
     "to_joints",
+    "torques",
 ]
 
 #: A tuple of component arrays: a vector (3), a compact centroid (4), a rotation (9).
@@ -228,12 +229,13 @@ def joint_motion(c: Constants, q: Any, scan: bool) -> tuple[Any, Any]:
     formula about ``u``, ``K = [u]_x``) and ``t_i = t_N + (slide q) R_N u``. For the
     scan, component tuples over all slots; for the loop, lists of them level by level
     (each level's constants cut beforehand, so that only ``q`` and the sines are sliced).
-    An adapter with ``all_slots_motion`` (JAX: XLA keeps each ``R_i`` in one buffer)
-    always takes the all-slots form; the others run the per-level form faster (each
-    level's small products stay small).
+    The adapter's :meth:`~dqgravity.arrays.backends.base.Backend.all_slots_motion` says
+    which form the loop takes (JAX: over all slots for chains, where XLA keeps each ``R_i``
+    in one buffer); eager libraries run the per-level form faster (each level's small
+    products stay small).
     """
     xp = c.xp
-    if scan or c.backend.all_slots_motion:
+    if scan or c.backend.all_slots_motion(c.layout):
         full = {"RN": c.RN, "RNK": c.RNK, "RNK2": c.RNK2, "tN": c.tN, "RNu": c.RNu}
         return _motion(xp, {**full, "turn": c.turn, "slide": c.slide}, c.revolute, q)
     rots, shifts = [], []
@@ -273,12 +275,17 @@ def gravity_pass(c: Constants, r: Any, g0: Parts, scan: bool) -> Parts:
             xp,
             tuple(xp.concat([f[None, ...], s], axis=0) for f, s in zip(first, rest, strict=True)),
         )
+    return _join(xp, _gravity_levels(c, r, g0), _batch(r))
+
+
+def _gravity_levels(c: Constants, r: Any, g0: Parts) -> list[Parts]:
+    """The loop of :func:`gravity_pass`: ``g_i`` level by level (compact layout)."""
     parts: list[Parts] = []
     above = g0
-    for rd, spec in zip(_levels(r, layout), c.up, strict=True):
-        above = step(above, rd, spec)
+    for rd, spec in zip(_levels(r, c.layout), c.up, strict=True):
+        above = matvec_t(rd, _up(c.backend, above, spec))
         parts.append(above)
-    return _join(xp, parts, _batch(r))
+    return parts
 
 
 def centroid_pass(c: Constants, r: Any, t: Any, body: Any, scan: bool) -> tuple[Parts, Parts]:
@@ -366,13 +373,47 @@ def pose_pass(c: Constants, r: Any, t: Any, scan: bool) -> tuple[Parts, Parts]:
     return x[:9], x[9:]
 
 
+def _effort(k: Any, revolute: bool, a: Parts, g: Parts) -> Any:
+    """``turn torque + slide force`` (eq. 28-29) with the axes ``u`` and rates of ``k``."""
+    torque = -dot(k["u"], cross(a[1:], g))
+    if revolute:
+        return torque
+    force = -a[0] * dot(g, k["u"])
+    return k["turn"] * torque + k["slide"] * force
+
+
 def efforts(c: Constants, a: Parts, g: Parts) -> Any:
     """Efforts (S, *batch): ``turn torque + slide force`` (eq. 28-29), per slot."""
-    torque = -dot(c.u, cross(a[1:], g))
-    if c.revolute:
-        return torque
-    force = -a[0] * dot(g, c.u)
-    return c.turn * torque + c.slide * force
+    return _effort({"u": c.u, "turn": c.turn, "slide": c.slide}, c.revolute, a, g)
+
+
+def torques(c: Constants, r: Any, t: Any, body: Any, g0: Parts, scan: bool) -> Any:
+    """The efforts (S, *batch) of :func:`efforts` from both passes, without the centroids
+    and gravity: for the loop, level by level as the centroid pass reaches each level (the
+    same operations, without joining ``A_i`` and ``g_i`` into all-slot arrays first)."""
+    if scan:
+        g = gravity_pass(c, r, g0, scan)
+        return efforts(c, centroid_pass(c, r, t, body, scan)[0], g)
+    be, layout = c.backend, c.layout
+    levels = list(
+        zip(
+            _levels(body, layout),
+            _levels(r, layout),
+            _levels(t, layout),
+            c.down,
+            c.per_level,
+            _gravity_levels(c, r, g0),
+            strict=True,
+        )
+    )
+    out: list[Parts] = []
+    below: Parts = ()
+    for cd, rd, td, spec, k, g in reversed(levels):
+        a = cd if spec == () else add(cd, _down(be, below, spec))
+        below = move(rd, td, a)
+        out.append((_effort(k, c.revolute, a, g),))
+    out.reverse()
+    return _join(c.xp, out, _batch(r))[0]
 
 
 def to_joints(c: Constants, x: Any) -> Any:

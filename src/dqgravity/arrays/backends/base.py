@@ -10,7 +10,7 @@ through one :class:`Backend`, the adapter of that library:
 - :meth:`Backend.device`: the device to make new arrays on, like a given one;
 - :meth:`Backend.use_scan`: whether the passes run as one :meth:`Backend.scan` over the
   padded layout, or as a Python loop over the compact layout;
-- :attr:`Backend.all_slots_motion`: whether the joint transforms are computed over all
+- :meth:`Backend.all_slots_motion`: whether the joint transforms are computed over all
   slots at once, or level by level;
 - :meth:`Backend.contiguous`: rows of the slot axis made contiguous in memory;
 - :meth:`Backend.gather`, :meth:`Backend.segment_sum`, :meth:`Backend.scan`: the three
@@ -31,7 +31,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from ..levels import Levels
+    from ..levels import Layout, Levels
 
 __all__ = ["Backend", "leaves", "tree_map"]
 
@@ -59,8 +59,6 @@ class Backend:
 
     #: The library this adapter serves (the key of :func:`~dqgravity.arrays.backends.register`).
     library = "generic"
-    #: Joint transforms over all slots at once (``True``) or one level at a time.
-    all_slots_motion = False
 
     def __init__(self, xp: ModuleType) -> None:
         self.xp = xp
@@ -96,6 +94,12 @@ class Backend:
         """Whether the passes for ``q`` (..., n) run as one :meth:`scan` over the padded
         layout (else a Python loop over the compact layout, which a library without a
         compiled loop runs faster)."""
+        return False
+
+    def all_slots_motion(self, layout: Layout) -> bool:
+        """Whether the loop over ``layout`` takes the joint transforms made over all slots at
+        once (else level by level, each level's small products staying small: faster in
+        an eager library)."""
         return False
 
     def gather(self, x: Any, index: Any) -> Any:

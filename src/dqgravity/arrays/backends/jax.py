@@ -6,8 +6,10 @@
 - the passes run as one ``jax.lax.scan`` over the padded layout for trees at least
   :data:`SCAN_DEPTH` levels deep, and for one configuration of a chain under ``jit``
   (:meth:`JaxBackend.use_scan`);
-- the joint transforms are computed over all slots at once (XLA keeps each ``R_i`` in one
-  buffer and runs that faster than level-sized pieces).
+- the joint transforms of a tree that is nearly a chain (fewer than
+  :data:`ALL_SLOTS_WIDTH` joints a level on average) are computed over all slots at once:
+  XLA keeps each ``R_i`` in one buffer and runs that faster than one-joint pieces; a
+  wider tree's are made level by level (:meth:`JaxBackend.all_slots_motion`).
 """
 
 from __future__ import annotations
@@ -20,20 +22,21 @@ from ..._dispatch import is_traced
 from .base import Backend
 
 if TYPE_CHECKING:
-    from ..levels import Levels
+    from ..levels import Layout, Levels
 
-__all__ = ["SCAN_DEPTH", "JaxBackend"]
+__all__ = ["ALL_SLOTS_WIDTH", "SCAN_DEPTH", "JaxBackend"]
 
 #: JAX runs the passes as one ``jax.lax.scan`` over the levels for trees at least this many
 #: levels deep (a loop over fewer levels traces fast and runs faster).
 SCAN_DEPTH = 24
+#: Below this many joints a level on average, the joint transforms are made over all slots.
+ALL_SLOTS_WIDTH = 2.0
 
 
 class JaxBackend(Backend):
     """The adapter of ``jax.numpy``."""
 
     library = "jax"
-    all_slots_motion = True
 
     def eager(self) -> contextlib.AbstractContextManager[None]:
         import jax
@@ -58,6 +61,13 @@ class JaxBackend(Backend):
         if depth < 2 or q.ndim != 1 or not is_traced(q) or levels.padded.width != 1:
             return False
         return type(q).__name__ != "BatchTracer"
+
+    def all_slots_motion(self, layout: Layout) -> bool:
+        """For a tree nearly a chain: ``S / D < ALL_SLOTS_WIDTH`` (measured with
+        ``jit(vmap)`` batches of 20,000 in float64: UR5 0.44 against 2.1 us a configuration,
+        Panda 2.6 against 3.5 us, both faster over all slots; Talos 3.8 against 8.8 us, full
+        model, and 5.2 against 11.4 us, reduced, both faster level by level)."""
+        return layout.slots < ALL_SLOTS_WIDTH * max(layout.depth, 1)
 
     def scan(
         self,
