@@ -12,6 +12,14 @@ so that a level is a contiguous block of rows. A rotation matrix costs 15 operat
 apply where the quaternion product ``r v r^*`` costs 27, and it is made once per joint
 from ``sin q`` and ``cos q`` (Rodrigues' formula), not once per level.
 
+The formulation is chosen by measurement (``python benchmarks/bench_backends.py
+--formulation``: the same level loop written with matrices and with the reference's unit
+quaternions, float64 batches of 20,000): in eager PyTorch the matrices are 15-27 % faster
+on the UR5 and the Talos; under ``jit(vmap)`` the two are within the noise of a shared
+machine (the quaternion loop 8-12 % faster on the UR5, either way by up to 1.7x on the
+Talos between runs), and the library's UR5 call, whose matrices are made over all slots
+at once, is faster than both loops.
+
 With ``R_i, t_i`` the rotation and translation of ``B_i = N_i J_i(q_i)`` (eq. 35-36):
 
 - :func:`gravity_pass`, root to leaves: ``g_i = R_i^T g_parent`` (eq. 34:
