@@ -31,6 +31,7 @@ from ..model.validate import (
     outside_limits,
     payload_entries,
 )
+from .backends import backend_for
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -93,8 +94,9 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
         return
     check_batch_size(tuple(int(k) for k in q.shape), 16 * n)  # the passes' arrays
     if limits and model.joint_lower.size:
-        lower = xp.asarray(np.array(model.joint_lower), dtype=q.dtype, device=_device_of(q))
-        upper = xp.asarray(np.array(model.joint_upper), dtype=q.dtype, device=_device_of(q))
+        device = backend_for(xp).device(q)
+        lower = xp.asarray(np.array(model.joint_lower), dtype=q.dtype, device=device)
+        upper = xp.asarray(np.array(model.joint_upper), dtype=q.dtype, device=device)
         if bool(xp.all((q >= lower) & (q <= upper))):
             return  # NaN fails both comparisons, so this is finite as well
     elif bool(xp.all(xp.isfinite(q))):
@@ -104,12 +106,6 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
         text = outside_limits(model, to_numpy(q).astype(float))
         if text:
             warnings.warn(text, JointLimitWarning, stacklevel=user_stacklevel())
-
-
-def _device_of(x: Any) -> Any:
-    import array_api_compat
-
-    return array_api_compat.device(x)
 
 
 def vector(xp: ModuleType, value: Any, what: str, size: int, dtype: Any, device: Any) -> Any:
