@@ -29,7 +29,7 @@ from ..model.validate import (
     as_float_array,
     check_batch_size,
     outside_limits,
-    payload_entries,
+    payload_value,
 )
 from .backends import backend_for
 
@@ -143,5 +143,7 @@ def unit_quaternion(xp: ModuleType, value: Any, dtype: Any, device: Any) -> Any:
 
 
 def payload_items(model: Model, payload: Any) -> list[tuple[int, Centroid]]:
-    """``(link index, centroid)`` of every payload centroid, checked like NumPy payloads."""
-    return [(model.link_index(link), c) for link, c in payload_entries(payload)]
+    """``(link index, centroid)`` of every payload centroid, from the one payload value
+    (:func:`dqgravity.model.payload.payload_value`) that NumPy payloads go through too."""
+    value = payload_value(model, payload)
+    return [] if value is None else [(index, c) for _, index, c in value.entries]
