@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import secrets
 import stat
 from collections.abc import Callable, Sequence
 from typing import BinaryIO, Union
@@ -81,7 +80,7 @@ def _stage(name: str, real: str, mode: int | None, content: Content) -> str:
     """``content`` written to a new temporary file beside ``real``; its path."""
     folder, base = os.path.split(real)
     while True:
-        temp = os.path.join(folder, f".{base[:200]}.{secrets.token_hex(6)}.tmp")
+        temp = os.path.join(folder, f".{base[:200]}.{os.urandom(6).hex()}.tmp")
         try:
             fd = os.open(temp, _FLAGS, 0o666)
             break
