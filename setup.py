@@ -48,7 +48,10 @@ setup(
         Extension(
             "dqgravity.fast._core",
             sources=[f"{CSRC}/module.c", f"{CSRC}/batch.c", f"{CSRC}/passes.c"],
-            depends=[f"{CSRC}/{h}.h" for h in ("batch", "passes", "sincos", "steps")],
+            depends=[
+                *(f"{CSRC}/{h}.h" for h in ("batch", "passes", "sincos", "steps")),
+                "src/dqgravity/fast/joint_steps.h",
+            ],
             optional=True,
         )
     ],

@@ -33,8 +33,8 @@
  *   efforts (eq. 28-29)                      13 mul  7 add
  *   A_p += (m, R_i M + m t_i)                12 mul 13 add
  *   in all                                   97 mul 69 add
- * (counts for a revolute joint; a prismatic joint has c = 1, s = 0, d = q_i, a helical one
- * d = pitch q_i). The plan's q-independent products are used by both alike: r_N u only
+ * (counts for a revolute joint; c, s are those of turn q_i and d = slide q_i, with the
+ * plan's weights: a prismatic joint has c = 1, s = 0, d = q_i, a helical one d = pitch q_i). The plan's q-independent products are used by both alike: r_N u only
  * by the dual quaternions, R(r_N) u by both; the matrix version derives R_N and R_J
  * inside, as the dual-quaternion version derives r_i inside, since the plan holds no
  * matrix. Besides, dqg_passes prefetches the plan and scratch rows ahead of it, for chains
@@ -158,8 +158,8 @@ DQG_INLINE ptrdiff_t matrix_passes(const dqg_plan *plan, const double *g0, const
     double *const cv = work + n * M_ROW;
     double *const sv = cv + n;
     /* cos and sin of q_i for every joint first, as dqg_passes does for q_i / 2 */
-    const ptrdiff_t bad = many ? dqg_sincos_many(q, n, 1.0, cv, sv)
-                               : dqg_sincos_block(q, n, 1.0, cv, sv);
+    const ptrdiff_t bad = many ? dqg_sincos_many(q, plan->turn, n, 1.0, cv, sv)
+                               : dqg_sincos_block(q, plan->turn, 1, n, 1.0, cv, sv);
     struct dqg_v3 g = dqg_load3(g0, 1);
     struct dqg_v4 a = {0.0, 0.0, 0.0, 0.0};
     int carried = 0;
@@ -169,7 +169,7 @@ DQG_INLINE ptrdiff_t matrix_passes(const dqg_plan *plan, const double *g0, const
     for (i = 0; i < n; ++i) {
         const struct dqg_down *row = plan->down + i;
         const ptrdiff_t p = row->parent;
-        const struct dqg_motion mo = dqg_motion_of(row->type, row->pitch, q[i], cv[i], sv[i]);
+        const struct dqg_motion mo = dqg_motion_of(row->slide, q[i], cv[i], sv[i]);
         if (p != i - 1) /* else g holds the parent's, as in dqg_passes */
             g = dqg_load3(p < 0 ? g0 : work + p * M_ROW + M_G, 1);
         g = matrix_down(row, plan->up[i].u, mo, g, work + i * M_ROW);
@@ -181,7 +181,7 @@ DQG_INLINE ptrdiff_t matrix_passes(const dqg_plan *plan, const double *g0, const
         const ptrdiff_t p = plan->up[i].parent;
         if (!carried) /* else a holds A_i, finished by its last child, as in dqg_passes */
             a = dqg_load4(w + M_A, 1);
-        out[i] = dqg_step_effort(plan->up[i].type, plan->up[i].pitch, plan->up[i].u, a,
+        out[i] = dqg_step_effort(plan->up[i].turn, plan->up[i].slide, plan->up[i].u, a,
                                  dqg_load3(w + M_G, 1));
         carried = p >= 0 && p == i - 1;
         if (p >= 0)

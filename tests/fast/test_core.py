@@ -29,6 +29,8 @@ import pytest
 from numpy.typing import NDArray
 
 import dqgravity as dqg
+from dqgravity.fast.plan import PLAN_COLUMNS, PLAN_LAYOUT
+from dqgravity.model.joint_types import joint_rates
 
 if os.environ.get("DQGRAVITY_NO_EXTENSION") == "1":
     _core = pytest.importorskip("dqgravity.fast._core")
@@ -128,11 +130,32 @@ def ur5_plan(ur5: dqg.Model) -> Array:
 
 
 def test_constants() -> None:
-    assert _core.PLAN_COLUMNS == 24
+    assert _core.PLAN_COLUMNS == PLAN_COLUMNS == 24
     assert _core.LANES == 8
     assert _core.PARALLEL_MIN_WORK == 6000
     assert _core.simd_target() in ("avx512f", "avx2", "default", "none")
     assert _core.THREADING in ("posix", "win32", "none")
+
+
+def test_plan_layout_is_the_one_the_core_reads() -> None:
+    """Every column the C side reads (its DQG_COL_* offsets and the widths of the packed
+    fields) is where dqgravity.fast.plan.PLAN_LAYOUT puts it, and the columns tile a row."""
+    assert _core.PLAN_LAYOUT == {k: (c.start, c.stop) for k, c in PLAN_LAYOUT.items()}
+    spans = sorted((c.start, c.stop) for c in PLAN_LAYOUT.values())
+    assert [a for a, _ in spans[1:]] == [b for _, b in spans[:-1]]
+    assert spans[0][0] == 0 and spans[-1][1] == PLAN_COLUMNS
+
+
+def test_plan_carries_the_joint_rule(ur5: dqg.Model) -> None:
+    """The plan's turn and slide columns are joint_rates' weights, for every joint type."""
+    robot = random_tree(np.random.default_rng(5), 40)
+    assert {0, 1, 2} <= set(robot.joint_type.tolist())  # every type
+    for model in (ur5, robot):
+        plan = make_plan(model)
+        turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+        assert np.array_equal(plan[:-1, PLAN_LAYOUT["turn"]][:, 0], turn)
+        assert np.array_equal(plan[:-1, PLAN_LAYOUT["slide"]][:, 0], slide)
+        assert np.array_equal(plan[:-1, PLAN_LAYOUT["parent"]][:, 0], model.joint_parent)
 
 
 @pytest.mark.parametrize("rows", [None, 0, 1, 7, 8, 9, 17, 1000])
@@ -371,11 +394,21 @@ def test_bad_buffers_raise_value_error(ur5_plan: Array, case: str) -> None:
 
 
 @pytest.mark.parametrize(
-    ("column", "value"), [(22, 5.0), (22, 0.5), (22, np.nan), (22, -2.0), (23, 3.0)]
+    ("column", "value"),
+    [
+        ("parent", 5.0),
+        ("parent", 0.5),
+        ("parent", np.nan),
+        ("parent", -2.0),
+        ("turn", np.nan),
+        ("turn", np.inf),
+        ("slide", np.nan),
+        ("slide", -np.inf),
+    ],
 )
-def test_bad_plans_raise(ur5_plan: Array, column: int, value: float) -> None:
+def test_bad_plans_raise(ur5_plan: Array, column: str, value: float) -> None:
     plan = ur5_plan.copy()
-    plan[3, column] = value
+    plan[3, PLAN_LAYOUT[column]] = value
     with pytest.raises(ValueError, match="plan row 3"):
         _call(plan, np.array(G), np.zeros(6), np.empty(6))
     with pytest.raises(ValueError, match="plan row 3"):

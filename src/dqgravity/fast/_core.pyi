@@ -2,6 +2,8 @@
 from typing import Any, final
 
 PLAN_COLUMNS: int
+#: {name: (start, stop)} of the plan columns the C side reads (dqgravity.fast.plan.PLAN_LAYOUT)
+PLAN_LAYOUT: dict[str, tuple[int, int]]
 LANES: int
 LANES_MAX_JOINTS: int
 PARALLEL_MIN_WORK: int

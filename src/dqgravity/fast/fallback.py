@@ -37,10 +37,9 @@ from numpy.typing import ArrayLike
 
 from .._typing import Array
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
-from ..model.joint_types import joint_rates
 from ..model.validate import check_q, payload_bodies
 from ..reference import gravity as _reference
-from .plan import Plan
+from .plan import PLAN_LAYOUT, Plan
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -76,11 +75,13 @@ class State(NamedTuple):
 
 def _joints_of_plan(plan: Plan, n: int) -> tuple[tuple[Down, ...], tuple[Up, ...]]:
     """The joint constants of the plan's first ``n`` rows (:data:`~.plan.PLAN_COLUMNS`)."""
-    turn, slide = joint_rates(plan[:n, 23].astype(np.int64), plan[:n, 17])
-    down = np.concatenate([plan[:n, 0:14], 0.5 * turn[:, None], slide[:, None]], axis=1)
-    axis = plan[:n, 14:17]
+    col = PLAN_LAYOUT
+    turn, slide = plan[:n, col["turn"]][:, 0], plan[:n, col["slide"]][:, 0]
+    placement = [plan[:n, col[name]] for name in ("rn", "rnu", "tn", "ru")]
+    down = np.concatenate([*placement, 0.5 * turn[:, None], slide[:, None]], axis=1)
+    axis = plan[:n, col["u"]]
     up = np.concatenate([turn[:, None] * axis, slide[:, None] * axis], axis=1)
-    parents = plan[:n, 22].astype(np.int64).tolist()
+    parents = plan[:n, col["parent"]][:, 0].astype(np.int64).tolist()
     flags = zip((turn != 0).tolist(), (slide != 0).tolist(), parents, strict=True)
     return (
         tuple((*row, p) for row, p in zip(down.tolist(), parents, strict=True)),
@@ -97,7 +98,8 @@ def state_of_plan(plan: Plan) -> State:
     (:func:`dqgravity.fast.plan.make_plan`), as :class:`~dqgravity.CompiledGravity` keeps."""
     n = plan.shape[0] - 1
     g0 = plan[n, 0:3].tolist()
-    return State(*_joints_of_plan(plan, n), _bodies(plan[:n, 18:22]), (g0[0], g0[1], g0[2]))
+    body = plan[:n, PLAN_LAYOUT["body"]]
+    return State(*_joints_of_plan(plan, n), _bodies(body), (g0[0], g0[1], g0[2]))
 
 
 #: Each model's state for the default gravity and base orientation without payload, made on

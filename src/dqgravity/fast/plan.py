@@ -7,6 +7,7 @@ depend on ``q`` are computed once here instead of at every call.
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
@@ -14,18 +15,35 @@ from numpy.typing import NDArray
 
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qmul, qrotate
+from ..model.joint_types import joint_rates
 
 if TYPE_CHECKING:
     from ..model.model import Model
 
-__all__ = ["PLAN_COLUMNS", "Plan", "make_plan"]
+__all__ = ["PLAN_COLUMNS", "PLAN_LAYOUT", "Plan", "make_plan"]
 
-#: Columns of a plan row ``i`` (joint ``i``): ``r_N`` (0:4), the rotation of ``N_i``;
-#: ``r_N u`` (4:8), ``u`` as a pure quaternion; ``t_N`` (8:11), the translation of
-#: ``N_i``; ``R(r_N) u`` (11:14), the axis in the parent frame; ``u`` (14:17); ``pitch``
-#: (17); ``C_i`` (18:22), the body centroid with any payload; ``parent`` (22) and joint
-#: type code (23), stored as floats (exact below 2**53). Row ``n`` holds gravity in the
-#: base frame ``g_0`` in columns 0:3 (for :class:`dqgravity.CompiledGravity`).
+#: The columns of a plan row ``i`` (joint ``i``), by name: the one definition of the layout
+#: (the C core's offsets, ``DQG_COL_*`` in ``csrc/passes.h``, are tested against it
+#: column by column). The joint rule is data here, the weights of
+#: :func:`~dqgravity.model.joint_types.joint_rates`: joint ``i`` turns by ``turn * q_i``
+#: and slides by ``slide * q_i``, and its effort is ``turn * torque + slide * force``.
+#: ``parent`` is stored as a float (exact below 2**53). Row ``n`` holds gravity in the base
+#: frame ``g_0`` in columns 0:3 (for :class:`dqgravity.CompiledGravity`).
+PLAN_LAYOUT: MappingProxyType[str, slice] = MappingProxyType(
+    {
+        "rn": slice(0, 4),  # r_N, the rotation of N_i (the joint's placement at q = 0)
+        "rnu": slice(4, 8),  # r_N u, u as a pure quaternion
+        "tn": slice(8, 11),  # t_N, the translation of N_i
+        "ru": slice(11, 14),  # R(r_N) u, the axis in the parent frame
+        "u": slice(14, 17),  # u, the axis in the joint frame
+        "slide": slice(17, 18),  # [m per unit of q]
+        "body": slice(18, 22),  # C_i, the body centroid (m, m c) with any payload
+        "parent": slice(22, 23),  # the parent joint, -1 for the base
+        "turn": slice(23, 24),  # [rad per unit of q]
+    }
+)
+
+#: Columns of a plan row (:data:`PLAN_LAYOUT`).
 PLAN_COLUMNS = 24
 
 #: A plan: float64, shape (n + 1, PLAN_COLUMNS), C-contiguous; rows as in
@@ -46,16 +64,18 @@ def make_plan(
     neutral = model.joint_neutral
     axis = model.joint_axis
     r = neutral[:, :4]
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    col = PLAN_LAYOUT
     plan = np.zeros((n + 1, PLAN_COLUMNS))
-    plan[:n, 0:4] = r
-    plan[:n, 4:8] = qmul(r, np.concatenate([np.zeros((n, 1)), axis], axis=1))
-    plan[:n, 8:11] = dqtranslation(neutral)
-    plan[:n, 11:14] = qrotate(r, axis)
-    plan[:n, 14:17] = axis
-    plan[:n, 17] = model.joint_pitch
-    plan[:n, 18:22] = model.body_centroid if body is None else body
-    plan[:n, 22] = model.joint_parent
-    plan[:n, 23] = model.joint_type
+    plan[:n, col["rn"]] = r
+    plan[:n, col["rnu"]] = qmul(r, np.concatenate([np.zeros((n, 1)), axis], axis=1))
+    plan[:n, col["tn"]] = dqtranslation(neutral)
+    plan[:n, col["ru"]] = qrotate(r, axis)
+    plan[:n, col["u"]] = axis
+    plan[:n, col["slide"]] = slide[:, None]
+    plan[:n, col["body"]] = model.body_centroid if body is None else body
+    plan[:n, col["parent"]] = model.joint_parent[:, None]
+    plan[:n, col["turn"]] = turn[:, None]
     if g0 is not None:
         plan[n, 0:3] = g0
     if body is None and g0 is None:

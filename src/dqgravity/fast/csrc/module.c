@@ -181,8 +181,8 @@ static Py_ssize_t plan_joints(const Py_buffer *plan, const double *values)
     }
     if (bad_row >= 0) {
         PyErr_Format(PyExc_ValueError,
-                     "plan row %zd: the parent must be -1 or an earlier row and the type 0, "
-                     "1 or 2",
+                     "plan row %zd: the parent must be -1 or an earlier row and the turn "
+                     "and slide weights finite",
                      bad_row);
         return -1;
     }
@@ -378,7 +378,7 @@ static PyBufferProcs plan_as_buffer = {(getbufferproc)plan_getbuffer, NULL};
 
 PyDoc_STRVAR(plan_doc,
              "Plan(plan, limits=None)\n\n"
-             "An immutable copy of a plan (n + 1, PLAN_COLUMNS), its parents and type codes\n"
+             "An immutable copy of a plan (n + 1, PLAN_COLUMNS), its parents and joint weights\n"
              "checked once, here (ValueError for a bad row, TypeError for a buffer that is\n"
              "not C-contiguous float64), and packed once for the passes; Plan(p) of a Plan p\n"
              "is p itself. gravity(), passes() and Kernel._set_plan take it without checking,\n"
@@ -1197,6 +1197,44 @@ static struct PyModuleDef core_module = {
     NULL,
 };
 
+/* The plan's columns as the C side reads them, for PLAN_LAYOUT: name, first column and
+ * width (that of the packed field it fills, where there is one). */
+#define FIELD_WIDTH(type, field) ((int)(sizeof(((type *)0)->field) / sizeof(double)))
+static const struct {
+    const char *name;
+    int start, width;
+} plan_layout[] = {
+    {"rn", DQG_COL_RN, FIELD_WIDTH(struct dqg_down, rn)},
+    {"rnu", DQG_COL_RNU, FIELD_WIDTH(struct dqg_down, rnu)},
+    {"tn", DQG_COL_TN, FIELD_WIDTH(struct dqg_down, tn)},
+    {"ru", DQG_COL_RU, FIELD_WIDTH(struct dqg_down, ru)},
+    {"u", DQG_COL_U, FIELD_WIDTH(struct dqg_up, u)},
+    {"slide", DQG_COL_SLIDE, 1},
+    {"body", DQG_COL_BODY, FIELD_WIDTH(struct dqg_down, body)},
+    {"parent", DQG_COL_PARENT, 1},
+    {"turn", DQG_COL_TURN, 1},
+};
+
+/* {name: (start, stop)} of plan_layout, or NULL with an exception. */
+static PyObject *plan_layout_dict(void)
+{
+    PyObject *d = PyDict_New();
+    size_t k;
+    if (d == NULL)
+        return NULL;
+    for (k = 0; k < sizeof plan_layout / sizeof plan_layout[0]; ++k) {
+        PyObject *span = Py_BuildValue("(ii)", plan_layout[k].start,
+                                       plan_layout[k].start + plan_layout[k].width);
+        if (span == NULL || PyDict_SetItemString(d, plan_layout[k].name, span) < 0) {
+            Py_XDECREF(span);
+            Py_DECREF(d);
+            return NULL;
+        }
+        Py_DECREF(span);
+    }
+    return d;
+}
+
 PyMODINIT_FUNC PyInit__core(void)
 {
     PyObject *m;
@@ -1232,6 +1270,13 @@ PyMODINIT_FUNC PyInit__core(void)
         PyObject *range = PyFloat_FromDouble(DQG_SINCOS_RANGE);
         if (range == NULL || PyModule_AddObject(m, "SINCOS_RANGE", range) < 0) {
             Py_XDECREF(range);
+            goto fail;
+        }
+    }
+    {
+        PyObject *layout = plan_layout_dict();
+        if (layout == NULL || PyModule_AddObject(m, "PLAN_LAYOUT", layout) < 0) {
+            Py_XDECREF(layout);
             goto fail;
         }
     }

@@ -54,20 +54,18 @@
 
 /* The packed rows are as big as passes.h says, without padding (compile-time checks). */
 typedef char dqg_down_is_160_bytes[sizeof(struct dqg_down) == 160 ? 1 : -1];
-typedef char dqg_up_is_40_bytes[sizeof(struct dqg_up) == 40 ? 1 : -1];
+typedef char dqg_up_is_48_bytes[sizeof(struct dqg_up) == 48 ? 1 : -1];
 
-/* Plan columns, see passes.h. */
-enum {
-    P_RN = 0,     /* r_N (4) */
-    P_RNU = 4,    /* r_N u (4) */
-    P_TN = 8,     /* t_N (3) */
-    P_RU = 11,    /* R(r_N) u (3) */
-    P_U = 14,     /* u (3) */
-    P_PITCH = 17, /* pitch */
-    P_BODY = 18,  /* C_i (4) */
-    P_PARENT = 22,
-    P_TYPE = 23
-};
+/* The columns that dqg_pack copies are as wide as the fields they fill (compile-time). */
+#define COL_WIDTH(from, to, field) \
+    ((size_t)((to) - (from)) * sizeof(double) == sizeof(((struct dqg_down *)0)->field))
+typedef char dqg_columns_fit_the_rows[COL_WIDTH(DQG_COL_RN, DQG_COL_RNU, rn) &&
+                                              COL_WIDTH(DQG_COL_RNU, DQG_COL_TN, rnu) &&
+                                              COL_WIDTH(DQG_COL_TN, DQG_COL_RU, tn) &&
+                                              COL_WIDTH(DQG_COL_RU, DQG_COL_U, ru) &&
+                                              COL_WIDTH(DQG_COL_BODY, DQG_COL_PARENT, body)
+                                          ? 1
+                                          : -1];
 
 void dqg_sincos(double x, double *sin_x, double *cos_x)
 {
@@ -82,30 +80,31 @@ void dqg_sincos(double x, double *sin_x, double *cos_x)
 /* Static, behind dqg_sincos_many: some compilers resolve the versions of a function only for
  * calls from its own file. */
 DQG_TARGETS
-static ptrdiff_t sincos_many_simd(const double *restrict q, ptrdiff_t count, double scale,
-                                  double *restrict cv, double *restrict sv)
+static ptrdiff_t sincos_many_simd(const double *restrict q, const double *restrict turn,
+                                  ptrdiff_t count, double scale, double *restrict cv,
+                                  double *restrict sv)
 {
-    return dqg_sincos_block(q, count, scale, cv, sv);
+    return dqg_sincos_block(q, turn, 1, count, scale, cv, sv);
 }
 
-ptrdiff_t dqg_sincos_many(const double *q, ptrdiff_t count, double scale, double *cv,
-                          double *sv)
+ptrdiff_t dqg_sincos_many(const double *q, const double *turn, ptrdiff_t count, double scale,
+                          double *cv, double *sv)
 {
-    return count >= DQG_SIMD_MIN_JOINTS ? sincos_many_simd(q, count, scale, cv, sv)
-                                        : dqg_sincos_block(q, count, scale, cv, sv);
+    return count >= DQG_SIMD_MIN_JOINTS ? sincos_many_simd(q, turn, count, scale, cv, sv)
+                                        : dqg_sincos_block(q, turn, 1, count, scale, cv, sv);
 }
 
 ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n)
 {
     ptrdiff_t i;
     for (i = 0; i < n; ++i) {
-        const double parent = plan[i * DQG_PLAN_COLUMNS + P_PARENT];
-        const double type = plan[i * DQG_PLAN_COLUMNS + P_TYPE];
+        const double *row = plan + i * DQG_PLAN_COLUMNS;
+        const double parent = row[DQG_COL_PARENT];
         const int root = parent == -1.0;
         const int inner = parent >= 0.0 && parent < (double)i && parent == floor(parent);
         if (!(root || inner))
             return i;
-        if (!(type == DQG_REVOLUTE || type == DQG_PRISMATIC || type == DQG_HELICAL))
+        if (!(isfinite(row[DQG_COL_TURN]) && isfinite(row[DQG_COL_SLIDE])))
             return i;
     }
     return n > DQG_MAX_JOINTS ? n : -1;
@@ -141,7 +140,7 @@ static size_t align_up(size_t x)
 size_t dqg_pack_size(ptrdiff_t n)
 {
     return (PACK_ALIGN - 1) + align_up((size_t)n * sizeof(struct dqg_down)) +
-           (size_t)n * sizeof(struct dqg_up);
+           align_up((size_t)n * sizeof(struct dqg_up)) + (size_t)n * sizeof(double);
 }
 
 void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
@@ -149,27 +148,30 @@ void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
     const uintptr_t base = ((uintptr_t)memory + (PACK_ALIGN - 1)) / PACK_ALIGN * PACK_ALIGN;
     struct dqg_down *down = (struct dqg_down *)base;
     struct dqg_up *up = (struct dqg_up *)(base + align_up((size_t)n * sizeof *down));
+    double *turn = (double *)((uintptr_t)up + align_up((size_t)n * sizeof *up));
     ptrdiff_t i;
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_PLAN_COLUMNS;
-        const int32_t parent = (int32_t)row[P_PARENT]; /* checked: exact, in [-1, i) */
-        const int32_t type = (int32_t)row[P_TYPE];
-        memcpy(down[i].rn, row + P_RN, sizeof down[i].rn);
-        memcpy(down[i].rnu, row + P_RNU, sizeof down[i].rnu);
-        memcpy(down[i].tn, row + P_TN, sizeof down[i].tn);
-        memcpy(down[i].ru, row + P_RU, sizeof down[i].ru);
-        memcpy(down[i].body, row + P_BODY, sizeof down[i].body);
-        down[i].pitch = row[P_PITCH];
+        const int32_t parent = (int32_t)row[DQG_COL_PARENT]; /* checked: exact, in [-1, i) */
+        memcpy(down[i].rn, row + DQG_COL_RN, sizeof down[i].rn);
+        memcpy(down[i].rnu, row + DQG_COL_RNU, sizeof down[i].rnu);
+        memcpy(down[i].tn, row + DQG_COL_TN, sizeof down[i].tn);
+        memcpy(down[i].ru, row + DQG_COL_RU, sizeof down[i].ru);
+        memcpy(down[i].body, row + DQG_COL_BODY, sizeof down[i].body);
+        down[i].slide = row[DQG_COL_SLIDE];
         down[i].parent = parent;
-        down[i].type = type;
-        memcpy(up[i].u, row + P_U, sizeof up[i].u);
-        up[i].pitch = row[P_PITCH];
+        down[i].unused = 0;
+        memcpy(up[i].u, row + DQG_COL_U, sizeof up[i].u);
+        up[i].turn = row[DQG_COL_TURN];
+        up[i].slide = row[DQG_COL_SLIDE];
         up[i].parent = parent;
-        up[i].type = type;
+        up[i].unused = 0;
+        turn[i] = row[DQG_COL_TURN];
     }
     packed->n = n;
     packed->down = down;
     packed->up = up;
+    packed->turn = turn;
     packed->lower = NULL;
     packed->upper = NULL;
 }
@@ -206,13 +208,13 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
      * first, for a block of joints at a time. */
     for (start = 0; start < n; start += DQG_SINCOS_BLOCK) {
         const ptrdiff_t count = n - start < DQG_SINCOS_BLOCK ? n - start : DQG_SINCOS_BLOCK;
-        bad += many ? sincos_many_simd(q + start, count, 0.5, cv, sv)
-                    : dqg_sincos_block(q + start, count, 0.5, cv, sv);
+        bad += many ? sincos_many_simd(q + start, plan->turn + start, count, 0.5, cv, sv)
+                    : dqg_sincos_block(q + start, plan->turn + start, 1, count, 0.5, cv, sv);
         for (i = start; i < start + count; ++i) {
             const struct dqg_down *row = down + i;
             const ptrdiff_t p = row->parent;
             const struct dqg_motion mo =
-                dqg_motion_of(row->type, row->pitch, q[i], cv[i - start], sv[i - start]);
+                dqg_motion_of(row->slide, q[i], cv[i - start], sv[i - start]);
             /* the limits, beside the chain of dependent products: free where there are any */
             if (lower != NULL)
                 bad += (q[i] < lower[i]) | (q[i] > upper[i]);
@@ -242,7 +244,7 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
         }
         if (!carried) /* else a holds A_i, just finished by its last child, i + 1 */
             a = dqg_load4(w + W_A, 1);
-        out[i] = dqg_step_effort(row->type, row->pitch, row->u, a, dqg_load3(w + W_G, 1));
+        out[i] = dqg_step_effort(row->turn, row->slide, row->u, a, dqg_load3(w + W_G, 1));
         carried = p >= 0 && p == i - 1;
         if (p >= 0)
             a = dqg_step_accumulate(w, a, work + p * W_ROW + W_A, 1);
@@ -281,39 +283,31 @@ size_t dqg_lanes_work_size(ptrdiff_t n)
 
 /* The steps of steps.h for one joint in every lane, a loop over the lanes calling each
  * per lane: inside functions whose pointers are restrict, so that the compiler knows the
- * lanes independent and vectorises the loop across them. row is the joint's plan row, w
- * its scratch block, and type the joint's type, a constant in each call (BY_TYPE), so
- * that what depends on it folds: loops that select on it per lane vectorise badly or not
- * at all. */
-
-/* f(t, ...) with t the constant equal to type (a joint type code). */
-#define BY_TYPE(type, f, ...)                                                               \
-    ((type) == DQG_PRISMATIC ? f(DQG_PRISMATIC, __VA_ARGS__)                                \
-     : (type) == DQG_HELICAL ? f(DQG_HELICAL, __VA_ARGS__)                                  \
-                             : f(DQG_REVOLUTE, __VA_ARGS__))
+ * lanes independent and vectorises the loop across them. row is the joint's plan row and
+ * w its scratch block. The joint rule is arithmetic on the row's weights, the same in
+ * every lane: nothing is selected per lane or per joint type. */
 
 /* B_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34) from the parent's gravity g (or
- * g0 broadcast), q_i of every lane (qv) and cos and sin of q_i / 2 (cv, sv). */
-DQG_INLINE void lanes_down(int32_t type, const struct dqg_down *restrict row,
-                           const double *restrict qv, const double *restrict cv,
-                           const double *restrict sv, const double *restrict g,
-                           double *restrict w)
+ * g0 broadcast), q_i of every lane (qv) and cos and sin of turn q_i / 2 (cv, sv). */
+DQG_INLINE void lanes_down(const struct dqg_down *restrict row, const double *restrict qv,
+                           const double *restrict cv, const double *restrict sv,
+                           const double *restrict g, double *restrict w)
 {
-    const double pitch = row->pitch;
+    const double slide = row->slide;
     int b;
     for (b = 0; b < L; ++b)
-        dqg_step_down(row, dqg_motion_of(type, pitch, qv[b], cv[b], sv[b]), dqg_load3(g + b, L),
+        dqg_step_down(row, dqg_motion_of(slide, qv[b], cv[b], sv[b]), dqg_load3(g + b, L),
                       w + b, L);
 }
 
 /* The effort of the joint in every lane (eq. 28-29), to ev. */
-DQG_INLINE void lanes_effort(int32_t type, const struct dqg_up *restrict row,
-                             const double *restrict w, double *restrict ev)
+DQG_INLINE void lanes_effort(const struct dqg_up *restrict row, const double *restrict w,
+                             double *restrict ev)
 {
-    const double pitch = row->pitch;
+    const double turn = row->turn, slide = row->slide;
     int b;
     for (b = 0; b < L; ++b)
-        ev[b] = dqg_step_effort(type, pitch, row->u, dqg_load4(w + W_A * L + b, L),
+        ev[b] = dqg_step_effort(turn, slide, row->u, dqg_load4(w + W_A * L + b, L),
                                 dqg_load3(w + W_G * L + b, L));
 }
 
@@ -386,12 +380,12 @@ static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, c
     for (i = 0; i < n; ++i) {
         const struct dqg_down *row = plan->down + i;
         const ptrdiff_t p = row->parent;
-        /* every lane through the polynomials (a prismatic joint's unused): a far angle or
-         * NaN gives a meaningless result there (and no undefined behaviour: nothing is
-         * converted to an integer), replaced by the C library's right after */
-        dqg_sincos_block(qt + i * L, L, 0.5, cv, sv);
-        BY_TYPE(row->type, lanes_down, row, qt + i * L, cv, sv,
-                p < 0 ? gb : work + (p * W_ROW + W_G) * L, work + i * W_ROW * L);
+        /* every lane through the polynomials (for a joint that does not turn, of 0): a far
+         * angle or NaN gives a meaningless result there (and no undefined behaviour:
+         * nothing is converted to an integer), replaced by the C library's right after */
+        dqg_sincos_block(qt + i * L, plan->turn + i, 0, L, 0.5, cv, sv);
+        lanes_down(row, qt + i * L, cv, sv, p < 0 ? gb : work + (p * W_ROW + W_G) * L,
+                   work + i * W_ROW * L);
     }
 
     /* Leaves to root: efforts (eq. 28-29) and A_parent += B_i A_i B_i^{-*} (eq. 32-33). */
@@ -399,7 +393,7 @@ static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, c
         const struct dqg_up *row = plan->up + i;
         const ptrdiff_t p = row->parent;
         const double *w = work + i * W_ROW * L;
-        BY_TYPE(row->type, lanes_effort, row, w, et + i * L);
+        lanes_effort(row, w, et + i * L);
         if (p >= 0)
             lanes_accumulate(w, work + (p * W_ROW + W_A) * L);
     }

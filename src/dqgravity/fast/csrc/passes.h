@@ -3,25 +3,21 @@
  *
  * A plan is a C-contiguous array of doubles of shape (n + 1, DQG_PLAN_COLUMNS), one row
  * per joint (joints numbered so that a parent comes before its children), built by
- * dqgravity.fast.plan.make_plan:
- *
- *   0:4   r_N       rotation of N_i, the joint's placement in its parent at q = 0
- *   4:8   r_N u     the same times the axis u as a pure quaternion
- *   8:11  t_N       translation of N_i
- *   11:14 R(r_N) u  the axis in the parent frame
- *   14:17 u         the axis in the joint frame (unit)
- *   17    pitch     [m/rad], helical joints
- *   18:22 C_i       body centroid (m, m c), payload included
- *   22    parent    index of the parent joint, -1 for the base (an exact integer)
- *   23    type      0 revolute, 1 prismatic, 2 helical
+ * dqgravity.fast.plan.make_plan. Its columns are defined once, by PLAN_LAYOUT in
+ * dqgravity/fast/plan.py; the DQG_COL_* offsets below follow it, and the module's
+ * PLAN_LAYOUT (made from them) is compared with it column by column by the tests. A row
+ * carries the joint rule as data: the weights turn and slide of
+ * dqgravity.model.joint_types.joint_rates (a joint turns by turn q_i and slides by
+ * slide q_i; its effort is turn torque + slide force), and no type code.
  *
  * Row n holds gravity in the base frame in columns 0:3; the functions here take g0
  * separately and never read row n.
  *
- * The passes read the plan repacked (dqg_pack) into two blocks, each holding only what
- * one pass reads, so that a pass over a long chain streams 160 + 40 bytes of plan a joint
- * instead of twice 192: the root-to-leaf pass reads struct dqg_down rows, the leaf-to-root
- * pass struct dqg_up rows, with 32-bit parent indices and type codes.
+ * The passes read the plan repacked (dqg_pack) into blocks, each holding only what one
+ * pass reads, so that a pass over a long chain streams 160 + 48 + 8 bytes of plan a joint
+ * instead of twice 192: the root-to-leaf pass reads struct dqg_down rows and the turn
+ * weights (contiguous, for the cos and sin of a block of joints), the leaf-to-root pass
+ * struct dqg_up rows, with 32-bit parent indices.
  *
  * The functions trust their arguments: check a plan once with dqg_plan_check before
  * packing it.
@@ -32,32 +28,37 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* Columns of a plan row. */
+/* Columns of a plan row (offset, width): as PLAN_LAYOUT of dqgravity/fast/plan.py. */
 #define DQG_PLAN_COLUMNS 24
+#define DQG_COL_RN 0     /* r_N (4), rotation of N_i, the joint's placement at q = 0 */
+#define DQG_COL_RNU 4    /* r_N u (4), the same times the axis as a pure quaternion */
+#define DQG_COL_TN 8     /* t_N (3), translation of N_i */
+#define DQG_COL_RU 11    /* R(r_N) u (3), the axis in the parent frame */
+#define DQG_COL_U 14     /* u (3), the axis in the joint frame (unit) */
+#define DQG_COL_SLIDE 17 /* slide (1) [m per unit of q] */
+#define DQG_COL_BODY 18  /* C_i (4), body centroid (m, m c), payload included */
+#define DQG_COL_PARENT 22 /* parent (1), -1 for the base (an exact integer) */
+#define DQG_COL_TURN 23  /* turn (1) [rad per unit of q] */
 
-/* Joint type codes, as in the Python model. */
-#define DQG_REVOLUTE 0
-#define DQG_PRISMATIC 1
-#define DQG_HELICAL 2
-
-/* What the root-to-leaf pass reads of joint i (160 bytes). */
+/* What the root-to-leaf pass reads of joint i (160 bytes), besides its turn. */
 struct dqg_down {
     double rn[4];   /* r_N */
     double rnu[4];  /* r_N u */
     double tn[3];   /* t_N */
     double ru[3];   /* R(r_N) u */
     double body[4]; /* C_i */
-    double pitch;
+    double slide;
     int32_t parent; /* -1 for the base */
-    int32_t type;
+    int32_t unused; /* 0 */
 };
 
-/* What the leaf-to-root pass reads of joint i (40 bytes). */
+/* What the leaf-to-root pass reads of joint i (48 bytes). */
 struct dqg_up {
     double u[3];
-    double pitch;
+    double turn;
+    double slide;
     int32_t parent;
-    int32_t type;
+    int32_t unused; /* 0 */
 };
 
 /* A packed plan: n rows of each block, and the joint limits that dqg_passes and
@@ -66,6 +67,7 @@ typedef struct {
     ptrdiff_t n;
     const struct dqg_down *down;
     const struct dqg_up *up;
+    const double *turn;  /* n turn weights */
     const double *lower; /* NULL, or n lowest positions */
     const double *upper; /* NULL, or n highest positions */
 } dqg_plan;
@@ -107,13 +109,13 @@ void dqg_sincos(double x, double *sin_x, double *cos_x);
  * below, the wider vectors' loop set-up costs more than it saves. */
 #define DQG_SIMD_MIN_JOINTS 16
 
-/* cos and sin of scale q_i for count joints into cv and sv, as the passes compute them
- * (dqg_sincos); returns how many q_i are NaN or infinite. */
-ptrdiff_t dqg_sincos_many(const double *q, ptrdiff_t count, double scale, double *cv,
-                          double *sv);
+/* cos and sin of scale turn[i] q[i] for count joints into cv and sv, as the passes compute
+ * them (dqg_sincos); returns how many of those angles are NaN or infinite. */
+ptrdiff_t dqg_sincos_many(const double *q, const double *turn, ptrdiff_t count, double scale,
+                          double *cv, double *sv);
 
-/* -1 if every row of the plan has an integer parent in [-1, i) and a known type code,
- * and n <= DQG_MAX_JOINTS, else the index of the first row that has not (n for too many
+/* -1 if every row of the plan has an integer parent in [-1, i) and finite turn and slide
+ * weights, and n <= DQG_MAX_JOINTS, else the index of the first row that has not (n for too many
  * joints). Any plan that passes is safe to pack and run. */
 ptrdiff_t dqg_plan_check(const double *plan, ptrdiff_t n);
 

@@ -54,6 +54,9 @@
 
 #include "sincos.h"
 
+/* the steps themselves, shared with the generated C */
+#include "../joint_steps.h"
+
 /* static ptrdiff_t name(plan, g0, q, out, work), as dqg_passes takes them: body (a
  * DQG_INLINE function of those and a flag many) compiled twice, with many = 1 for
  * DQG_SIMD_MIN_JOINTS joints or more and with many = 0 below, so that the copy for a
@@ -81,21 +84,6 @@
 /* Scratch columns of a joint: r_i (4), t_i (3), g_i (3), A_i (4). */
 enum { W_R = 0, W_T = 4, W_G = DQG_WORK_G, W_A = DQG_WORK_A, W_ROW = DQG_WORK_ROW };
 
-struct dqg_v3 {
-    double x, y, z;
-};
-
-/* A quaternion (w, x, y, z), or a centroid (m, m c). */
-struct dqg_v4 {
-    double w, x, y, z;
-};
-
-/* A joint's motion at q_i: c, s = cos, sin(q_i / 2) of its rotation (of q_i for the
- * ablation's matrices), d its slide. */
-struct dqg_motion {
-    double c, s, d;
-};
-
 DQG_INLINE struct dqg_v3 dqg_load3(const double *p, ptrdiff_t S)
 {
     struct dqg_v3 v;
@@ -115,110 +103,84 @@ DQG_INLINE struct dqg_v4 dqg_load4(const double *p, ptrdiff_t S)
     return v;
 }
 
-/* The motion of a joint of the given type (eq. 35-36): a prismatic joint slides by q_i and
- * does not turn, a helical one turns and slides by pitch q_i, a revolute one only turns;
- * cq, sq are cos and sin of q_i / 2 (unused for a prismatic joint). */
-DQG_INLINE struct dqg_motion dqg_motion_of(int32_t type, double pitch, double qi, double cq,
-                                           double sq)
+DQG_INLINE void dqg_store3(double *p, ptrdiff_t S, struct dqg_v3 v)
+{
+    p[0 * S] = v.x;
+    p[1 * S] = v.y;
+    p[2 * S] = v.z;
+}
+
+DQG_INLINE void dqg_store4(double *p, ptrdiff_t S, struct dqg_v4 v)
+{
+    p[0 * S] = v.w;
+    p[1 * S] = v.x;
+    p[2 * S] = v.y;
+    p[3 * S] = v.z;
+}
+
+/* The motion of a joint (eq. 35-36) from cq, sq = cos, sin(turn q_i / 2) (the plan's
+ * turn, dqg_sincos_block) and its slide weight: d = slide q_i. */
+DQG_INLINE struct dqg_motion dqg_motion_of(double slide, double qi, double cq, double sq)
 {
     struct dqg_motion mo;
-    mo.c = type == DQG_PRISMATIC ? 1.0 : cq;
-    mo.s = type == DQG_PRISMATIC ? 0.0 : sq;
-    mo.d = type == DQG_PRISMATIC ? qi : type == DQG_HELICAL ? pitch * qi : 0.0;
+    mo.c = cq;
+    mo.s = sq;
+    mo.d = slide * qi;
     return mo;
 }
 
-/* Root to leaves, one joint: B_i = N_i J_i (eq. 35-36), kept as its rotation
- * r_i = c r_N + s (r_N u) and its translation t_i = t_N + d R(r_N) u, then gravity in the
- * joint frame g_i = r_i^* g r_i (eq. 34) from the parent's g; r_i, t_i, g_i and A_i = C_i
- * (the body, to which the children add) go to the scratch w. Returns g_i. */
+/* Root to leaves, one joint: B_i = N_i J_i (eq. 35-36), kept as its rotation r_i and its
+ * translation t_i, then gravity in the joint frame g_i = r_i^* g r_i (eq. 34) from the
+ * parent's g; r_i, t_i, g_i and A_i = C_i (the body, to which the children add) go to the
+ * scratch w. Returns g_i. */
 DQG_INLINE struct dqg_v3 dqg_step_down(const struct dqg_down *row, struct dqg_motion mo,
                                        struct dqg_v3 g, double *w, ptrdiff_t S)
 {
-    const double c = mo.c, s = mo.s, d = mo.d;
-    /* r_i = c r_N + s r_N u: the direct part of N_i J_i */
-    const double rw = c * row->rn[0] + s * row->rnu[0];
-    const double rx = c * row->rn[1] + s * row->rnu[1];
-    const double ry = c * row->rn[2] + s * row->rnu[2];
-    const double rz = c * row->rn[3] + s * row->rnu[3];
-    /* g_i = r_i^* g r_i = g - w e + v x e with e = 2 v x g, v the vector part of r_i */
-    const double ex = 2.0 * (ry * g.z - rz * g.y);
-    const double ey = 2.0 * (rz * g.x - rx * g.z);
-    const double ez = 2.0 * (rx * g.y - ry * g.x);
-    struct dqg_v3 gi;
-    gi.x = g.x - rw * ex + (ry * ez - rz * ey);
-    gi.y = g.y - rw * ey + (rz * ex - rx * ez);
-    gi.z = g.z - rw * ez + (rx * ey - ry * ex);
-    w[(W_R + 0) * S] = rw;
-    w[(W_R + 1) * S] = rx;
-    w[(W_R + 2) * S] = ry;
-    w[(W_R + 3) * S] = rz;
-    w[(W_T + 0) * S] = row->tn[0] + d * row->ru[0];
-    w[(W_T + 1) * S] = row->tn[1] + d * row->ru[1];
-    w[(W_T + 2) * S] = row->tn[2] + d * row->ru[2];
-    w[(W_G + 0) * S] = gi.x;
-    w[(W_G + 1) * S] = gi.y;
-    w[(W_G + 2) * S] = gi.z;
-    w[(W_A + 0) * S] = row->body[0];
-    w[(W_A + 1) * S] = row->body[1];
-    w[(W_A + 2) * S] = row->body[2];
-    w[(W_A + 3) * S] = row->body[3];
+    const struct dqg_v4 r = dqg_rotation_at(dqg_load4(row->rn, 1), dqg_load4(row->rnu, 1), mo);
+    const struct dqg_v3 gi = dqg_gravity_in(r, g);
+    dqg_store4(w + W_R * S, S, r);
+    dqg_store3(w + W_T * S, S,
+               dqg_translation_at(dqg_load3(row->tn, 1), dqg_load3(row->ru, 1), mo));
+    dqg_store3(w + W_G * S, S, gi);
+    dqg_store4(w + W_A * S, S, dqg_load4(row->body, 1));
     return gi;
 }
 
-/* Leaves to root, one joint of the given type, axis u and pitch: its effort from its
- * finished accumulated centroid a = A_i = (m, M) and its gravity g = g_i (eq. 28-29):
- * torque = -(dual(A) x g) . u, force = -direct(A) g . u; a helical joint's effort is
- * torque + pitch force. */
-DQG_INLINE double dqg_step_effort(int32_t type, double pitch, const double *u, struct dqg_v4 a,
+/* Leaves to root, one joint with weights turn, slide and axis u: its effort from its
+ * finished accumulated centroid a = A_i and its gravity g = g_i (eq. 28-29). */
+DQG_INLINE double dqg_step_effort(double turn, double slide, const double *u, struct dqg_v4 a,
                                   struct dqg_v3 g)
 {
-    const double ux = u[0], uy = u[1], uz = u[2];
-    const double force = -a.w * (g.x * ux + g.y * uy + g.z * uz);
-    const double torque = -((a.y * g.z - a.z * g.y) * ux + (a.z * g.x - a.x * g.z) * uy +
-                            (a.x * g.y - a.y * g.x) * uz);
-    return type == DQG_PRISMATIC ? force : type == DQG_HELICAL ? torque + pitch * force : torque;
+    return dqg_effort(turn, slide, dqg_load3(u, 1), a, g);
 }
 
 /* Leaves to root, one joint: A_parent += B_i A_i B_i^{-*} (eq. 32-33) with a = A_i and
- * B_i's r_i, t_i read from the joint's scratch w: the mass is unchanged and the moment
- * M = m c becomes m t_i + r_i M r_i^* (eq. 24). parent points at the parent's A (stride
+ * B_i's r_i, t_i read from the joint's scratch w. parent points at the parent's A (stride
  * S), updated in place; returns its new value. */
 DQG_INLINE struct dqg_v4 dqg_step_accumulate(const double *w, struct dqg_v4 a,
                                              double *parent, ptrdiff_t S)
 {
-    const double rw = w[(W_R + 0) * S];
-    const double rx = w[(W_R + 1) * S];
-    const double ry = w[(W_R + 2) * S];
-    const double rz = w[(W_R + 3) * S];
-    /* r M r^* = M + w e + v x e with e = 2 v x M; then add m t (eq. 24) */
-    const double ex = 2.0 * (ry * a.z - rz * a.y);
-    const double ey = 2.0 * (rz * a.x - rx * a.z);
-    const double ez = 2.0 * (rx * a.y - ry * a.x);
-    struct dqg_v4 p = dqg_load4(parent, S);
-    p.w += a.w;
-    p.x += a.x + rw * ex + (ry * ez - rz * ey) + a.w * w[(W_T + 0) * S];
-    p.y += a.y + rw * ey + (rz * ex - rx * ez) + a.w * w[(W_T + 1) * S];
-    p.z += a.z + rw * ez + (rx * ey - ry * ex) + a.w * w[(W_T + 2) * S];
-    parent[0 * S] = p.w;
-    parent[1 * S] = p.x;
-    parent[2 * S] = p.y;
-    parent[3 * S] = p.z;
+    const struct dqg_v4 p = dqg_moved_into(dqg_load4(w + W_R * S, S), dqg_load3(w + W_T * S, S),
+                                           a, dqg_load4(parent, S));
+    dqg_store4(parent, S, p);
     return p;
 }
 
-/* cos and sin of scale q_i for count joints into cv, sv: the polynomials for every one
+/* c, s = cos, sin(scale turn_i q_i) for count joints into cv, sv, turn_i = turn[i * tstep]
+ * (tstep 1: a weight per joint; 0: one for all): the polynomials for every one
  * (independent of one another, they vectorise), then the C library's for a far angle,
- * NaN or infinity. Returns how many q_i are NaN or infinite. */
-DQG_INLINE ptrdiff_t dqg_sincos_block(const double *restrict q, ptrdiff_t count, double scale,
+ * NaN or infinity. A joint that does not turn (turn_i = 0) gets exactly c = 1, s = 0 for
+ * a finite q_i. Returns how many angles are NaN or infinite (those of every q_i that is). */
+DQG_INLINE ptrdiff_t dqg_sincos_block(const double *restrict q, const double *restrict turn,
+                                      ptrdiff_t tstep, ptrdiff_t count, double scale,
                                       double *restrict cv, double *restrict sv)
 {
     ptrdiff_t bad = 0;
     ptrdiff_t i;
     for (i = 0; i < count; ++i)
-        sincos_reduced(scale * q[i], &sv[i], &cv[i]);
+        sincos_reduced(scale * (turn[i * tstep] * q[i]), &sv[i], &cv[i]);
     for (i = 0; i < count; ++i) {
-        const double x = scale * q[i];
+        const double x = scale * (turn[i * tstep] * q[i]);
         if (!(fabs(x) < DQG_SINCOS_RANGE)) {
             bad += !isfinite(x);
             sv[i] = sin(x);

@@ -1,0 +1,111 @@
+/*
+ * dqgravity: one joint's arithmetic in the two passes, as pure functions of small values.
+ *
+ * The one definition of the steps: the C core (csrc/steps.h, which loads and stores a
+ * joint's scratch around them) and the generated C of dqgravity.fast.codegen (which copies
+ * the text between the STEPS markers into each file it writes, with the real type and
+ * constant operands filled in) both compute with these functions. The text between the
+ * markers uses only DQG_REAL, DQG_INLINE and C99 arithmetic: no literal, no library call,
+ * no header, so that it compiles unchanged for any real type.
+ *
+ * A joint moves its subtree by the rule of dqgravity.model.joint_types.joint_rates, given
+ * as data: it turns by turn q_i about its axis u and slides by slide q_i along it, and its
+ * effort is turn torque + slide force (the virtual work of that motion). A caller passes
+ * the motion c, s = cos, sin(turn q_i / 2) and d = slide q_i, and the weights turn, slide.
+ */
+#ifndef DQGRAVITY_JOINT_STEPS_H
+#define DQGRAVITY_JOINT_STEPS_H
+
+#ifndef DQG_REAL
+#define DQG_REAL double
+#endif
+
+#ifndef DQG_INLINE
+#define DQG_INLINE static inline
+#endif
+
+/* STEPS BEGIN */
+/* A vector (x, y, z). */
+struct dqg_v3 {
+    DQG_REAL x, y, z;
+};
+
+/* A quaternion (w, x, y, z), or a centroid (m, m c). */
+struct dqg_v4 {
+    DQG_REAL w, x, y, z;
+};
+
+/* A joint's motion at q_i: c, s = cos, sin(turn q_i / 2) of its rotation, d = slide q_i. */
+struct dqg_motion {
+    DQG_REAL c, s, d;
+};
+
+/* The rotation of B_i = N_i J_i (eq. 35-36): r_i = r_N (c + s u) = c r_N + s (r_N u). */
+DQG_INLINE struct dqg_v4 dqg_rotation_at(struct dqg_v4 rn, struct dqg_v4 rnu,
+                                         struct dqg_motion mo)
+{
+    struct dqg_v4 r;
+    r.w = mo.c * rn.w + mo.s * rnu.w;
+    r.x = mo.c * rn.x + mo.s * rnu.x;
+    r.y = mo.c * rn.y + mo.s * rnu.y;
+    r.z = mo.c * rn.z + mo.s * rnu.z;
+    return r;
+}
+
+/* The translation of B_i: t_i = t_N + d R(r_N) u, the translation of N_i plus the slide. */
+DQG_INLINE struct dqg_v3 dqg_translation_at(struct dqg_v3 tn, struct dqg_v3 ru,
+                                            struct dqg_motion mo)
+{
+    struct dqg_v3 t;
+    t.x = tn.x + mo.d * ru.x;
+    t.y = tn.y + mo.d * ru.y;
+    t.z = tn.z + mo.d * ru.z;
+    return t;
+}
+
+/* Gravity in the joint frame (eq. 34): r^* g r = g - w e + v x e with e = 2 v x g, v the
+ * vector part of r. */
+DQG_INLINE struct dqg_v3 dqg_gravity_in(struct dqg_v4 r, struct dqg_v3 g)
+{
+    const DQG_REAL hx = r.y * g.z - r.z * g.y;
+    const DQG_REAL hy = r.z * g.x - r.x * g.z;
+    const DQG_REAL hz = r.x * g.y - r.y * g.x;
+    const DQG_REAL ex = hx + hx, ey = hy + hy, ez = hz + hz;
+    struct dqg_v3 gi;
+    gi.x = g.x - r.w * ex + (r.y * ez - r.z * ey);
+    gi.y = g.y - r.w * ey + (r.z * ex - r.x * ez);
+    gi.z = g.z - r.w * ez + (r.x * ey - r.y * ex);
+    return gi;
+}
+
+/* The effort of a joint with axis u from its finished accumulated centroid a = A_i =
+ * (m, M) and its gravity g = g_i (eq. 28-29): turn torque + slide force, with
+ * torque = -(dual(A) x g) . u and force = -direct(A) g . u. */
+DQG_INLINE DQG_REAL dqg_effort(DQG_REAL turn, DQG_REAL slide, struct dqg_v3 u,
+                               struct dqg_v4 a, struct dqg_v3 g)
+{
+    const DQG_REAL force = -a.w * (g.x * u.x + g.y * u.y + g.z * u.z);
+    const DQG_REAL torque = -((a.y * g.z - a.z * g.y) * u.x + (a.z * g.x - a.x * g.z) * u.y +
+                              (a.x * g.y - a.y * g.x) * u.z);
+    return turn * torque + slide * force;
+}
+
+/* The parent's accumulated centroid p plus B_i A_i B_i^{-*} (eq. 32-33) for a = A_i and
+ * B_i = (r, t): the mass is unchanged and the moment M = m c becomes m t + r M r^*
+ * (eq. 24), with r M r^* = M + w e + v x e, e = 2 v x M. */
+DQG_INLINE struct dqg_v4 dqg_moved_into(struct dqg_v4 r, struct dqg_v3 t, struct dqg_v4 a,
+                                        struct dqg_v4 p)
+{
+    const DQG_REAL hx = r.y * a.z - r.z * a.y;
+    const DQG_REAL hy = r.z * a.x - r.x * a.z;
+    const DQG_REAL hz = r.x * a.y - r.y * a.x;
+    const DQG_REAL ex = hx + hx, ey = hy + hy, ez = hz + hz;
+    p.w += a.w;
+    p.x += a.x + r.w * ex + (r.y * ez - r.z * ey) + a.w * t.x;
+    p.y += a.y + r.w * ey + (r.z * ex - r.x * ez) + a.w * t.y;
+    p.z += a.z + r.w * ez + (r.x * ey - r.y * ex) + a.w * t.z;
+    return p;
+}
+/* STEPS END */
+
+#endif /* DQGRAVITY_JOINT_STEPS_H */
