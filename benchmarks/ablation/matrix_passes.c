@@ -169,7 +169,7 @@ DQG_INLINE ptrdiff_t matrix_passes(const dqg_plan *plan, const double *g0, const
     for (i = 0; i < n; ++i) {
         const struct dqg_down *row = plan->down + i;
         const ptrdiff_t p = row->parent;
-        const struct dqg_motion mo = dqg_motion_of(row->slide, q[i], cv[i], sv[i]);
+        const struct dqg_motion mo = dqg_motion_at(1, cv[i], sv[i], row->slide, q[i]);
         if (p != i - 1) /* else g holds the parent's, as in dqg_passes */
             g = dqg_load3(p < 0 ? g0 : work + p * M_ROW + M_G, 1);
         g = matrix_down(row, plan->up[i].u, mo, g, work + i * M_ROW);
@@ -181,7 +181,7 @@ DQG_INLINE ptrdiff_t matrix_passes(const dqg_plan *plan, const double *g0, const
         const ptrdiff_t p = plan->up[i].parent;
         if (!carried) /* else a holds A_i, finished by its last child, as in dqg_passes */
             a = dqg_load4(w + M_A, 1);
-        out[i] = dqg_step_effort(plan->up[i].turn, plan->up[i].slide, plan->up[i].u, a,
+        out[i] = dqg_step_effort(1, 1, plan->up[i].turn, plan->up[i].slide, plan->up[i].u, a,
                                  dqg_load3(w + M_G, 1));
         carried = p >= 0 && p == i - 1;
         if (p >= 0)

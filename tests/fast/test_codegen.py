@@ -13,11 +13,14 @@ import pytest
 
 import dqgravity as dqg
 from dqgravity.cli import main
+from dqgravity.fast.codegen import steps_source
 
 from .._trees import KINDS, random_tree
 from ..conftest import example_robot
 
 CC = shutil.which("cc")
+#: The warnings the generated C compiles without.
+STRICT = ("-Wall", "-Wextra", "-pedantic", "-Werror")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler on PATH")
 
 
@@ -29,8 +32,7 @@ def compile_shared(source: str, directory: Path, stem: str) -> ctypes.CDLL:
         [
             CC,
             "-std=c99",
-            "-Wall",
-            "-Werror",
+            *STRICT,
             "-O2",
             "-shared",
             "-fPIC",
@@ -115,9 +117,9 @@ def test_float_is_close_and_uses_float_throughout(build_dir: Path) -> None:
     assert "void gravity_torques(const float *q, const float *gravity, float *tau);" in source
     assert "double" not in source
     assert re.search(r"\bsin\(|\bcos\(", source) is None
-    assert "cosf(q[0])" in source
+    assert "cosf(0.5f*q[0])" in source
     # every literal is a float literal
-    body = source.split("\n{\n", 1)[1]
+    body = re.sub(r"/\*.*?\*/", "", source.split("\n{\n", 1)[1], flags=re.DOTALL)
     literals = re.findall(r"(?<![\w\[.])\d+\.\d*(?:e[-+]?\d+)?f?", body)
     assert literals and all(x.endswith("f") for x in literals)
     lib = compile_shared(source, build_dir, "ur5_float")
@@ -130,15 +132,35 @@ def test_float_is_close_and_uses_float_throughout(build_dir: Path) -> None:
     assert worst < 1e-5
 
 
-def test_source_needs_only_math_h_and_skips_trivial_products() -> None:
+def test_source_needs_only_math_h_and_holds_the_cores_steps() -> None:
+    """The file includes <math.h> only and holds the C core's steps verbatim (the text of
+    joint_steps.h that the core compiles), for double and for float; motion terms with a
+    zero weight are not written as products."""
+    steps = steps_source()
+    assert "dqg_effort" in steps and "dqg_moved_into" in steps
+    for float32, real in ((False, "double"), (True, "float")):
+        source = dqg.generate_c(every_kind_tree(), float32=float32)
+        assert re.findall(r"#include\s*<[^>]+>", source) == ["#include <math.h>"]
+        written = steps.replace("DQG_INLINE", "static inline").replace("DQG_REAL", real)
+        assert written in source
+        assert "DQG_" not in source
+        assert re.search(r"(?<![\d.e-])0\.0f?\*q\[", source) is None
+        assert re.search(r"(?<![\d.e-])1\.0f?\*q\[", source) is None
     source = dqg.generate_c(dqg.load("ur5"))
-    assert re.findall(r"#include\s*<[^>]+>", source) == ["#include <math.h>"]
     assert "void gravity_torques(const double *q, const double *gravity, double *tau);" in source
-    assert re.search(r"(?<![\d.e-])1\.0\*|\*1\.0(?![\d])|(?<![\d.e-])0\.0\*", source) is None
     # 17 significant digits: l1 = 0.089159 is written so that it reads back exactly
     assert all(float(x) == float(f"{float(x):.17g}") for x in re.findall(r"\d+\.\d+", source))
-    # joint 6 of the paper's UR5 carries its centroid on its axis: no torque term at all
-    assert "tau[5] = 0.0;" in source
+
+
+def test_the_core_compiles_the_same_steps() -> None:
+    """steps.h, which the core's passes use, takes the steps from joint_steps.h and defines
+    no step arithmetic of its own: the generated C and the core cannot drift apart."""
+    csrc = Path(dqg.__file__).parent / "fast" / "csrc"
+    steps_h = (csrc / "steps.h").read_text()
+    assert '#include "../joint_steps.h"' in steps_h
+    for name in ("dqg_rotation_at", "dqg_translation_at", "dqg_gravity_in", "dqg_effort"):
+        assert name in steps_h
+    assert "DQG_PRISMATIC" not in steps_h and "DQG_HELICAL" not in steps_h
 
 
 def test_prefix_must_be_an_identifier() -> None:
@@ -158,9 +180,7 @@ def test_cli_writes_a_file_that_compiles(
     text = out.read_text()
     assert "void arm_gravity_torques(const float *q, const float *gravity, float *tau);" in text
     obj = tmp_path / "arm.o"
-    subprocess.run(
-        [CC, "-std=c99", "-Wall", "-Werror", "-Os", "-c", str(out), "-o", str(obj)], check=True
-    )
+    subprocess.run([CC, "-std=c99", *STRICT, "-Os", "-c", str(out), "-o", str(obj)], check=True)
     assert obj.stat().st_size > 0
     assert main(["codegen", "ur5"]) == 0
     assert "void gravity_torques(const double *q" in capsys.readouterr().out
@@ -190,7 +210,7 @@ def test_hostile_names_stay_inside_the_comments(build_dir: Path) -> None:
     robot = b.build()
     source = dqg.generate_c(robot, prefix="evil_")
     code = re.sub(r"/\*.*?\*/", "", source, flags=re.DOTALL)  # C's comment rule
-    assert "__attribute__" not in code and "own" not in code and "nested" not in code
+    assert "__attribute__" not in code and re.search(r"\bown\b|nested", code) is None
     assert "\x1b" not in source
     lib = compile_shared(source, build_dir, "hostile")
     assert not hasattr(lib, "own")
@@ -251,8 +271,7 @@ def test_cli_writes_a_header_beside_the_source(tmp_path: Path) -> None:
         [
             str(CC),
             "-std=c99",
-            "-Wall",
-            "-Werror",
+            *STRICT,
             str(user),
             str(out),
             "-o",

@@ -11,7 +11,11 @@
  * A joint moves its subtree by the rule of dqgravity.model.joint_types.joint_rates, given
  * as data: it turns by turn q_i about its axis u and slides by slide q_i along it, and its
  * effort is turn torque + slide force (the virtual work of that motion). A caller passes
- * the motion c, s = cos, sin(turn q_i / 2) and d = slide q_i, and the weights turn, slide.
+ * the weights turn and slide, and c, s = cos, sin(turn q_i / 2). Two flags, turns and
+ * slides (0 or 1), let a caller that knows a weight to be 0 say so with a constant: the
+ * term of that weight is then left out (the same value, up to the sign of a zero), which
+ * the compiler cannot do by itself for 0 x (x may be infinite or NaN). Pass 1, 1 to
+ * compute every term.
  */
 #ifndef DQGRAVITY_JOINT_STEPS_H
 #define DQGRAVITY_JOINT_STEPS_H
@@ -35,10 +39,22 @@ struct dqg_v4 {
     DQG_REAL w, x, y, z;
 };
 
-/* A joint's motion at q_i: c, s = cos, sin(turn q_i / 2) of its rotation, d = slide q_i. */
+/* A joint's motion at q_i: c, s the cosine and sine of turn q_i / 2, d = slide q_i. */
 struct dqg_motion {
     DQG_REAL c, s, d;
 };
+
+/* A joint's motion at q_i from c, s, the cosine and sine of turn q_i / 2: d = slide q_i,
+ * or 0 if slides is 0. */
+DQG_INLINE struct dqg_motion dqg_motion_at(int slides, DQG_REAL c, DQG_REAL s, DQG_REAL slide,
+                                           DQG_REAL q)
+{
+    struct dqg_motion mo;
+    mo.c = c;
+    mo.s = s;
+    mo.d = slides ? slide * q : 0;
+    return mo;
+}
 
 /* The rotation of B_i = N_i J_i (eq. 35-36): r_i = r_N (c + s u) = c r_N + s (r_N u). */
 DQG_INLINE struct dqg_v4 dqg_rotation_at(struct dqg_v4 rn, struct dqg_v4 rnu,
@@ -80,14 +96,17 @@ DQG_INLINE struct dqg_v3 dqg_gravity_in(struct dqg_v4 r, struct dqg_v3 g)
 
 /* The effort of a joint with axis u from its finished accumulated centroid a = A_i =
  * (m, M) and its gravity g = g_i (eq. 28-29): turn torque + slide force, with
- * torque = -(dual(A) x g) . u and force = -direct(A) g . u. */
-DQG_INLINE DQG_REAL dqg_effort(DQG_REAL turn, DQG_REAL slide, struct dqg_v3 u,
-                               struct dqg_v4 a, struct dqg_v3 g)
+ * torque = -(dual(A) x g) . u and force = -direct(A) g . u; without the torque term if
+ * turns is 0, without the force term if slides is 0. */
+DQG_INLINE DQG_REAL dqg_effort(int turns, int slides, DQG_REAL turn, DQG_REAL slide,
+                               struct dqg_v3 u, struct dqg_v4 a, struct dqg_v3 g)
 {
     const DQG_REAL force = -a.w * (g.x * u.x + g.y * u.y + g.z * u.z);
     const DQG_REAL torque = -((a.y * g.z - a.z * g.y) * u.x + (a.z * g.x - a.x * g.z) * u.y +
                               (a.x * g.y - a.y * g.x) * u.z);
-    return turn * torque + slide * force;
+    return turns && slides ? turn * torque + slide * force
+           : turns         ? turn * torque
+                           : slide * force;
 }
 
 /* The parent's accumulated centroid p plus B_i A_i B_i^{-*} (eq. 32-33) for a = A_i and

@@ -14,8 +14,9 @@ helical     1      pitch   torque + pitch x force [N m]
 
 The effort is the virtual work of that motion, ``turn * torque + slide * force``
 (``dV/dq``), and the joint transform ``J_i`` (eq. 36) rotates by ``turn * q`` and
-translates by ``slide * q``. The compiled kernels and the C code generator expand the same
-table by hand (tested against :func:`joint_rates`).
+translates by ``slide * q``. The compiled kernels and the generated C take the rule as
+data, the plan's ``turn`` and ``slide`` columns (:data:`dqgravity.fast.plan.PLAN_LAYOUT`),
+filled from :func:`joint_rates`.
 """
 
 from __future__ import annotations

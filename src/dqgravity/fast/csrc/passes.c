@@ -153,6 +153,8 @@ void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_PLAN_COLUMNS;
         const int32_t parent = (int32_t)row[DQG_COL_PARENT]; /* checked: exact, in [-1, i) */
+        const int32_t moves = (row[DQG_COL_TURN] != 0.0 ? DQG_TURNS : 0) |
+                              (row[DQG_COL_SLIDE] != 0.0 ? DQG_SLIDES : 0);
         memcpy(down[i].rn, row + DQG_COL_RN, sizeof down[i].rn);
         memcpy(down[i].rnu, row + DQG_COL_RNU, sizeof down[i].rnu);
         memcpy(down[i].tn, row + DQG_COL_TN, sizeof down[i].tn);
@@ -160,12 +162,12 @@ void dqg_pack(const double *plan, ptrdiff_t n, void *memory, dqg_plan *packed)
         memcpy(down[i].body, row + DQG_COL_BODY, sizeof down[i].body);
         down[i].slide = row[DQG_COL_SLIDE];
         down[i].parent = parent;
-        down[i].unused = 0;
+        down[i].moves = moves;
         memcpy(up[i].u, row + DQG_COL_U, sizeof up[i].u);
         up[i].turn = row[DQG_COL_TURN];
         up[i].slide = row[DQG_COL_SLIDE];
         up[i].parent = parent;
-        up[i].unused = 0;
+        up[i].moves = moves;
         turn[i] = row[DQG_COL_TURN];
     }
     packed->n = n;
@@ -214,7 +216,7 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
             const struct dqg_down *row = down + i;
             const ptrdiff_t p = row->parent;
             const struct dqg_motion mo =
-                dqg_motion_of(row->slide, q[i], cv[i - start], sv[i - start]);
+                dqg_motion_at(1, cv[i - start], sv[i - start], row->slide, q[i]);
             /* the limits, beside the chain of dependent products: free where there are any */
             if (lower != NULL)
                 bad += (q[i] < lower[i]) | (q[i] > upper[i]);
@@ -244,7 +246,7 @@ DQG_INLINE ptrdiff_t passes_one(const dqg_plan *plan, const double *restrict g0,
         }
         if (!carried) /* else a holds A_i, just finished by its last child, i + 1 */
             a = dqg_load4(w + W_A, 1);
-        out[i] = dqg_step_effort(row->turn, row->slide, row->u, a, dqg_load3(w + W_G, 1));
+        out[i] = dqg_step_effort(1, 1, row->turn, row->slide, row->u, a, dqg_load3(w + W_G, 1));
         carried = p >= 0 && p == i - 1;
         if (p >= 0)
             a = dqg_step_accumulate(w, a, work + p * W_ROW + W_A, 1);
@@ -285,30 +287,50 @@ size_t dqg_lanes_work_size(ptrdiff_t n)
  * per lane: inside functions whose pointers are restrict, so that the compiler knows the
  * lanes independent and vectorises the loop across them. row is the joint's plan row and
  * w its scratch block. The joint rule is arithmetic on the row's weights, the same in
- * every lane: nothing is selected per lane or per joint type. */
+ * every lane; which of them are 0 is given as constants (BY_WEIGHTS), so that the loops
+ * leave out the terms of a zero weight (a revolute joint's slide and force): computing
+ * them cost batches about 5%. */
+
+/* f(turns, slides, ...) with turns, slides the constants 0 or 1 that say whether a joint
+ * whose row has these moves (DQG_TURNS, DQG_SLIDES) turns and slides: (1, 0) without a
+ * slide, (0, 1) with a slide only, else (1, 1). */
+#define BY_WEIGHTS(moves, f, ...)                                                           \
+    (!((moves) & DQG_SLIDES) ? f(1, 0, __VA_ARGS__)                                         \
+     : !((moves) & DQG_TURNS) ? f(0, 1, __VA_ARGS__)                                        \
+                              : f(1, 1, __VA_ARGS__))
 
 /* B_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34) from the parent's gravity g (or
- * g0 broadcast), q_i of every lane (qv) and cos and sin of turn q_i / 2 (cv, sv). */
-DQG_INLINE void lanes_down(const struct dqg_down *restrict row, const double *restrict qv,
-                           const double *restrict cv, const double *restrict sv,
+ * g0 broadcast) and q_i of every lane (qv), with its turn weight turn; cv, sv are scratch
+ * for cos and sin of turn q_i / 2. A joint that does not turn takes them as 1 and 0, what
+ * the polynomials give for 0 q_i: its rotation is then the same in every lane. */
+DQG_INLINE void lanes_down(int turns, int slides, const struct dqg_down *restrict row,
+                           const double *restrict turn, const double *restrict qv,
+                           double *restrict cv, double *restrict sv,
                            const double *restrict g, double *restrict w)
 {
     const double slide = row->slide;
     int b;
+    /* every lane through the polynomials: a far angle or NaN gives a meaningless result
+     * there (and no undefined behaviour: nothing is converted to an integer), replaced
+     * by the C library's right after */
+    if (turns)
+        dqg_sincos_block(qv, turn, 0, L, 0.5, cv, sv);
     for (b = 0; b < L; ++b)
-        dqg_step_down(row, dqg_motion_of(slide, qv[b], cv[b], sv[b]), dqg_load3(g + b, L),
-                      w + b, L);
+        dqg_step_down(row,
+                      dqg_motion_at(slides, turns ? cv[b] : 1.0, turns ? sv[b] : 0.0, slide,
+                                    qv[b]),
+                      dqg_load3(g + b, L), w + b, L);
 }
 
 /* The effort of the joint in every lane (eq. 28-29), to ev. */
-DQG_INLINE void lanes_effort(const struct dqg_up *restrict row, const double *restrict w,
-                             double *restrict ev)
+DQG_INLINE void lanes_effort(int turns, int slides, const struct dqg_up *restrict row,
+                             const double *restrict w, double *restrict ev)
 {
     const double turn = row->turn, slide = row->slide;
     int b;
     for (b = 0; b < L; ++b)
-        ev[b] = dqg_step_effort(turn, slide, row->u, dqg_load4(w + W_A * L + b, L),
-                                dqg_load3(w + W_G * L + b, L));
+        ev[b] = dqg_step_effort(turns, slides, turn, slide, row->u,
+                                dqg_load4(w + W_A * L + b, L), dqg_load3(w + W_G * L + b, L));
 }
 
 /* A_parent += B_i A_i B_i^{-*} (eq. 32-33, eq. 24) in every lane; a is the parent's A. */
@@ -380,12 +402,8 @@ static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, c
     for (i = 0; i < n; ++i) {
         const struct dqg_down *row = plan->down + i;
         const ptrdiff_t p = row->parent;
-        /* every lane through the polynomials (for a joint that does not turn, of 0): a far
-         * angle or NaN gives a meaningless result there (and no undefined behaviour:
-         * nothing is converted to an integer), replaced by the C library's right after */
-        dqg_sincos_block(qt + i * L, plan->turn + i, 0, L, 0.5, cv, sv);
-        lanes_down(row, qt + i * L, cv, sv, p < 0 ? gb : work + (p * W_ROW + W_G) * L,
-                   work + i * W_ROW * L);
+        BY_WEIGHTS(row->moves, lanes_down, row, plan->turn + i, qt + i * L, cv, sv,
+                   p < 0 ? gb : work + (p * W_ROW + W_G) * L, work + i * W_ROW * L);
     }
 
     /* Leaves to root: efforts (eq. 28-29) and A_parent += B_i A_i B_i^{-*} (eq. 32-33). */
@@ -393,7 +411,7 @@ static ptrdiff_t passes_lanes(const dqg_plan *plan, const double *restrict g0, c
         const struct dqg_up *row = plan->up + i;
         const ptrdiff_t p = row->parent;
         const double *w = work + i * W_ROW * L;
-        lanes_effort(row, w, et + i * L);
+        BY_WEIGHTS(row->moves, lanes_effort, row, w, et + i * L);
         if (p >= 0)
             lanes_accumulate(w, work + (p * W_ROW + W_A) * L);
     }

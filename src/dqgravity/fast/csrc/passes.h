@@ -49,7 +49,7 @@ struct dqg_down {
     double body[4]; /* C_i */
     double slide;
     int32_t parent; /* -1 for the base */
-    int32_t unused; /* 0 */
+    int32_t moves;  /* DQG_TURNS if turn != 0, | DQG_SLIDES if slide != 0 */
 };
 
 /* What the leaf-to-root pass reads of joint i (48 bytes). */
@@ -58,8 +58,13 @@ struct dqg_up {
     double turn;
     double slide;
     int32_t parent;
-    int32_t unused; /* 0 */
+    int32_t moves; /* as in dqg_down */
 };
+
+/* Bits of the field moves: which of a joint's weights are not 0 (made from them by
+ * dqg_pack), so that a pass can leave out the terms of a zero weight. */
+#define DQG_TURNS 1
+#define DQG_SLIDES 2
 
 /* A packed plan: n rows of each block, and the joint limits that dqg_passes and
  * dqg_passes_lanes test q against, or NULL (dqg_pack's: no test). */

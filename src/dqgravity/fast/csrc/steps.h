@@ -1,7 +1,12 @@
 /*
- * dqgravity: one joint's arithmetic in each pass, every dual-quaternion product written
- * out, inlined where it is used: by the single-configuration and the interleaved passes of
- * passes.c alike (and by the benchmarks' 4x4-matrix ablation, which shares the efforts).
+ * dqgravity: one joint's step in each pass, inlined where it is used: by the
+ * single-configuration and the interleaved passes of passes.c alike (and by the
+ * benchmarks' 4x4-matrix ablation, which shares the efforts). The arithmetic itself, every
+ * dual-quaternion product written out, is that of ../joint_steps.h, pure functions of
+ * small values that the generated C of dqgravity.fast.codegen copies too; the steps here
+ * load their operands from the packed plan and the scratch and store their results. The
+ * joint rule is data (the plan's turn and slide weights), applied arithmetically: no step
+ * branches on a joint's type.
  *
  * A joint's scratch is read and written through a pointer w and a stride S between its
  * columns: S = 1 for one configuration (columns side by side), S = DQG_LANES for the lane
@@ -118,17 +123,6 @@ DQG_INLINE void dqg_store4(double *p, ptrdiff_t S, struct dqg_v4 v)
     p[3 * S] = v.z;
 }
 
-/* The motion of a joint (eq. 35-36) from cq, sq = cos, sin(turn q_i / 2) (the plan's
- * turn, dqg_sincos_block) and its slide weight: d = slide q_i. */
-DQG_INLINE struct dqg_motion dqg_motion_of(double slide, double qi, double cq, double sq)
-{
-    struct dqg_motion mo;
-    mo.c = cq;
-    mo.s = sq;
-    mo.d = slide * qi;
-    return mo;
-}
-
 /* Root to leaves, one joint: B_i = N_i J_i (eq. 35-36), kept as its rotation r_i and its
  * translation t_i, then gravity in the joint frame g_i = r_i^* g r_i (eq. 34) from the
  * parent's g; r_i, t_i, g_i and A_i = C_i (the body, to which the children add) go to the
@@ -146,12 +140,13 @@ DQG_INLINE struct dqg_v3 dqg_step_down(const struct dqg_down *row, struct dqg_mo
     return gi;
 }
 
-/* Leaves to root, one joint with weights turn, slide and axis u: its effort from its
- * finished accumulated centroid a = A_i and its gravity g = g_i (eq. 28-29). */
-DQG_INLINE double dqg_step_effort(double turn, double slide, const double *u, struct dqg_v4 a,
-                                  struct dqg_v3 g)
+/* Leaves to root, one joint with weights turn, slide (flags turns, slides as for
+ * dqg_effort) and axis u: its effort from its finished accumulated centroid a = A_i and its
+ * gravity g = g_i (eq. 28-29). */
+DQG_INLINE double dqg_step_effort(int turns, int slides, double turn, double slide,
+                                  const double *u, struct dqg_v4 a, struct dqg_v3 g)
 {
-    return dqg_effort(turn, slide, dqg_load3(u, 1), a, g);
+    return dqg_effort(turns, slides, turn, slide, dqg_load3(u, 1), a, g);
 }
 
 /* Leaves to root, one joint: A_parent += B_i A_i B_i^{-*} (eq. 32-33) with a = A_i and
