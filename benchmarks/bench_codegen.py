@@ -3,12 +3,12 @@
     python benchmarks/bench_codegen.py [robot.urdf ...]
 
 For the built-in ur5 (and each robot file given), writes the double and the float C and
-compiles each with ``cc -std=c99 -Wall -Werror``: ``-Os -c`` for the object size (the file,
-and its ``.text`` machine code), and ``-O2`` with a small timing main (``clock_gettime``,
-10^6 calls over 1,000 poses that change every call, so nothing is hoisted; the best of five
-runs). The float error is the largest ``max_i |tau_float - tau_library| / max_i
-|tau_library|`` over 10,000 random poses (joint ranges, unlimited joints in [-pi, pi]) with
-gravity (0, 0, -9.81).
+compiles each with ``cc -std=c99 -Wall -Wextra -pedantic -Werror``: ``-Os -c`` for the
+object size (the file, and its ``.text`` machine code), and ``-O2`` with a small timing
+main (``clock_gettime``, 10^6 calls over 1,000 poses that change every call, so nothing is
+hoisted; the best of five runs). The float error is the largest
+``max_i |tau_float - tau_library| / max_i |tau_library|`` over 10,000 random poses (joint
+ranges, unlimited joints in [-pi, pi]) with gravity (0, 0, -9.81).
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ int main(void)
 
 
 def run(*args: str) -> None:
-    subprocess.run([CC, "-std=c99", "-Wall", "-Werror", *args], check=True)
+    subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", *args], check=True)
 
 
 def time_per_call(c_file: Path, n: int, real: str, work: Path) -> float:

@@ -163,6 +163,15 @@ def test_the_core_compiles_the_same_steps() -> None:
     assert "DQG_PRISMATIC" not in steps_h and "DQG_HELICAL" not in steps_h
 
 
+@pytest.mark.parametrize("float32", [False, True])
+def test_a_model_without_joints_compiles(build_dir: Path, float32: bool) -> None:
+    """No joint: the function reads nothing and writes nothing, without a warning."""
+    b = dqg.Builder("still")
+    b.add_link("base", mass=1.0)
+    source = dqg.generate_c(b.build(), float32=float32)
+    compile_shared(source, build_dir, f"still_{int(float32)}")
+
+
 def test_prefix_must_be_an_identifier() -> None:
     robot = dqg.load("ur5")
     assert "void ur5_gravity_torques(const double *q" in dqg.generate_c(robot, prefix="ur5_")

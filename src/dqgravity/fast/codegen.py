@@ -384,7 +384,7 @@ def generate_c(
     )
     name = f"{prefix}gravity_torques"
     signature = f"void {name}(const {real} *q, const {real} *gravity, {real} *tau)"
-    body = [] if joints else ["(void)q;", "(void)gravity;"]
+    body = [] if joints else ["(void)q;", "(void)gravity;", "(void)tau;"]
     if joints:
         body += _down_pass(joints, lit, real, base) + _up_pass(joints, lit)
     source = (
