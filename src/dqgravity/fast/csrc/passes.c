@@ -300,9 +300,10 @@ size_t dqg_lanes_work_size(ptrdiff_t n)
                               : f(1, 1, __VA_ARGS__))
 
 /* B_i (eq. 35-36) and g_i = r_i^* g_parent r_i (eq. 34) from the parent's gravity g (or
- * g0 broadcast) and q_i of every lane (qv), with its turn weight turn; cv, sv are scratch
- * for cos and sin of turn q_i / 2. A joint that does not turn takes them as 1 and 0, what
- * the polynomials give for 0 q_i: its rotation is then the same in every lane. */
+ * g0 broadcast) and q_i of every lane (qv); turn points at the joint's turn weight, cv and
+ * sv at scratch for cos and sin of turn q_i / 2. A joint that does not turn takes them as
+ * 1 and 0, what the polynomials give for 0 q_i: its rotation is then the same in every
+ * lane. */
 DQG_INLINE void lanes_down(int turns, int slides, const struct dqg_down *restrict row,
                            const double *restrict turn, const double *restrict qv,
                            double *restrict cv, double *restrict sv,
