@@ -23,9 +23,7 @@ MAX_FUNCTION_LINES = 100
 
 #: Functions allowed over :data:`MAX_FUNCTION_LINES` lines, by qualified name (the module
 #: below ``dqgravity``, then the function's ``__qualname__``), with the reason.
-LONG_FUNCTIONS: dict[str, str] = {
-    "fast.codegen.generate_c": "being split",
-}
+LONG_FUNCTIONS: dict[str, str] = {}
 
 
 def _module_name(path: Path) -> str:
