@@ -19,20 +19,13 @@ from ..identification import Calibration, LinkChange, calibrate
 from ..io.samples import read_table
 from ..model.joint_types import effort_units
 from ..model.model import Model
-from ._common import (
-    add_json_option,
-    add_payload_option,
-    add_pose_options,
-    load_model,
-    model_command,
-    payload_from,
-)
+from . import _common
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = model_command(
+    p = _common.model_command(
         sub,
         "calibrate",
         """calibrate link masses, drive gains, offsets and friction from a robot's signals
@@ -47,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         Exit status 1 when a plausibility check warns.""",
     )
     p.add_argument("data", metavar="DATA", help="CSV file of poses, signals and velocities")
-    add_payload_option(
+    _common.add_payload_option(
         p,
         "--known-payload",
         "a load of known MASS [kg] and centre (CX, CY, CZ) [m] in LINK's frame, "
@@ -63,8 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default=None,
         help="write the corrected model here (URDF for a URDF model, else JSON)",
     )
-    add_pose_options(p, payload=False)
-    add_json_option(p)
+    _common.add_pose_options(p, payload=False)
+    _common.add_json_option(p)
     p.set_defaults(handler=run)
 
 
@@ -90,8 +83,8 @@ def _cell(value: float, std: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    robot = load_model(args.model, args.root)
-    payload = payload_from(args.known_payload, "--known-payload")
+    robot = _common.load_model(args.model, args.root)
+    payload = _common.payload_from(args.known_payload, "--known-payload")
     if payload is not None:
         for link in payload:
             robot.link_index(link)  # an unknown link is reported before the file is read

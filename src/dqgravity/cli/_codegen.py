@@ -9,20 +9,13 @@ import sys
 from .._errors import InputError, quoted
 from .._files import write_files
 from ..fast.codegen import generate_c, generate_header
-from ._common import (
-    add_motors_option,
-    add_pose_options,
-    load_model,
-    model_command,
-    motors_from,
-    payload_from,
-)
+from . import _common
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = model_command(
+    p = _common.model_command(
         sub,
         "codegen",
         """write one C99 file computing the model's gravity torques (needs only <math.h>)
@@ -52,19 +45,19 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="PREFIX",
         help="prefix of the function name, e.g. ur5_ gives ur5_gravity_torques",
     )
-    add_pose_options(p, gravity=False)  # folded in: gravity is then in the world frame
-    add_motors_option(p, "adds motor_currents and motor_commands to the C file")
+    _common.add_pose_options(p, gravity=False)  # folded in: gravity is then in the world frame
+    _common.add_motors_option(p, "adds motor_currents and motor_commands to the C file")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    robot = load_model(args.model, args.root)
-    motors = motors_from(robot, args.motors)
+    robot = _common.load_model(args.model, args.root)
+    motors = _common.motors_from(robot, args.motors)
     source = generate_c(
         robot,
         float32=args.float,
         prefix=args.prefix,
-        payload=payload_from(args.payload),
+        payload=_common.payload_from(args.payload),
         base_orientation=None if tuple(args.base_quat) == (1.0, 0.0, 0.0, 0.0) else args.base_quat,
         motors=motors,
     )

@@ -13,28 +13,13 @@ import numpy as np
 from ..analysis.envelope import TorqueEnvelope, torque_envelope
 from ..analysis.plots import plot_envelope
 from ..model.motors import Motor, holding_limits
-from ._common import (
-    add_json_option,
-    add_limits_option,
-    add_motors_option,
-    add_pose_options,
-    draw_plot,
-    limits_from,
-    load_model,
-    model_command,
-    motors_from,
-    one_line,
-    pose_kwargs,
-    refuse_plot,
-    seed,
-    without_noise,
-)
+from . import _common
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = model_command(
+    p = _common.model_command(
         sub,
         "envelope",
         """peak holding torque or force of every joint over its range (motor sizing)
@@ -47,17 +32,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         ranges gets a FAIL line and the exit status is 1 (0 when every motor holds it, 2
         on an error). The search approaches each peak from below: keep a margin.""",
     )
-    add_pose_options(p)
-    add_limits_option(p, "search")
-    add_motors_option(p, "check each peak against its motor's limit (FAIL: exit status 1)")
+    _common.add_pose_options(p)
+    _common.add_limits_option(p, "search")
+    _common.add_motors_option(p, "check each peak against its motor's limit (FAIL: exit status 1)")
     p.add_argument(
         "--samples", type=int, default=2000, metavar="N", help="random poses (default: 2000)"
     )
     p.add_argument(
-        "--seed", type=seed, default=None, metavar="SEED", help="random seed (an integer >= 0)"
+        "--seed",
+        type=_common.seed,
+        default=None,
+        metavar="SEED",
+        help="random seed (an integer >= 0)",
     )
     p.add_argument("--plot", metavar="FILE", help="save a bar chart of the peaks to this file")
-    add_json_option(p)
+    _common.add_json_option(p)
     p.set_defaults(handler=run_envelope)
 
 
@@ -97,7 +86,7 @@ def _long_poses(env: TorqueEnvelope, peaks: np.ndarray) -> list[str]:
     """The peak poses of a robot with more than ``INLINE_POSE`` joints, one block per
     joint: its name, then the values wrapped at ``POSE_WIDTH`` columns, in q's order."""
     out = ["", "poses of the peaks [rad, m], values in the order of q:"]
-    for i, name in enumerate(map(one_line, env.joint_names)):
+    for i, name in enumerate(map(_common.one_line, env.joint_names)):
         if peaks[i] == 0.0:
             continue
         out.append(f"  {name}:")
@@ -119,7 +108,7 @@ def _check_motors(env: TorqueEnvelope, motors: tuple[Motor | None, ...]) -> dict
     """Per joint: the peak torque-producing current [A], the holding limit (M5) [N m or N]
     (inf: no limit; NaN: no motor), the margin ``limit - peak`` and the verdict
     (``"PASS"``, ``"FAIL"``, ``"no limit"`` or ``"no motor"``)."""
-    peaks = without_noise(env.max_abs)
+    peaks = _common.without_noise(env.max_abs)
     limits = holding_limits(motors)
     currents, verdicts = [], []
     for i, m in enumerate(motors):
@@ -164,16 +153,16 @@ def _fail_line(name: str, i: int, env: TorqueEnvelope, m: Motor, limit: float) -
 
 
 def run_envelope(args: argparse.Namespace) -> int:
-    if refuse_plot(args):
+    if _common.refuse_plot(args):
         return 2
-    robot = load_model(args.model, args.root)
-    motors = motors_from(robot, args.motors)
-    kwargs = pose_kwargs(args)
+    robot = _common.load_model(args.model, args.root)
+    motors = _common.motors_from(robot, args.motors)
+    kwargs = _common.pose_kwargs(args)
     bar = _ProgressBar() if sys.stderr.isatty() else None
     try:
         env = torque_envelope(
             robot,
-            joint_limits=limits_from(robot, args.limit),
+            joint_limits=_common.limits_from(robot, args.limit),
             n_samples=args.samples,
             seed=args.seed,
             progress=bar,
@@ -218,8 +207,8 @@ def run_envelope(args: argparse.Namespace) -> int:
         rows = [(*head, "at pose q [rad, m]")]
         # a peak at round-off level is a joint gravity cannot load (a vertical axis, a
         # centroid on the axis): any pose is its peak
-        peaks = without_noise(env.max_abs)
-        for i, name in enumerate(map(one_line, env.joint_names)):
+        peaks = _common.without_noise(env.max_abs)
+        for i, name in enumerate(map(_common.one_line, env.joint_names)):
             unit = env.units[i]
             row = [name, f"0 {unit}" if peaks[i] == 0.0 else f"{env.max_abs[i]:.6g} {unit}"]
             if check is not None:
@@ -242,7 +231,9 @@ def run_envelope(args: argparse.Namespace) -> int:
             mass = sum(c.mass for cs in kwargs["payload"].values() for c in cs)
             title += f" ({mass:g} kg payload)"
         limits = None if check is None else check["limit"]
-        status = draw_plot(lambda: plot_envelope(env, args.plot, title=title, limits=limits))
+        status = _common.draw_plot(
+            lambda: plot_envelope(env, args.plot, title=title, limits=limits)
+        )
         if status:
             return status
     return FAIL_STATUS if failed else 0
@@ -272,10 +263,10 @@ def _print_verdict(
     for i in failed:
         m = motors[i]
         assert m is not None
-        print(_fail_line(one_line(env.joint_names[i]), i, env, m, float(check["limit"][i])))
+        print(_fail_line(_common.one_line(env.joint_names[i]), i, env, m, float(check["limit"][i])))
     checked = [i for i, v in enumerate(verdicts) if v in ("PASS", "FAIL")]
     if failed:
-        names = ", ".join(one_line(env.joint_names[i]) for i in failed)
+        names = ", ".join(_common.one_line(env.joint_names[i]) for i in failed)
         print(f"FAIL: {len(failed)} of {len(checked)} motors cannot hold the arm: {names}")
     elif checked:
         margins = np.array(check["margin"])[checked] / np.array(check["limit"])[checked]
@@ -283,7 +274,7 @@ def _print_verdict(
         print(
             f"PASS: all {len(checked)} motors with a limit hold the arm over the ranges "
             f"searched; the least margin is {100 * margins.min():.0f} % of its limit "
-            f"({one_line(env.joint_names[worst])})"
+            f"({_common.one_line(env.joint_names[worst])})"
         )
     else:
         print("no motor has a limit (current_limit or torque_limit): nothing to check")

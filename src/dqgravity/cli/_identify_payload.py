@@ -19,10 +19,9 @@ from ..io.samples import read_samples
 from ..model.joint_types import effort_units
 from ._common import add_json_option, add_pose_options, model_command
 
-__all__ = ["register"]
-
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``identify-payload`` to the sub-commands."""
     p = model_command(
         sub,
         "identify-payload",

@@ -19,10 +19,9 @@ from ..identification.poses import calibration_margin
 from ..io.load import load
 from ._common import add_limits_option, add_pose_options, limits_from, model_command, seed
 
-__all__ = ["register"]
-
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``suggest-poses`` to the sub-commands."""
     p = model_command(
         sub,
         "suggest-poses",

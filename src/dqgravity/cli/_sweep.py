@@ -9,25 +9,13 @@ import numpy as np
 
 from ..analysis.plots import plot_sweep
 from ..analysis.sweep import torque_sweep
-from ._common import (
-    add_limits_option,
-    add_pose_options,
-    draw_plot,
-    limits_from,
-    load_model,
-    model_command,
-    number,
-    one_line,
-    pose_kwargs,
-    refuse_plot,
-    without_noise,
-)
+from . import _common
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = model_command(
+    p = _common.model_command(
         sub,
         "sweep",
         """every joint's holding effort while one joint sweeps its range
@@ -48,20 +36,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--q",
         nargs="+",
-        type=number,
+        type=_common.number,
         metavar="Q",
         help="positions of the other joints (default: 0)",
     )
-    add_pose_options(p)
-    add_limits_option(p, "sweep")
+    _common.add_pose_options(p)
+    _common.add_limits_option(p, "sweep")
     p.add_argument("--json", action="store_true", help="print the sweep as one JSON object")
     p.set_defaults(handler=run_sweep)
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    if refuse_plot(args):
+    if _common.refuse_plot(args):
         return 2
-    robot = load_model(args.model, args.root)
+    robot = _common.load_model(args.model, args.root)
     joint: str | int = args.joint
     if args.joint not in robot.joint_names and args.joint.lstrip("-").isdigit():
         joint = int(args.joint)
@@ -70,8 +58,8 @@ def run_sweep(args: argparse.Namespace) -> int:
         joint,
         points=args.points,
         q=None if args.q is None else np.asarray(args.q),
-        joint_limits=limits_from(robot, args.limit),
-        **pose_kwargs(args),
+        joint_limits=_common.limits_from(robot, args.limit),
+        **_common.pose_kwargs(args),
     )
     if args.json:
         doc = {
@@ -85,10 +73,13 @@ def run_sweep(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
     else:
         lo, hi = sweep.values[0], sweep.values[-1]
-        print(f"{one_line(sweep.joint)} from {lo:.4g} to {hi:.4g} at {len(sweep.values)} points")
+        print(
+            f"{_common.one_line(sweep.joint)} from {lo:.4g} to {hi:.4g} "
+            f"at {len(sweep.values)} points"
+        )
         rows = [("joint", "min", "max")]
-        for i, name in enumerate(map(one_line, sweep.joint_names)):
-            t = without_noise(sweep.torques)[:, i]
+        for i, name in enumerate(map(_common.one_line, sweep.joint_names)):
+            t = _common.without_noise(sweep.torques)[:, i]
             rows.append(
                 (name, f"{t.min():.6g} {sweep.units[i]}", f"{t.max():.6g} {sweep.units[i]}")
             )
@@ -96,7 +87,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         for r in rows:
             print("  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip())
     if args.plot:
-        return draw_plot(
+        return _common.draw_plot(
             lambda: plot_sweep(sweep, args.plot, title=f"{robot.name}: {sweep.joint} sweep")
         )
     return 0

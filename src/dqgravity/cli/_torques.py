@@ -10,24 +10,13 @@ import numpy as np
 from ..fast import compiled as _compiled
 from ..model.joint_types import effort_units
 from ..model.motors import torques_to_commands, torques_to_currents
-from ._common import (
-    add_json_option,
-    add_motors_option,
-    add_pose_options,
-    load_model,
-    model_command,
-    motors_from,
-    number,
-    one_line,
-    pose_kwargs,
-    without_noise,
-)
+from . import _common
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = model_command(
+    p = _common.model_command(
         sub,
         "torques",
         """gravity compensation torques and forces at one configuration
@@ -39,11 +28,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         drivers with units_per_amp, the command.""",
     )
     p.add_argument(
-        "--q", nargs="+", type=number, required=True, metavar="Q", help="joint positions [rad, m]"
+        "--q",
+        nargs="+",
+        type=_common.number,
+        required=True,
+        metavar="Q",
+        help="joint positions [rad, m]",
     )
-    add_pose_options(p)
-    add_motors_option(p, "adds each motor's current (and command) to the table")
-    add_json_option(p)
+    _common.add_pose_options(p)
+    _common.add_motors_option(p, "adds each motor's current (and command) to the table")
+    _common.add_json_option(p)
     p.set_defaults(handler=run)
 
 
@@ -53,13 +47,13 @@ def _or_none(values: np.ndarray) -> list[float | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    robot = load_model(args.model, args.root)
-    motors = motors_from(robot, args.motors)
-    kwargs = pose_kwargs(args)
+    robot = _common.load_model(args.model, args.root)
+    motors = _common.motors_from(robot, args.motors)
+    kwargs = _common.pose_kwargs(args)
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     tau, a, g = _compiled.passes(robot, q, **kwargs)
-    tau, a, g = without_noise(tau), a + 0.0, without_noise(g)
+    tau, a, g = _common.without_noise(tau), a + 0.0, _common.without_noise(g)
     units = effort_units(robot.joint_type)
     current = command = np.full(robot.n, np.nan)
     if motors is not None:
@@ -88,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     for i, name in enumerate(robot.joint_names):
         ai, gi = a[i], g[i]
         row = [
-            one_line(name),
+            _common.one_line(name),
             f"{ai[0]:.4g} + eps({ai[1]:.3f}, {ai[2]:.3f}, {ai[3]:.3f})",
             f"({gi[0]:.2f}, {gi[1]:.2f}, {gi[2]:.2f})",
             f"{tau[i]:.6g} {units[i]}",
