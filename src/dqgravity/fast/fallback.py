@@ -131,11 +131,16 @@ def _checked_q(model: Model, q: ArrayLike) -> Array:
     return check_q(model, q)
 
 
-def _prepare(
-    model: Model, q: ArrayLike, gravity: ArrayLike, base_orientation: ArrayLike, payload: Any
-) -> tuple[Array, State]:
-    """Validated ``q`` (..., n) and the state of the call: the checks of
+def _prepare(model: Model, q: ArrayLike, pose: dict[str, Any]) -> tuple[Array, State]:
+    """Validated ``q`` (..., n) and the state of the call with the pose arguments ``pose``
+    (``gravity``, ``base_orientation``, ``payload``, each defaulted): the checks of
     :func:`dqgravity.reference.gravity.prepare`, in its order, on the same functions."""
+    unknown = set(pose) - {"gravity", "base_orientation", "payload"}
+    if unknown:
+        raise TypeError(f"unexpected keyword argument {sorted(unknown)[0]!r}")
+    gravity = pose.get("gravity", DEFAULT_GRAVITY)
+    base_orientation = pose.get("base_orientation", DEFAULT_BASE_ORIENTATION)
+    payload = pose.get("payload")
     qa = _checked_q(model, q)
     state = _model_state(model)
     if gravity is not DEFAULT_GRAVITY or base_orientation is not DEFAULT_BASE_ORIENTATION:
@@ -268,31 +273,17 @@ def _all(state: State, qa: Array) -> tuple[Array, Array, Array]:
     return out.reshape(batch + (n,)), a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3))
 
 
-def gravity_torques(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
+def gravity_torques(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """:func:`dqgravity.reference.gravity.gravity_torques` (same arguments, errors and
     result to round-off), in plain Python for one configuration, by columns for a batch."""
-    qa, state = _prepare(model, q, gravity, base_orientation, payload)
+    qa, state = _prepare(model, q, pose)
     return _efforts(state, qa)
 
 
-def passes(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> tuple[Array, Array, Array]:
+def passes(model: Model, q: ArrayLike, **pose: Any) -> tuple[Array, Array, Array]:
     """:func:`dqgravity.reference.gravity.passes`: efforts (..., n), accumulated centroids
     (..., n, 4) and ``g_i`` (..., n, 3), as :func:`gravity_torques` runs them."""
-    qa, state = _prepare(model, q, gravity, base_orientation, payload)
+    qa, state = _prepare(model, q, pose)
     return _all(state, qa)
 
 
