@@ -94,3 +94,17 @@ def simulate(
     )
     signal = robot.signals_at(q, qd, robot.mounted) + rng.normal(0.0, noise, (k, n))
     return dataclasses.replace(robot, signal=signal)
+
+
+def calibrate_simulated(sim: RealRobot, **kw: object) -> dqg.Calibration:
+    """:func:`dqgravity.calibrate` on a simulated robot's prior, poses, signals, velocities
+    and known payload (mounted where the simulation mounted it)."""
+    return dqg.calibrate(
+        sim.prior,
+        sim.q,
+        sim.signal,
+        qd=sim.qd,
+        known_payload=sim.payload,
+        payload_mounted=sim.mounted,
+        **kw,  # type: ignore[arg-type]
+    )

@@ -15,21 +15,12 @@ import dqgravity as dqg
 from dqgravity.identification.consistent import COM_BOX, nearest_consistent
 from tests.conftest import UR5_URDF, example_robot
 
-from ._real_robot import RealRobot, poses, simulate
+from ._real_robot import RealRobot, calibrate_simulated, poses, simulate
 
 PANDA_URDF = "panda_description/urdf/panda.urdf"
 
 
-def _calibrate(sim: RealRobot, **kw: object) -> dqg.Calibration:
-    return dqg.calibrate(
-        sim.prior,
-        sim.q,
-        sim.signal,
-        qd=sim.qd,
-        known_payload=sim.payload,
-        payload_mounted=sim.mounted,
-        **kw,  # type: ignore[arg-type]
-    )
+_calibrate = calibrate_simulated
 
 
 def _determined(cal: dqg.Calibration, kind: str) -> np.ndarray:

@@ -17,7 +17,7 @@ import dqgravity as dqg
 from dqgravity.identification import reduced
 from tests.conftest import UR5_URDF, example_robot
 
-from ._real_robot import RealRobot, simulate
+from ._real_robot import RealRobot, calibrate_simulated, simulate
 
 FIELDS = ("gains", "gains_std", "offsets", "offsets_std", "coulomb", "viscous", "residual_rms")
 
@@ -25,15 +25,7 @@ FIELDS = ("gains", "gains_std", "offsets", "offsets_std", "coulomb", "viscous", 
 def _calibrate(sim: RealRobot, weights: np.ndarray | None) -> dqg.Calibration:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", dqg.PlausibilityWarning)
-        return dqg.calibrate(
-            sim.prior,
-            sim.q,
-            sim.signal,
-            qd=sim.qd,
-            known_payload=sim.payload,
-            payload_mounted=sim.mounted,
-            weights=weights,
-        )
+        return calibrate_simulated(sim, weights=weights)
 
 
 def _direct_step(sim: RealRobot, cal: dqg.Calibration, w: np.ndarray) -> tuple[np.ndarray, ...]:
