@@ -13,7 +13,7 @@
  * it: every row's q is read before that row's efforts are written, in the single
  * configuration, the interleaved and the threaded passes alike.
  *
- * A plan is either a float64 buffer, whose parents and type codes are checked (and which
+ * A plan is either a float64 buffer, whose parents and joint weights are checked (and which
  * is packed for the passes, dqg_pack) at every call, or a Plan: an immutable copy checked
  * and packed once, when it was made, and never again.
  *
