@@ -155,7 +155,8 @@ def test_source_needs_only_math_h_and_holds_the_cores_steps() -> None:
 def test_the_core_compiles_the_same_steps() -> None:
     """steps.h, which the core's passes use, takes the steps from joint_steps.h and defines
     no step arithmetic of its own: the generated C and the core cannot drift apart."""
-    csrc = Path(dqg.__file__).parent / "fast" / "csrc"
+    # the C sources are in the source tree (an installed wheel carries the compiled core)
+    csrc = Path(__file__).resolve().parents[2] / "src" / "dqgravity" / "fast" / "csrc"
     steps_h = (csrc / "steps.h").read_text()
     assert '#include "../joint_steps.h"' in steps_h
     for name in ("dqg_rotation_at", "dqg_translation_at", "dqg_gravity_in", "dqg_effort"):
