@@ -13,7 +13,6 @@ ones, with one reduction read back per argument.
 
 from __future__ import annotations
 
-import warnings
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
@@ -21,15 +20,14 @@ import numpy as np
 
 from .._bounds import MAX_GRAVITY
 from .._dispatch import is_foreign, is_traced, to_numpy
-from .._errors import InputError, user_stacklevel
+from .._errors import InputError
 from ..algebra.centroid import Centroid
 from ..model.validate import (
     UNIT_TOLERANCE,
-    JointLimitWarning,
     as_float_array,
     check_batch_size,
-    outside_limits,
     payload_value,
+    warn_outside_limits,
 )
 from .backends import backend_for
 
@@ -103,9 +101,7 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
         return
     _first_bad(xp, q, "q")
     if limits:
-        text = outside_limits(model, to_numpy(q).astype(float))
-        if text:
-            warnings.warn(text, JointLimitWarning, stacklevel=user_stacklevel())
+        warn_outside_limits(model, to_numpy(q).astype(float))
 
 
 def vector(xp: ModuleType, value: Any, what: str, size: int, dtype: Any, device: Any) -> Any:

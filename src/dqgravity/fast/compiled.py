@@ -387,16 +387,6 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
     )
 
     @property
-    def _gravity(self) -> Array:
-        value: Array = self._state.gravity
-        return value
-
-    @property
-    def _base(self) -> Array:
-        value: Array = self._state.base
-        return value
-
-    @property
     def payload(self) -> Mapping[str, Any] | None:
         """A copy of the payload mapping set last, or None."""
         p: Payload | None = self._state.payload

@@ -46,10 +46,16 @@ class Payload:
 
     def as_mapping(self) -> dict[str, Any]:
         """A copy of the mapping the payload was made from."""
-        return {
-            name: (type(value)(value) if isinstance(value, (list, tuple)) else value)
-            for name, value in self.mapping.items()
-        }
+        return _copied(self.mapping)
+
+
+def _copied(mapping: Mapping[str, Any]) -> dict[str, Any]:
+    """``mapping`` with its lists of centroids copied (the centroids are immutable), so that
+    later changes on either side cannot reach the other."""
+    return {
+        name: (type(value)(value) if isinstance(value, (list, tuple)) else value)
+        for name, value in mapping.items()
+    }
 
 
 def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Centroid]]:
@@ -86,17 +92,13 @@ def payload_value(model: Model, payload: Any, what: str = "payload") -> Payload 
     if payload is None:
         return None
     if isinstance(payload, Payload):
-        if payload.link_names != model.link_names:
+        if payload.link_names is not model.link_names and payload.link_names != model.link_names:
             raise InputError(
                 f"{what} was made for another model's links; make it for {model.name!r}"
             )
         return payload
     entries = tuple((link, model.link_index(link), c) for link, c in payload_entries(payload, what))
-    mapping = {
-        name: (type(value)(value) if isinstance(value, (list, tuple)) else value)
-        for name, value in payload.items()
-    }
-    return Payload(model.link_names, entries, mapping)
+    return Payload(model.link_names, entries, _copied(payload))
 
 
 def payload_centroids(model: Model, payload: Any) -> tuple[Array, Array]:
