@@ -61,7 +61,7 @@ def random_tree_urdf(rng: np.random.Generator, n_links: int, *, floating: bool =
         if rng.random() < 0.75:
             xyz = _v(rng.uniform(-0.4, 0.4, 3))
             rpy = _v(rng.uniform(-math.pi, math.pi, 3))
-            d = [repr(float(x)) for x in rng.uniform(0.01, 0.1, 3)]
+            d = [repr(float(x)) for x in rng.uniform(0.05, 0.1, 3)]  # I1 + I2 >= I3
             out.append(
                 f'    <inertial><origin xyz="{xyz}" rpy="{rpy}"/>'
                 f'<mass value="{rng.uniform(0.1, 3.0)!r}"/>'

@@ -33,6 +33,7 @@ from .algebra.dual_quaternion import (
     dqtransform_point,
     dqtranslation,
 )
+from .algebra.inertia import RigidBody
 from .algebra.quaternion import (
     qconj,
     qfrom_axis_angle,
@@ -118,6 +119,7 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "ToolEstimate",
     "IdentificationError",
     "PlausibilityWarning",
+    "RigidBody",
     # calibration of a real robot
     "calibrate",
     "Calibration",

@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "MAX_GRAVITY",
+    "MAX_INERTIA",
     "MAX_LENGTH",
     "MAX_MASS",
     "MAX_RESULT_BYTES",
@@ -26,6 +27,8 @@ __all__ = [
 MAX_LENGTH = 1.0e6
 #: Largest mass of a link or payload [kg].
 MAX_MASS = 1.0e9
+#: Largest moment or product of inertia of a link or payload [kg m^2]: MAX_MASS at 1 km.
+MAX_INERTIA = 1.0e15
 #: Largest gravity component [m/s^2]: 100,000 g.
 MAX_GRAVITY = 1.0e6
 

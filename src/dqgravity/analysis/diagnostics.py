@@ -18,7 +18,11 @@ and about far centroids, which make every result wrong.
 - :func:`joint_range_problems`: a revolute, prismatic or helical joint without finite
   limits (URDF ``continuous`` joints are unlimited by definition and not reported), or
   with ``lower == upper`` (a URDF ``<limit>`` without ``lower`` and ``upper`` gives 0 and
-  0: the joint cannot move).
+  0: the joint cannot move);
+- :func:`unphysical_inertias`: a link whose rotational inertia no rigid body has (not
+  positive semi-definite, breaking ``I1 + I2 >= I3``, or on a massless link). Loaders keep
+  such values as the file writes them (as Pinocchio does); gravity does not use them, the
+  dynamics do.
 
 Positions outside the joint limits are an argument check of the gravity calls, not a
 property of the model: see :func:`dqgravity.model.validate.outside_limits`.
@@ -33,6 +37,7 @@ import numpy as np
 
 from .._errors import quoted
 from ..algebra.dual_quaternion import dqtransform_point, dqtranslation
+from ..algebra.inertia import inertia_problem
 from ..reference.kinematics import base_from_link
 
 if TYPE_CHECKING:
@@ -46,6 +51,7 @@ __all__ = [
     "massless_joints",
     "model_warnings",
     "no_mass",
+    "unphysical_inertias",
 ]
 
 #: A centroid is "far" beyond ``max(FAR_CENTROID_FACTOR * R, FAR_CENTROID_FLOOR)`` [m].
@@ -55,10 +61,29 @@ FAR_CENTROID_FLOOR = 1.0
 
 def model_warnings(model: Model) -> list[str]:
     """Everything in ``model`` a user should look at, as sentences: :func:`no_mass`,
-    :func:`massless_joints`, :func:`far_centroids`, :func:`joint_range_problems`."""
+    :func:`massless_joints`, :func:`far_centroids`, :func:`joint_range_problems`,
+    :func:`unphysical_inertias`."""
     return (
-        no_mass(model) + massless_joints(model) + far_centroids(model) + joint_range_problems(model)
+        no_mass(model)
+        + massless_joints(model)
+        + far_centroids(model)
+        + joint_range_problems(model)
+        + unphysical_inertias(model)
     )
+
+
+def unphysical_inertias(model: Model) -> list[str]:
+    """A sentence per link whose inertia (``Model.link_inertia``) no rigid body has."""
+    out = []
+    for k in np.flatnonzero(np.any(model.link_inertia != 0.0, axis=1)):
+        problem = inertia_problem(model.link_inertia[k], float(model.link_centroid[k, 0]))
+        if problem is not None:
+            out.append(
+                f"link {quoted(model.link_names[k])}: inertia "
+                f"{[float(x) for x in model.link_inertia[k]]} kept as written, but {problem}; "
+                "the dynamics use it (gravity does not)"
+            )
+    return out
 
 
 def no_mass(model: Model, *, name_model: bool = False) -> list[str]:

@@ -22,6 +22,7 @@ from .._bounds import MAX_GRAVITY
 from .._dispatch import is_foreign, is_traced, to_numpy
 from .._errors import InputError
 from ..algebra.centroid import Centroid
+from ..algebra.inertia import RigidBody
 from ..model.validate import (
     UNIT_TOLERANCE,
     as_float_array,
@@ -138,7 +139,7 @@ def unit_quaternion(xp: ModuleType, value: Any, dtype: Any, device: Any) -> Any:
     return b / norm
 
 
-def payload_items(model: Model, payload: Any) -> list[tuple[int, Centroid]]:
+def payload_items(model: Model, payload: Any) -> list[tuple[int, Centroid | RigidBody]]:
     """``(link index, centroid)`` of every payload centroid, from the one payload value
     (:func:`dqgravity.model.payload.payload_value`) that NumPy payloads go through too."""
     value = payload_value(model, payload)

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._bounds import MAX_LENGTH, MAX_MASS
+from .._bounds import MAX_INERTIA, MAX_LENGTH, MAX_MASS
 from .._errors import ModelError, ParseError
+from ..algebra.inertia import inertia_problem
 from .defaults import DEFAULT_GRAVITY
 from .joint_types import JOINT_KINDS, TYPE_OF_KIND
 from .model import Model
@@ -34,6 +35,7 @@ from .validate import as_number
 __all__ = ["JOINT_KINDS", "Builder"]
 
 _IDENTITY: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_NO_INERTIA: tuple[float, ...] = (0.0,) * 6
 
 
 def _vector(value: ArrayLike, size: int, what: str) -> tuple[float, ...]:
@@ -112,6 +114,7 @@ class _Link:
     mass: float
     com: tuple[float, float, float]
     where: Where | None = None
+    inertia: tuple[float, ...] = _NO_INERTIA
 
 
 @dataclass(slots=True)
@@ -168,8 +171,18 @@ class Builder:
         mass: float = 0.0,
         com: ArrayLike = (0.0, 0.0, 0.0),
         where: Where | None = None,
+        inertia: ArrayLike | None = None,
     ) -> None:
         """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame.
+
+        ``inertia`` ``(ixx, ixy, ixz, iyy, iyz, izz)`` [kg m^2] is the link's rotational
+        inertia about its centre of mass in the link frame's axes (URDF's order); ``None``
+        makes the link a point mass. It must be physical: positive semi-definite with
+        principal moments obeying ``I1 + I2 >= I3`` (to a relative 1e-6), zero for a
+        massless link; else :class:`ModelError`. From a loader (``where`` given) the values
+        are kept as the file writes them, as Pinocchio keeps them, since many published
+        robot files break these rules; ``dqgravity info`` lists those links
+        (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`).
 
         ``where`` ``(file, line)`` is where a loader read the link; errors about it, here
         or in :meth:`build`, are then :class:`ParseError` naming that file and line.
@@ -188,9 +201,17 @@ class Builder:
                 raise ModelError(f"mass of link {name!r} is {m!r} kg, beyond {MAX_MASS:g} kg")
             what = f"centre of mass of link {name!r}"
             c = _length(_vector(com, 3, what), what)
+            six = (
+                _NO_INERTIA if inertia is None else _vector(inertia, 6, f"inertia of link {name!r}")
+            )
+            problem = _inertia_problem(six, m, name)
+            if problem is not None and where is None:
+                # a file's values are kept as written, as Pinocchio keeps them, and
+                # reported by analysis.diagnostics.unphysical_inertias (dqgravity info)
+                raise ModelError(problem)
         except ModelError as exc:
             raise self._error(str(exc), _Link(name, 0.0, (0.0, 0.0, 0.0), where)) from None
-        self._links[name] = _Link(name, m, (c[0], c[1], c[2]), where)
+        self._links[name] = _Link(name, m, (c[0], c[1], c[2]), where, six)
 
     def _discard_link(self, name: str) -> None:
         """Forget a link (a loader's world link above a floating base)."""
@@ -378,6 +399,7 @@ class _Flat:
     link_joint: list[int] = field(default_factory=list)
     link_placement: list[tuple[float, ...]] = field(default_factory=list)
     link_centroid: list[tuple[float, float, float, float]] = field(default_factory=list)
+    link_inertia: list[tuple[float, ...]] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
     joint_kinds: list[str] = field(default_factory=list)
     joint_type: list[int] = field(default_factory=list)
@@ -418,6 +440,7 @@ class _Flat:
         self.link_placement.append(placement)
         m, c = link.mass, link.com
         self.link_centroid.append((m, m * c[0], m * c[1], m * c[2]))
+        self.link_inertia.append(link.inertia)
 
     def model(
         self,
@@ -443,10 +466,25 @@ class _Flat:
             link_joint=np.array(self.link_joint, dtype=np.int64),
             link_placement=np.array(self.link_placement, dtype=float).reshape(-1, 8),
             link_centroid=np.array(self.link_centroid, dtype=float).reshape(-1, 4),
+            link_inertia=np.array(self.link_inertia, dtype=float).reshape(-1, 6),
             default_gravity=default_gravity,
             source_file=source_file,
             floating_base=floating_base,
         )
+
+
+def _inertia_problem(six: tuple[float, ...], mass: float, name: str) -> str | None:
+    """Why link ``name``'s inertia is not a physical one, or None; beyond the library's
+    bound is a :class:`ModelError` at once."""
+    if not any(six):
+        return None
+    what = f"inertia of link {name!r}"
+    if max(abs(x) for x in six) > MAX_INERTIA:
+        raise ModelError(f"{what} {list(six)} is beyond {MAX_INERTIA:g} kg m^2")
+    problem = inertia_problem(six, mass)
+    if problem is None:
+        return None
+    return f"{what} (ixx, ixy, ixz, iyy, iyz, izz) = {list(six)}: {problem}"
 
 
 def _flatten(links: dict[str, _Link], children: dict[str, list[_Joint]], root: str) -> _Flat:

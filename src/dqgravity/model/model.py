@@ -25,10 +25,14 @@ from .._bounds import MAX_GRAVITY
 from .._errors import InputError, ModelError, quoted
 from .._typing import Array, IntArray
 from ..algebra.centroid import centroid_transform
+from ..algebra.inertia import inertia_about_origin
 from .defaults import DEFAULT_GRAVITY
 from .joint_types import JOINT_HELICAL, JOINT_PRISMATIC, JOINT_REVOLUTE, JOINT_TYPE_NAMES
 
 __all__ = ["JOINT_HELICAL", "JOINT_PRISMATIC", "JOINT_REVOLUTE", "JOINT_TYPE_NAMES", "Model"]
+
+
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _frozen(a: ArrayLike, dtype: Any, shape: tuple[int, ...], what: str) -> NDArray[Any]:
@@ -97,10 +101,24 @@ class Model:
         ``floating`` joint at the root or an MJCF ``free`` joint. The loader drops it and
         makes its child link the base; gravity then reaches the robot through
         ``base_orientation``. ``None`` for a base fixed in the world.
+    link_inertia : float64 (L, 6)
+        Each link's rotational inertia ``(ixx, ixy, ixz, iyy, iyz, izz)`` [kg m^2] about its
+        centre of mass, in the link frame's axes (what URDF's ``<inertia>`` holds once its
+        ``rpy`` is applied). All zero for a point mass, the default.
+    joint_armature : float64 (n,)
+        Rotor inertia reflected through the gear [kg m^2 or kg]: the dynamics add
+        ``joint_armature[i] * qdd[i]`` to joint ``i``'s effort (MJCF ``armature``; zero
+        from URDF and the default).
     body_centroid : float64 (n, 4)
         ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
     base_centroid : float64 (4,)
         The centroid of the links fixed to the base, in the base frame ``O_0``.
+    body_inertia : float64 (n, 6)
+        The rotational inertia of body ``i`` (the links of ``C_i``) about the origin of
+        ``O_i``, in ``O_i`` axes: each link's turned into ``O_i`` and moved by the
+        parallel-axis theorem (:func:`dqgravity.algebra.inertia.inertia_about_origin`).
+    base_inertia : float64 (6,)
+        The same for the links fixed to the base, about the origin of ``O_0``.
     """
 
     name: str
@@ -121,8 +139,12 @@ class Model:
     default_gravity: Any = DEFAULT_GRAVITY
     source_file: str | None = None
     floating_base: str | None = None
+    link_inertia: Any = None
+    joint_armature: Any = None
     body_centroid: Array = field(init=False)
     base_centroid: Array = field(init=False)
+    body_inertia: Array = field(init=False)
+    base_inertia: Array = field(init=False)
     _link_index: dict[str, int] = field(init=False, repr=False)
     _joint_index: dict[str, int] = field(init=False, repr=False)
 
@@ -130,6 +152,12 @@ class Model:
         n = len(self.joint_names)
         n_links = len(self.link_names)
         set_ = object.__setattr__
+        if n_links == 0:
+            raise ModelError("Model.link_names is empty; a model has at least its base link")
+        if self.link_inertia is None:
+            set_(self, "link_inertia", np.zeros((n_links, 6)))
+        if self.joint_armature is None:
+            set_(self, "joint_armature", np.zeros(n))
         for name, dtype, shape in (
             ("joint_type", np.int64, (n,)),
             ("joint_parent", np.int64, (n,)),
@@ -142,6 +170,8 @@ class Model:
             ("link_joint", np.int64, (n_links,)),
             ("link_placement", float, (n_links, 8)),
             ("link_centroid", float, (n_links, 4)),
+            ("link_inertia", float, (n_links, 6)),
+            ("joint_armature", float, (n,)),
         ):
             set_(self, name, _frozen(getattr(self, name), dtype, shape, name))
         self._check_topology(n, n_links)
@@ -157,6 +187,11 @@ class Model:
         np.add.at(body, self.link_joint + 1, moved)
         set_(self, "base_centroid", _frozen(body[0], float, (4,), "base_centroid"))
         set_(self, "body_centroid", _frozen(body[1:], float, (n, 4), "body_centroid"))
+        inertia = np.zeros((n + 1, 6))
+        turned = inertia_about_origin(self.link_placement, self.link_centroid, self.link_inertia)
+        np.add.at(inertia, self.link_joint + 1, turned)
+        set_(self, "base_inertia", _frozen(inertia[0], float, (6,), "base_inertia"))
+        set_(self, "body_inertia", _frozen(inertia[1:], float, (n, 6), "body_inertia"))
         set_(self, "_link_index", {name: i for i, name in enumerate(self.link_names)})
         set_(self, "_joint_index", {name: i for i, name in enumerate(self.joint_names)})
 
@@ -170,8 +205,6 @@ class Model:
         ):
             if len(set(names)) != len(names):
                 raise ModelError(f"Model.{field_name} holds a name twice")
-        if n_links == 0:
-            raise ModelError("Model.link_names is empty; a model has at least its base link")
         bad = np.flatnonzero(
             ~np.isin(self.joint_type, (JOINT_REVOLUTE, JOINT_PRISMATIC, JOINT_HELICAL))
         )
@@ -229,6 +262,22 @@ class Model:
 
     def __repr__(self) -> str:
         return f"Model({self.name!r}, joints={self.n}, links={len(self.link_names)})"
+
+    def inertial_parameters(self) -> Array:
+        """Every link's ten inertial parameters concatenated, shape (10 L,).
+
+        Per link, in the order of ``link_names`` and in its link frame:
+        ``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz)``, the inertia taken about the
+        link frame's origin (Pinocchio's ``dynamicParameters`` order). These are the columns
+        of :func:`dqgravity.dynamics_regressor`; the first four of each link are
+        :meth:`centroid_parameters`.
+        """
+        about = inertia_about_origin(
+            np.tile(_IDENTITY, (len(self.link_names), 1)), self.link_centroid, self.link_inertia
+        )
+        # (ixx, ixy, ixz, iyy, iyz, izz) -> (Ixx, Ixy, Iyy, Ixz, Iyz, Izz)
+        out = np.concatenate([self.link_centroid, about[:, [0, 1, 3, 2, 4, 5]]], axis=1)
+        return out.reshape(-1)
 
     def centroid_parameters(self) -> Array:
         """Every link's compact centroid ``(m, m cx, m cy, m cz)`` concatenated, shape (4 L,).

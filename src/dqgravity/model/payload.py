@@ -1,6 +1,7 @@
 """A payload, parsed once: the one value every consumer of a ``payload=`` argument takes.
 
-A payload argument is a mapping ``{link_name: Centroid}`` (or a list of centroids per link),
+A payload argument is a mapping ``{link_name: Centroid}`` (or a list of centroids per link;
+a :class:`~dqgravity.RigidBody` wherever a centroid may stand, its inertia for the dynamics),
 each centroid's com in its link's frame, or None. :func:`payload_value` checks it once
 (the form, the link names against the model, the centroids) and returns a :class:`Payload`:
 immutable, with each centroid's link index, so that the C core's plan, the plain-Python
@@ -20,11 +21,19 @@ import numpy as np
 from .._errors import InputError, quoted
 from .._typing import Array
 from ..algebra.centroid import Centroid, centroid_transform
+from ..algebra.inertia import RigidBody, inertia_about_origin
 
 if TYPE_CHECKING:
     from .model import Model
 
-__all__ = ["Payload", "payload_bodies", "payload_centroids", "payload_entries", "payload_value"]
+__all__ = [
+    "Payload",
+    "payload_bodies",
+    "payload_centroids",
+    "payload_entries",
+    "payload_inertias",
+    "payload_value",
+]
 
 _PAYLOAD_FORM = "a mapping {link_name: Centroid}, e.g. {'flange': Centroid(2.0, (0, 0, 0.05))}"
 
@@ -41,7 +50,7 @@ class Payload:
     mapping it was made from (what :attr:`dqgravity.CompiledGravity.payload` returns)."""
 
     link_names: tuple[str, ...]
-    entries: tuple[tuple[str, int, Centroid], ...]
+    entries: tuple[tuple[str, int, Centroid | RigidBody], ...]
     mapping: Mapping[str, Any]
 
     def as_mapping(self) -> dict[str, Any]:
@@ -58,7 +67,7 @@ def _copied(mapping: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Centroid]]:
+def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Centroid | RigidBody]]:
     """``(link name, centroid)`` of every centroid of a payload mapping ``{link: Centroid
     or list of Centroids}`` (or of a :class:`Payload`), in order; anything else is an
     :class:`InputError` that says what was given and the form expected (``what`` names the
@@ -75,9 +84,10 @@ def payload_entries(payload: Any, what: str = "payload") -> list[tuple[str, Cent
             raise InputError(f"{what} keys must be link names, got {quoted(link)}")
         items = value if isinstance(value, (list, tuple)) else [value]
         for c in items:
-            if not isinstance(c, Centroid):
+            if not isinstance(c, (Centroid, RigidBody)):
                 raise InputError(
-                    f"{what} on link {quoted(link)} must be a Centroid or a list of Centroids, "
+                    f"{what} on link {quoted(link)} must be a Centroid or a RigidBody, or a "
+                    "list of them, "
                     f"as in {{{link!r}: Centroid(2.0, (0, 0, 0.05))}}; got the {_given(value)}"
                 )
             out.append((link, c))
@@ -113,6 +123,27 @@ def payload_centroids(model: Model, payload: Any) -> tuple[Array, Array]:
         moved = centroid_transform(model.link_placement[index], c.as_compact())
         extra[model.link_joint[index] + 1] += moved
     return extra[1:], extra[0]
+
+
+def payload_inertias(model: Model, payload: Any) -> tuple[Array, Array]:
+    """The rigid bodies of a payload summed per body, for the dynamics.
+
+    Returns ``(centroid (n + 1, 4), inertia (n + 1, 6))``, row 0 the base and row ``i + 1``
+    body ``i``: each entry's centroid moved into its joint frame (eq. 24) and its inertia
+    about that frame's origin (:func:`~dqgravity.algebra.inertia.inertia_about_origin`). A
+    :class:`Centroid` is a point mass; a :class:`RigidBody` brings its inertia.
+    """
+    centroid = np.zeros((model.n + 1, 4))
+    inertia = np.zeros((model.n + 1, 6))
+    value = payload_value(model, payload)
+    for _, index, c in () if value is None else value.entries:
+        compact = c.as_compact()
+        six = c.as_inertia() if isinstance(c, RigidBody) else np.zeros(6)
+        placement = model.link_placement[index]
+        body = model.link_joint[index] + 1
+        centroid[body] += centroid_transform(placement, compact)
+        inertia[body] += inertia_about_origin(placement, compact, six)
+    return centroid, inertia
 
 
 def payload_bodies(model: Model, payload: Any) -> Array:

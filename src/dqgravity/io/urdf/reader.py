@@ -6,8 +6,10 @@
 What is read, as the URDF specification and Pinocchio read it:
 
 - ``<link>``: its first ``<inertial>`` gives the link's centroid, ``<mass value>`` at the
-  ``xyz`` of the inertial ``<origin>`` (its ``rpy`` turns only the inertia tensor, which
-  gravity does not need). A link without ``<inertial>`` is massless.
+  ``xyz`` of the inertial ``<origin>``, and its rigid body: ``<inertia ixx ixy ixz iyy iyz
+  izz>`` about the centre of mass in the axes of that origin, turned into the link frame
+  by its ``rpy`` (``R I R^T``). A link without ``<inertial>`` is massless; one without
+  ``<inertia>`` a point mass.
 - ``<joint>`` of type ``revolute``, ``continuous``, ``prismatic`` or ``fixed``: ``<parent>``,
   ``<child>``, ``<origin xyz rpy>`` (the child frame in the parent link at ``q = 0``;
   default identity), ``<axis xyz>`` (in the joint frame, normalised; default ``(1, 0, 0)``)
@@ -44,6 +46,8 @@ from typing import Any, NoReturn
 from xml.parsers import expat
 
 from ..._errors import ModelError, ParseError, check_robot_file, quoted
+from ...algebra.inertia import inertia_turned
+from ...algebra.quaternion import qfrom_rpy
 from ...model.builder import Builder
 from ...model.model import Model
 from .prolog import late_declaration
@@ -54,6 +58,7 @@ __all__ = ["URDF_JOINT_TYPES", "load_urdf"]
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating")
 _MOVABLE = frozenset(("revolute", "continuous", "prismatic"))
 _CHUNK = 1 << 20
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 #: Longest attribute value read [characters]: a number list of a URDF is a few dozen; a
 #: longer value is refused before it is parsed (and quoted in part only).
 MAX_ATTRIBUTE = 1 << 20
@@ -249,6 +254,8 @@ class _Reader:
         self.l_mass: float | None = None
         self.l_com = (0.0, 0.0, 0.0)
         self.l_origin_seen = False
+        self.l_rpy: tuple[float, float, float] | None = None
+        self.l_inertia: tuple[float, ...] | None = None
 
     def _reset_joint(self, name: str, kind: str, line: int) -> None:
         self.j_name, self.j_kind, self.j_line = name, kind, line
@@ -345,13 +352,19 @@ class _Reader:
                 self.l_com = self._triple(tag, "xyz", xyz)
             rpy = attrs.get("rpy")
             if rpy is not None:
-                self._triple(tag, "rpy", rpy)  # checked, but it turns only the inertia
+                self.l_rpy = self._triple(tag, "rpy", rpy)  # it turns only the inertia
+        elif tag == "inertia" and self.l_inertia is None:
+            self.l_inertia = tuple(
+                self._number(tag, key, self._attribute(tag, attrs, key)) for key in _INERTIA_KEYS
+            )
 
     def _link_end(self) -> None:
         mass = 0.0 if self.l_mass is None else self.l_mass
-        self.builder.add_link(
-            self.l_name, mass=mass, com=self.l_com, where=(self.path, self.l_line)
-        )
+        inertia = self.l_inertia  # in the axes of the inertial origin: R I R^T in link axes
+        if inertia is not None and self.l_rpy is not None and any(self.l_rpy):
+            inertia = inertia_turned(inertia, qfrom_rpy(self.l_rpy))
+        where = (self.path, self.l_line)
+        self.builder.add_link(self.l_name, mass=mass, com=self.l_com, where=where, inertia=inertia)
 
     def _joint_start(self, attrs: dict[str, str]) -> None:
         line = self.parser.CurrentLineNumber
