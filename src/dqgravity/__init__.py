@@ -64,6 +64,7 @@ from .identification import (
     suggest_poses,
     tool_wrench,
 )
+from .identification.logs import differentiate_log
 from .io.dh import from_dh
 from .io.load import load
 from .io.motors import load_motors, write_motors
@@ -90,6 +91,7 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "Builder",
     "load",
     "load_urdf",
+    "differentiate_log",
     "from_dh",
     "JOINT_KINDS",
     "JOINT_REVOLUTE",
