@@ -147,7 +147,7 @@ def differentiate_log(
     >>> bool(np.allclose(qdd[:, 0], -np.sin(t[log.keep]), atol=1e-3))
     True
     """
-    from scipy.signal import butter  # type: ignore[import-untyped]
+    from scipy.signal import butter
 
     ta, qa = _checked(t, q)
     segments, period, notes = _segments(ta)
