@@ -13,7 +13,9 @@ import pytest
 
 import dqgravity as dqg
 from dqgravity.cli import main
+from dqgravity.fast import codegen
 from dqgravity.fast.codegen import steps_source
+from dqgravity.fast.symbolic import Poly, full_angle, half_angle, read_steps
 
 from .._trees import KINDS, random_tree
 from ..conftest import example_robot
@@ -117,7 +119,7 @@ def test_float_is_close_and_uses_float_throughout(build_dir: Path) -> None:
     assert "void gravity_torques(const float *q, const float *gravity, float *tau);" in source
     assert "double" not in source
     assert re.search(r"\bsin\(|\bcos\(", source) is None
-    assert "cosf(0.5f*q[0])" in source
+    assert "cosf(q[0])" in source
     # every literal is a float literal
     body = re.sub(r"/\*.*?\*/", "", source.split("\n{\n", 1)[1], flags=re.DOTALL)
     literals = re.findall(r"(?<![\w\[.])\d+\.\d*(?:e[-+]?\d+)?f?", body)
@@ -132,24 +134,110 @@ def test_float_is_close_and_uses_float_throughout(build_dir: Path) -> None:
     assert worst < 1e-5
 
 
-def test_source_needs_only_math_h_and_holds_the_cores_steps() -> None:
-    """The file includes <math.h> only and holds the C core's steps verbatim (the text of
-    joint_steps.h that the core compiles), for double and for float; motion terms with a
-    zero weight are not written as products."""
-    steps = steps_source()
-    assert "dqg_effort" in steps and "dqg_moved_into" in steps
-    for float32, real in ((False, "double"), (True, "float")):
+def test_source_needs_only_math_h_and_folds_the_constants() -> None:
+    """The file includes <math.h> only and holds values, not the text of the steps, with
+    no product of an exact 0 or 1, for double and for float."""
+    for float32 in (False, True):
         source = dqg.generate_c(every_kind_tree(), float32=float32)
         assert re.findall(r"#include\s*<[^>]+>", source) == ["#include <math.h>"]
-        written = steps.replace("DQG_INLINE", "static inline").replace("DQG_REAL", real)
-        assert written in source
-        assert "DQG_" not in source
-        assert re.search(r"(?<![\d.e-])0\.0f?\*q\[", source) is None
-        assert re.search(r"(?<![\d.e-])1\.0f?\*q\[", source) is None
+        code = re.sub(r"/\*.*?\*/", "", source, flags=re.DOTALL)
+        assert "DQG_" not in code and "struct" not in code
+        assert re.search(r"(?<![\d.e-])[01]\.0f?\*", code) is None
     source = dqg.generate_c(dqg.load("ur5"))
     assert "void gravity_torques(const double *q, const double *gravity, double *tau);" in source
     # 17 significant digits: l1 = 0.089159 is written so that it reads back exactly
     assert all(float(x) == float(f"{float(x):.17g}") for x in re.findall(r"\d+\.\d+", source))
+
+
+@pytest.mark.parametrize("which", ["ur5", "every_kind"])
+def test_the_steps_as_read_compute_what_the_core_computes(which: str) -> None:
+    """joint_steps.h as dqgravity.fast.symbolic reads it, run on numbers in the order of
+    the generated code (codegen.run_passes), gives the compiled core's efforts: the
+    reader takes the text as the C compiler does, so the generated C, computed from the
+    same reading, follows the core."""
+    robot = MODELS[which]()
+    joints = codegen._joints(robot, robot.body_centroid)
+    steps = read_steps(steps_source())
+    rng = np.random.default_rng(4)
+    s = float(np.sqrt(0.5))
+    for base in (None, (s, 0.0, s, 0.0)):
+        for q in rng.uniform(-3, 3, (10, robot.n)):
+            g = rng.normal(size=3) * 5
+            half = [0.5 * (j.weight("turn") * q[j.index]) for j in joints]
+            angles = [(float(np.cos(x)), float(np.sin(x))) for x in half]
+            got = codegen.run_passes(steps, joints, q.tolist(), angles, g.tolist(), base)
+            expected = (
+                robot.gravity_torques(q, gravity=g)
+                if base is None
+                else robot.gravity_torques(q, gravity=g, base_orientation=base)
+            )
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+
+
+def test_a_changed_step_changes_the_generated_code(
+    build_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The generated C follows the text of the steps: with the sign of the force flipped
+    in dqg_effort, the force of a slide comes out negated and the torque of a turn, which
+    does not read it, unchanged."""
+    text = steps_source()
+    flipped = text.replace("DQG_REAL force = -a.w *", "DQG_REAL force = a.w *")
+    assert flipped != text
+    b = dqg.Builder("slider")
+    b.add_link("base")
+    b.add_link("arm", mass=2.0, com=(0.3, 0.0, 0.1))
+    b.add_link("carriage", mass=1.5, com=(0.05, 0.02, 0.0))
+    b.add_joint("turn", "base", "arm", "revolute", axis=(0, 1, 0))
+    b.add_joint("slide", "arm", "carriage", "prismatic", xyz=(0.4, 0, 0), axis=(1, 0, 0))
+    robot = b.build()
+    monkeypatch.setattr(codegen, "_steps", lambda: read_steps(flipped))
+    lib = compile_shared(dqg.generate_c(robot, prefix="flipped_"), build_dir, "flipped")
+    q, g = np.array([0.7, 0.2]), np.array([0.0, 0.0, -9.81])
+    got = call(lib, "flipped_gravity_torques", q, g, np.float64)
+    expected = robot.gravity_torques(q)
+    assert abs(expected[1]) > 1.0
+    np.testing.assert_allclose(got, [expected[0], -expected[1]], rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("body", "what"),
+    [
+        ("return x / y;", "line 3 of the steps: a character"),
+        ("return 0.5 * x;", "line 3 of the steps: a character"),
+        ("for (;;) x = y;", "line 3 of the steps: expected"),
+        ("return sqrt(x);", "f calls sqrt, which is not a step"),
+    ],
+)
+def test_the_reader_refuses_c_the_steps_do_not_use(body: str, what: str) -> None:
+    """A construct outside the steps' part of C is an error naming the line, never a
+    generated file that computes something else than the core."""
+    text = f"DQG_INLINE DQG_REAL f(DQG_REAL x, DQG_REAL y)\n{{\n    {body}\n}}\n"
+    with pytest.raises(SyntaxError, match=re.escape(what)):
+        read_steps(text)
+
+
+def test_a_condition_on_a_real_value_is_refused() -> None:
+    steps = read_steps("DQG_INLINE DQG_REAL f(DQG_REAL x)\n{\n    return x ? x : -x;\n}\n")
+    with pytest.raises(SyntaxError, match="a condition on a real value"):
+        steps.call("f", Poly.var("x"), real=Poly.of)
+
+
+def test_half_angle_products_become_the_angle() -> None:
+    """c, s = cos, sin(q / 2): c^2 + s^2 = 1, c^2 - s^2 = cos q, 2 c s = sin q, also inside
+    longer products, and a value of the expansion equals the product of the values."""
+    c, s = (Poly.var(x) for x in half_angle(3))
+    cos, sin = full_angle(3)
+    x = Poly.var("x")
+    assert (c * c + s * s).terms == {(): 1.0}
+    assert (c * c - s * s).terms == {(cos,): 1.0}
+    assert (c * s * 2).terms == {(sin,): 1.0}
+    assert (x * c * (s * x) * 2).terms == {tuple(sorted((sin, "x", "x"))): 1.0}
+    q, v = 0.8, -1.3
+    values = {cos: np.cos(q), sin: np.sin(q), "x": v, "hc3": np.cos(q / 2), "hs3": np.sin(q / 2)}
+    e = (c * 3 - s * x + 0.5) * (c * x + s) * (s - c)
+    value = sum(k * np.prod([values[n] for n in m]) for m, k in e.terms.items())
+    c3, s3 = np.cos(q / 2), np.sin(q / 2)
+    assert value == pytest.approx((3 * c3 - s3 * v + 0.5) * (c3 * v + s3) * (s3 - c3), rel=1e-14)
 
 
 def test_the_core_compiles_the_same_steps() -> None:

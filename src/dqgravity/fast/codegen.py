@@ -1,24 +1,29 @@
 """Generated C: the gravity algorithm unrolled for one model, with no library but <math.h>.
 
-The generated file computes with the C core's own steps: it holds the text of
+The generated file is computed from the C core's own steps: the text of
 ``dqgravity/fast/joint_steps.h`` (the pure functions of one joint's arithmetic that
-``csrc/steps.h`` wraps for the compiled passes), written for ``double`` or ``float``, and a
-function that calls them joint after joint, in the order of the core's passes (section IV),
-with the model's plan (:func:`dqgravity.fast.plan.make_plan`: the neutral transforms
-``N_i`` of eq. 35, the axes, the body centroids ``C_i`` with any payload, and the joint
-rule as the weights ``turn`` and ``slide``) as literal operands:
+``csrc/steps.h`` wraps for the compiled passes) is read by :mod:`dqgravity.fast.symbolic`
+and run here, in the order of the core's passes (section IV, :func:`run_passes`), on
+polynomials: the model's plan (:func:`dqgravity.fast.plan.make_plan`: the neutral
+transforms ``N_i`` of eq. 35, the axes, the body centroids ``C_i`` with any payload, and
+the joint rule as the weights ``turn`` and ``slide``) as numbers, the joint angles and the
+gravity vector as symbols:
 
 * root to leaves, per joint: the motion ``c, s = cos, sin(turn q_i / 2)``,
   ``d = slide q_i``; ``r_i``, ``t_i`` of ``B_i = N_i J_i`` (eq. 35-36); gravity in the
-  joint frame ``g_i = r_i^* g_parent r_i`` (eq. 34);
-* leaves to root: the effort ``turn torque + slide force`` (eq. 28-29), then the centroid
-  moved into the parent's, ``A_parent += B_i A_i B_i^{-*}`` (eq. 32-33).
+  joint frame ``g_i = r_i^* g_parent r_i`` (eq. 34), a named value per component;
+* leaves to root: the accumulated centroid ``A_i`` named when finished, the effort
+  ``turn torque + slide force`` (eq. 28-29), then ``A_parent += B_i A_i B_i^{-*}``
+  (eq. 32-33).
 
-The functions are ``static inline`` and their operands constants where the model fixes
-them, so that the compiler folds what it can (the subtree masses, every product of two
-constants, the terms of a zero weight, which the steps' flags leave out); a joint that
-does not turn gets ``c, s = 1, 0``, their values at ``0 q_i``. The steps cannot drift
-from the core's: they are the same text.
+What the model fixes is folded before any C is written: every product of constants, the
+subtree masses, products with an exact zero (which a C compiler must keep, ``0 x`` being
+NaN for an infinite ``x``), products with one; the squares of ``c, s`` become
+``cos, sin(turn q_i)`` (:class:`~dqgravity.fast.symbolic.Poly`), and the round-off of
+products that cancel (``2 sin^2(pi/4) = 1.0000000000000002``) is made exact (:data:`SNAP`).
+A joint about a coordinate axis with a Denavit-Hartenberg ``N_i`` then costs a handful of
+multiplications. The arithmetic cannot drift from the core's: it is the same text,
+evaluated.
 
 With motors (:class:`dqgravity.model.motors.Motor`, one per joint), the file also has
 ``<prefix>motor_currents`` and ``<prefix>motor_commands``, which call the torque function
@@ -31,10 +36,10 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,6 +49,7 @@ from ..model.joint_types import effort_units
 from ..model.motors import Motor, check_motors
 from ..model.validate import PayloadLike, check_base_orientation, payload_bodies, payload_entries
 from .plan import PLAN_LAYOUT, make_plan
+from .symbolic import Poly, Steps, full_angle, half_angle, read_steps
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -75,9 +81,10 @@ def steps_source() -> str:
     return text[text.index(begin) + len(begin) : text.index(end)]
 
 
-def _steps(real: str) -> str:
-    """The steps written for ``real`` (``double`` or ``float``), ``static inline``."""
-    return steps_source().replace("DQG_INLINE", "static inline").replace("DQG_REAL", real)
+@cache
+def _steps() -> Steps:
+    """The steps of ``joint_steps.h``, read (:func:`~dqgravity.fast.symbolic.read_steps`)."""
+    return read_steps(steps_source())
 
 
 @dataclass(frozen=True)
@@ -88,14 +95,6 @@ class _Joint:
     index: int
     parent: int
     columns: dict[str, tuple[float, ...]]
-
-    def braces(self, name: str, lit: _Literal) -> str:
-        """Column ``name`` as an initializer ``{...}``."""
-        return "{" + ", ".join(lit(x) for x in self.columns[name]) + "}"
-
-    def v(self, name: str, lit: _Literal) -> str:
-        """Column ``name`` as a compound literal ``(struct dqg_v3){...}`` (or ``v4``)."""
-        return f"(struct dqg_v{len(self.columns[name])}){self.braces(name, lit)}"
 
     def weight(self, name: str) -> float:
         """The weight ``turn`` or ``slide``."""
@@ -118,10 +117,6 @@ def _joints(model: Model, body: np.ndarray) -> list[_Joint]:
         )
         for i in range(model.n)
     ]
-
-
-#: A line break inside a statement, before an argument.
-_BREAK = "\n        "
 
 
 def _times(weight: float, operand: str, lit: _Literal) -> str:
@@ -285,11 +280,10 @@ def _file_comment(
  *
  * {name}(q, gravity, tau) writes to tau the joint torques [N m] and
  * forces [N] that hold the robot still against gravity: the dual-quaternion
- * centroid method, with the steps of dqgravity's C core (below, as the core
- * compiles them) called joint after joint with the model's constants: a forward
- * pass for each joint's motion m*, rotation r*, translation t* and gravity g*
- * in its frame, then a backward pass for the efforts and the accumulated
- * centroids a*. gravity is in {frame}.{loads}
+ * centroid method, the steps of dqgravity's C core evaluated joint after joint
+ * with the model's constants folded in: the accumulated centroids a* (functions
+ * of q alone), gravity g* in each joint frame, the efforts. cq*, sq* are the
+ * cosine and sine of turn q. gravity is in {frame}.{loads}
  * {model.n} joints, in the order of q and tau (each turns by turn q and slides by slide q):
 {listing}
  * C99; needs only <math.h>. {real} precision throughout.
@@ -297,55 +291,200 @@ def _file_comment(
 """
 
 
-def _down_pass(joints: Sequence[_Joint], lit: _Literal, real: str, base: str | None) -> list[str]:
-    """The root-to-leaf pass as statements: gravity in the base frame (``g_0 = r^* g r``
-    with the base orientation ``base``, a quaternion literal, if any), then per joint its
-    motion, ``r_i``, ``t_i`` (for a joint with a parent, which alone reads it) and
-    ``g_i``."""
-    sin_f, cos_f = ("sinf", "cosf") if real == "float" else ("sin", "cos")
-    gravity = "{gravity[0], gravity[1], gravity[2]}"
-    lines = [
-        "/* gravity in the base frame */",
-        f"const struct dqg_v3 g_base = {gravity};"
-        if base is None
-        else f"const struct dqg_v3 g_base = dqg_gravity_in({base}, (struct dqg_v3){gravity});",
-    ]
-    for j in joints:
-        i = j.index
-        angle = _times(0.5 * j.weight("turn"), f"q[{i}]", lit)
-        c, s = (f"{cos_f}({angle})", f"{sin_f}({angle})") if j.flag("turn") else (lit(1), lit(0))
-        slide = f"{j.flag('slide')}, {c}, {s}, {lit(j.weight('slide'))}"
-        above = "g_base" if j.parent < 0 else f"g{j.parent}"
-        lines += [
-            f"/* joint {i} */",
-            f"const struct dqg_motion m{i} = dqg_motion_at({slide}, q[{i}]);",
-            f"const struct dqg_v4 r{i} = dqg_rotation_at({_BREAK}{j.v('rn', lit)},"
-            f"{_BREAK}{j.v('rnu', lit)}, m{i});",
-        ]
-        if j.parent >= 0:
-            lines.append(
-                f"const struct dqg_v3 t{i} = dqg_translation_at({_BREAK}{j.v('tn', lit)},"
-                f"{_BREAK}{j.v('ru', lit)}, m{i});"
+#: A term smaller than this fraction of the largest value its expression can take is the
+#: round-off of products that cancel (two sines of pi/4 make 1.0000000000000002, their
+#: difference from a product of one 2.2e-16): it is dropped, and a coefficient this close
+#: to +-1 is made exact, as a hand expansion would write them.
+SNAP = 1e-14
+
+
+@dataclass
+class _Emitter:
+    """C statements with the variables they read; unused ones are dropped at the end.
+    ``bounds`` holds the largest magnitude of each variable (1 for the symbols: gravity
+    per unit, the cosines and sines, q), for :data:`SNAP`."""
+
+    real: str
+    lit: _Literal
+    statements: list[tuple[str, str, set[str]]] = field(default_factory=list)
+    bounds: dict[str, float] = field(default_factory=dict)
+
+    def _bound(self, m: tuple[str, ...]) -> float:
+        return float(np.prod([self.bounds.get(v, 1.0) for v in m]))
+
+    def snap(self, e: Poly) -> Poly:
+        """``e`` without its round-off terms, coefficients near +-1 made exact."""
+        size = {m: abs(c) * self._bound(m) for m, c in e.terms.items()}
+        scale = sum(size.values())
+        out = {}
+        for m, c in e.terms.items():
+            if size[m] > SNAP * scale:
+                out[m] = float(np.sign(c)) if abs(abs(c) - 1.0) <= SNAP else c
+        return Poly(out)
+
+    def format(self, e: Poly) -> str:
+        parts: list[str] = []
+        for m, c in e.terms.items():
+            body = "*".join(m) if m else self.lit(abs(c))
+            if m and abs(c) != 1.0:
+                body = f"{self.lit(abs(c))}*{body}"
+            parts.append(
+                (" - " if c < 0 else " + ") + body if parts else ("-" if c < 0 else "") + body
             )
-        lines.append(f"const struct dqg_v3 g{i} = dqg_gravity_in(r{i}, {above});")
-    return lines
+        return "".join(parts) or self.lit(0.0)
+
+    def bind(self, name: str, e: Poly) -> Poly:
+        """``e``, snapped, as the ``const`` variable ``name``, unless it is a constant or one
+        variable times a constant."""
+        e = self.snap(e)
+        if len(e.terms) <= 1 and all(len(m) <= 1 for m in e.terms):
+            return e
+        self.statements.append((name, f"const {self.real} {name} = {self.format(e)};", e.names()))
+        self.bounds[name] = sum(abs(c) * self._bound(m) for m, c in e.terms.items())
+        return Poly.var(name)
+
+    def output(self, target: str, e: Poly) -> None:
+        e = self.snap(e)
+        self.statements.append(("", f"{target} = {self.format(e)};", e.names()))
+
+    def live(self) -> list[str]:
+        """The statements the outputs need (dead temporaries would warn), in the order of
+        the hand expansion: first what does not read gravity (the centroids, functions of
+        q alone), then the rest with each output right after the last value it reads, so
+        that few values are live at once."""
+        needed: set[str] = set()
+        keep = []
+        for name, text, reads in reversed(self.statements):
+            if name == "" or name in needed:
+                needed |= reads
+                keep.append((name, text, reads))
+        keep.reverse()
+        weighs: set[str] = set()  # the values that read gravity
+        for name, _, reads in keep:
+            if name and any(r.startswith("gravity[") or r in weighs for r in reads):
+                weighs.add(name)
+        values = [x for x in keep if x[0] and x[0] not in weighs]
+        values += [x for x in keep if x[0] in weighs]
+        order = [x[1] for x in values]
+        where = {x[0]: k for k, x in enumerate(values)}
+        late = sorted(
+            (
+                (max((where[r] for r in reads if r in where), default=-1), k, text)
+                for k, (name, text, reads) in enumerate(keep)
+                if not name
+            ),
+        )
+        for position, _, text in reversed(late):
+            order.insert(position + 1, text)
+        return order
 
 
-def _up_pass(joints: Sequence[_Joint], lit: _Literal) -> list[str]:
-    """The leaf-to-root pass as statements: every ``A_i`` starts as the body ``C_i``; per
-    joint, last first, its effort into ``tau[i]`` (the weights turn and slide and their
-    flags as literals), then ``A_i`` moved into its parent's."""
-    lines = ["/* the bodies' centroids (m, m c), to which the children add */"]
-    lines += [f"struct dqg_v4 a{j.index} = {j.braces('body', lit)};" for j in joints]
-    for j in reversed(joints):
+#: Names a value of the passes (a struct's fields) in the generated code; identity on numbers.
+_Bind = Callable[[str, dict[str, Any]], dict[str, Any]]
+
+
+def run_passes(
+    steps: Steps,
+    joints: Sequence[_Joint],
+    q: Sequence[Any],
+    angles: Sequence[tuple[Any, Any]],
+    gravity: Sequence[Any],
+    base: Sequence[float] | None = None,
+    *,
+    real: Callable[[Any], Any] = float,
+    bind: _Bind = lambda name, v: v,
+) -> list[Any]:
+    """The efforts of the core's passes, its steps called joint after joint as
+    ``csrc/passes.c`` calls them, on numbers or on :class:`~dqgravity.fast.symbolic.Poly`.
+
+    ``q`` (n) are the joint positions, ``angles`` (n) each joint's ``c, s = cos, sin(turn
+    q / 2)``, ``gravity`` (3) in the base frame or, with ``base`` (the quaternion
+    ``world_from_base``), in the world frame. ``bind(name, value)`` names ``g_i`` and the
+    finished ``A_i`` (``g<i>x``, ``a<i>y``, ...) in the generated code.
+    """
+
+    def v(name: str, values: Sequence[float]) -> dict[str, Any]:
+        return steps.struct(name, (real(x) for x in values))
+
+    g_base = steps.struct("v3", gravity)
+    if base is not None:
+        g_base = bind("g_base", steps.call("dqg_gravity_in", v("v4", base), g_base, real=real))
+    r: dict[int, Any] = {}
+    t: dict[int, Any] = {}
+    g: dict[int, Any] = {}
+    for j in joints:  # root to leaves: B_i = N_i J_i (eq. 35-36), g_i (eq. 34)
+        c, s = angles[j.index]
+        mo = steps.call(
+            "dqg_motion_at", j.flag("slide"), c, s, real(j.weight("slide")), q[j.index], real=real
+        )
         i = j.index
-        flags = f"{j.flag('turn')}, {j.flag('slide')}"
-        weights = f"{lit(j.weight('turn'))}, {lit(j.weight('slide'))}"
-        axis = j.v("u", lit)
-        lines.append(f"tau[{i}] = dqg_effort({flags}, {weights},{_BREAK}{axis}, a{i}, g{i});")
+        r[i] = steps.call(
+            "dqg_rotation_at", v("v4", j.columns["rn"]), v("v4", j.columns["rnu"]), mo, real=real
+        )
+        t[i] = steps.call(
+            "dqg_translation_at", v("v3", j.columns["tn"]), v("v3", j.columns["ru"]), mo, real=real
+        )
+        above = g_base if j.parent < 0 else g[j.parent]
+        g[i] = bind(f"g{i}", steps.call("dqg_gravity_in", r[i], above, real=real))
+    a = {j.index: v("v4", j.columns["body"]) for j in joints}
+    tau: list[Any] = [real(0)] * len(joints)
+    for j in reversed(joints):  # leaves to root: efforts (eq. 28-29), A_parent (eq. 32-33)
+        i = j.index
+        a[i] = bind(f"a{i}", a[i])
+        tau[i] = steps.call(
+            "dqg_effort",
+            j.flag("turn"),
+            j.flag("slide"),
+            real(j.weight("turn")),
+            real(j.weight("slide")),
+            v("v3", j.columns["u"]),
+            a[i],
+            g[i],
+            real=real,
+        )
         if j.parent >= 0:
-            lines.append(f"a{j.parent} = dqg_moved_into(r{i}, t{i}, a{i}, a{j.parent});")
-    return lines
+            a[j.parent] = steps.call("dqg_moved_into", r[i], t[i], a[i], a[j.parent], real=real)
+    return tau
+
+
+def _body(
+    joints: Sequence[_Joint], lit: _Literal, real: str, base: Sequence[float] | None
+) -> list[str]:
+    """The statements of the torque function: the passes run on polynomials, the live
+    statements of the values they name, and before them the cosines and sines they use."""
+    em = _Emitter(real, lit)
+
+    def bind(name: str, value: dict[str, Any]) -> dict[str, Any]:
+        return {k: em.bind(f"{name}{k}", x) for k, x in value.items()}
+
+    symbols = [half_angle(j.index) if j.flag("turn") else None for j in joints]
+    angles = [
+        (Poly.var(s[0]), Poly.var(s[1])) if s else (Poly.of(1.0), Poly.of(0.0)) for s in symbols
+    ]
+    tau = run_passes(
+        _steps(),
+        joints,
+        [Poly.var(f"q[{j.index}]") for j in joints],
+        angles,
+        [Poly.var(f"gravity[{k}]") for k in range(3)],
+        base,
+        real=Poly.of,
+        bind=bind,
+    )
+    for i, e in enumerate(tau):
+        em.output(f"tau[{i}]", e)
+    body = em.live()
+    used = {word for line in body for word in re.findall(r"[A-Za-z_]\w*(?:\[\d+\])?", line)}
+    sin_f, cos_f = ("sinf", "cosf") if real == "float" else ("sin", "cos")
+    trig = []
+    for j in joints:
+        for (cos, sin), scale in ((full_angle(j.index), 1.0), (half_angle(j.index), 0.5)):
+            angle = _times(scale * j.weight("turn"), f"q[{j.index}]", lit)
+            trig += [f"const {real} {cos} = {cos_f}({angle});"] if cos in used else []
+            trig += [f"const {real} {sin} = {sin_f}({angle});"] if sin in used else []
+    text = " ".join(body + trig)
+    unused = [f"(void){x};" for x in ("q", "gravity") if f"{x}[" not in text]
+    return unused + trig + body
 
 
 def generate_c(
@@ -380,18 +519,12 @@ def generate_c(
     joints = _joints(model, payload_bodies(model, payload))
     real = "float" if float32 else "double"
     lit = _literal_of("f" if float32 else "")
-    base = (
-        None
-        if base_orientation is None
-        else "(struct dqg_v4){"
-        + ", ".join(lit(x) for x in check_base_orientation(base_orientation).tolist())
-        + "}"
-    )
+    base = None if base_orientation is None else check_base_orientation(base_orientation).tolist()
     name = f"{prefix}gravity_torques"
     signature = f"void {name}(const {real} *q, const {real} *gravity, {real} *tau)"
-    body = [] if joints else ["(void)q;", "(void)gravity;", "(void)tau;"]
-    if joints:
-        body += _down_pass(joints, lit, real, base) + _up_pass(joints, lit)
+    body = (
+        _body(joints, lit, real, base) if joints else ["(void)q;", "(void)gravity;", "(void)tau;"]
+    )
     source = (
         _file_comment(
             model,
@@ -403,8 +536,7 @@ def generate_c(
             motors=motors is not None,
             prefix=prefix,
         )
-        + "#include <math.h>\n\n"
-        + _steps(real)
+        + "#include <math.h>\n"
         + f"\n{signature};\n\n{signature}\n{{\n"
         + "".join(f"    {line}\n" for line in body)
         + "}\n"

@@ -2,11 +2,16 @@
  * dqgravity: one joint's arithmetic in the two passes, as pure functions of small values.
  *
  * The one definition of the steps: the C core (csrc/steps.h, which loads and stores a
- * joint's scratch around them) and the generated C of dqgravity.fast.codegen (which copies
- * the text between the STEPS markers into each file it writes, with the real type and
- * constant operands filled in) both compute with these functions. The text between the
- * markers uses only DQG_REAL, DQG_INLINE and C99 arithmetic: no literal, no library call,
- * no header, so that it compiles unchanged for any real type.
+ * joint's scratch around them) compiles these functions, and the generated C of
+ * dqgravity.fast.codegen is computed from them: dqgravity.fast.symbolic reads the text
+ * between the STEPS markers and evaluates it, with a model's constants as numbers and the
+ * joint angles and gravity as symbols, and the generated file holds the polynomials that
+ * come out (products with an exact zero gone, as a hand expansion would write them). So
+ * the text between the markers keeps to the part of C that reader knows (its docstring
+ * lists it): DQG_REAL, DQG_INLINE, int flags, structs of reals, declarations,
+ * assignments, return, + - *, ?: and && on flags, integer literals and calls of the steps
+ * themselves; no floating literal, no library call, no header, no loop. Anything else is
+ * a SyntaxError of the generator, not a difference from the core.
  *
  * A joint moves its subtree by the rule of dqgravity.model.joint_types.joint_rates, given
  * as data: it turns by turn q_i about its axis u and slides by slide q_i along it, and its
