@@ -89,8 +89,8 @@ def _steps() -> Steps:
 
 @dataclass(frozen=True)
 class _Joint:
-    """What the generated code needs of joint ``i``: its plan row's columns (with the
-    payload in ``body``) as C literals, and its parent."""
+    """What the passes need of joint ``i``: its plan row's columns (with the payload in
+    ``body``) and its parent."""
 
     index: int
     parent: int
