@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
+from dqgravity.algebra.inertia import inertia_matrix
 from dqgravity.reference import gravity as reference
 
 # -- peer libraries --------------------------------------------------------------------
@@ -212,6 +213,24 @@ def pinocchio_model(
             )
     if gravity is not None:
         model.gravity = pin.Motion(np.concatenate([gravity, np.zeros(3)]))
+    return model
+
+
+def pinocchio_dynamics_model(robot: dqg.Model, gravity: np.ndarray | None = None) -> Any:
+    """Pinocchio model from the flat arrays with the real rigid bodies: N_i, axes, pitches,
+    and each body's mass, centroid and inertia (``body_centroid``, ``body_inertia``, moved
+    from the joint origin to the centre of mass), for the dynamics' tests. Pinocchio's
+    joint ``i + 1`` is joint ``i``; ``gravity`` (base frame) replaces Pinocchio's default.
+    """
+    import pinocchio as pin
+
+    model = pinocchio_model(robot, gravity=gravity)
+    for i in range(robot.n):
+        m, *h = robot.body_centroid[i]
+        c = np.array(h) / m if m > 0 else np.zeros(3)
+        about_origin = inertia_matrix(robot.body_inertia[i])
+        about_com = about_origin - m * (c @ c * np.eye(3) - np.outer(c, c))
+        model.inertias[i + 1] = pin.Inertia(m, c, about_com)
     return model
 
 

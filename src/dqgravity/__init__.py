@@ -47,6 +47,7 @@ from .algebra.quaternion import (
 from .analysis.envelope import TorqueEnvelope, torque_envelope
 from .analysis.plots import plot_envelope, plot_sweep
 from .analysis.sweep import TorqueSweep, torque_sweep
+from .calls import dynamics_regressor, inverse_dynamics, mass_matrix, nonlinear_effects
 from .fast.codegen import generate_c
 from .fast.compiled import CompiledGravity
 from .fast.core import FastPathWarning, fast_path_available
@@ -95,6 +96,11 @@ __all__ = [  # noqa: RUF022 - grouped by topic, not sorted
     "JOINT_REVOLUTE",
     "JOINT_PRISMATIC",
     "JOINT_HELICAL",
+    # the dynamics of a moving robot
+    "inverse_dynamics",
+    "nonlinear_effects",
+    "mass_matrix",
+    "dynamics_regressor",
     # the fast path
     "CompiledGravity",
     "fast_path_available",

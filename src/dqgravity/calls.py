@@ -32,7 +32,15 @@ from typing import Any, ParamSpec, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._dispatch import cpu_values, foreign_call, plain_cpu_tensor, tensor_like
+from ._dispatch import (
+    cpu_values,
+    foreign_call,
+    is_foreign,
+    payload_is_foreign,
+    plain_cpu_tensor,
+    tensor_like,
+)
+from ._errors import InputError
 from ._typing import Array
 from .analysis.envelope import torque_envelope
 from .analysis.sweep import torque_sweep
@@ -44,6 +52,7 @@ from .fast.plan import Plan, make_plan
 from .model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from .model.model import Model
 from .model.validate import PayloadLike, check_batch_size
+from .reference import dynamics as _dynamics
 from .reference import energy as _energy
 from .reference import regressor as _regressor
 from .reference.derivatives import gravity_jacobian
@@ -53,11 +62,15 @@ __all__ = [
     "centroids",
     "compile_gravity",
     "default_kernel",
+    "dynamics_regressor",
     "gravity_jacobian",
     "gravity_regressor",
     "gravity_torques",
+    "inverse_dynamics",
     "levels",
     "local_gravity",
+    "mass_matrix",
+    "nonlinear_effects",
     "passes",
     "plan",
     "potential_energy",
@@ -158,6 +171,57 @@ potential_energy = _routed(_energy.potential_energy)
 gravity_regressor = _routed(_regressor.gravity_regressor)
 
 
+def route_dynamics(*arguments: Any, payload: Any = None) -> str:
+    """Where a dynamics call runs: :data:`NUMPY` when every argument (``q``, ``qd``,
+    ``qdd``, ``gravity``, ``base_orientation``) is NumPy, a list or a number and the
+    payload holds numbers, else :data:`ARRAYS`. Velocities and accelerations count as much
+    as ``q``: a JAX ``qd`` sends the call to JAX."""
+    if any(is_foreign(x) for x in arguments) or (
+        payload is not None and payload_is_foreign(payload)
+    ):
+        return ARRAYS
+    return NUMPY
+
+
+def _routed_dynamics(numpy_call: Callable[_P, _R]) -> Callable[_P, _R]:
+    """A dynamics call behind :func:`route_dynamics`. ``numpy_call`` serves NumPy inputs
+    (today the reference, :mod:`dqgravity.reference.dynamics`; the C core plugs in here);
+    the other libraries' arrays run the function of the same name in
+    :mod:`dqgravity.arrays.api` once it has one. Name, signature and documentation are
+    those of ``numpy_call``."""
+    name = numpy_call.__name__
+
+    @wraps(numpy_call)
+    def call(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        arguments = (*args[1:], *(v for k, v in kwargs.items() if k != "payload"))
+        if route_dynamics(*arguments, payload=kwargs.get("payload")) == NUMPY:
+            return numpy_call(*args, **kwargs)
+        from .arrays import api
+
+        other = getattr(api, name, None)
+        if other is None:
+            raise InputError(
+                f"{name} takes NumPy arrays, lists or numbers; arrays of "
+                f"{_libraries(arguments)} are not supported by it yet (pass numpy arrays)"
+            )
+        result: _R = other(*args, **kwargs)
+        return result
+
+    return call
+
+
+def _libraries(arguments: tuple[Any, ...]) -> str:
+    """The libraries of the foreign ``arguments``, for an error message."""
+    names = {type(x).__module__.partition(".")[0] for x in arguments if is_foreign(x)}
+    return ", ".join(sorted(names)) or "another library"
+
+
+inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
+nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
+mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
+dynamics_regressor = _routed_dynamics(_dynamics.dynamics_regressor)
+
+
 def plan(model: Model) -> Plan:
     """The compiled kernels' plan of ``model``, shape (n + 1, PLAN_COLUMNS), read-only.
 
@@ -200,6 +264,10 @@ def _attach() -> None:
         "center_of_mass": center_of_mass,
         "torque_envelope": torque_envelope,
         "torque_sweep": torque_sweep,
+        "inverse_dynamics": inverse_dynamics,
+        "nonlinear_effects": nonlinear_effects,
+        "mass_matrix": mass_matrix,
+        "dynamics_regressor": dynamics_regressor,
     }
     for name, function in methods.items():
         setattr(Model, name, function)

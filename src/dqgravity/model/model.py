@@ -306,6 +306,10 @@ class Model:
     center_of_mass: ClassVar[Callable[..., Array]]
     torque_envelope: ClassVar[Callable[..., Any]]
     torque_sweep: ClassVar[Callable[..., Any]]
+    inverse_dynamics: ClassVar[Callable[..., Array]]
+    nonlinear_effects: ClassVar[Callable[..., Array]]
+    mass_matrix: ClassVar[Callable[..., Array]]
+    dynamics_regressor: ClassVar[Callable[..., Array]]
 
 
 def _unknown(model: Model, kind: str, name: str, names: tuple[str, ...]) -> NoReturn:

@@ -30,6 +30,7 @@ __all__ = [
     "check_base_orientation",
     "check_batch_size",
     "check_gravity",
+    "check_motion",
     "check_q",
     "payload_bodies",
     "payload_centroids",
@@ -127,30 +128,36 @@ def check_batch_size(shape: tuple[int, ...], per_config: int, what: str = "q") -
 
 
 def check_q(
-    model: Model, q: ArrayLike, *, limits: bool = False, per_config: int | None = None
+    model: Model,
+    q: ArrayLike,
+    *,
+    limits: bool = False,
+    per_config: int | None = None,
+    what: str = "q",
 ) -> Array:
     """q as a float array of shape (..., n), finite; with ``limits``, warn
     (:class:`JointLimitWarning`) when it leaves the model's joint limits.
 
     A batch whose arrays (``per_config`` float64 values a configuration, by default ``n``:
     the efforts) would not fit in memory is refused first (:func:`check_batch_size`), for
-    an array before it is converted or read.
+    an array before it is converted or read. ``what`` names the argument in errors (``qd``
+    and ``qdd`` are checked the same way).
     """
     n = model.n
     per_config = n if per_config is None else per_config
     shape = getattr(q, "shape", None)
     if isinstance(q, np.ndarray) and q.ndim > 0:  # a view may be far bigger than its memory
-        check_batch_size(q.shape, max(per_config, q.shape[-1]))
-    arr = as_float_array(q, "q")
+        check_batch_size(q.shape, max(per_config, q.shape[-1]), what)
+    arr = as_float_array(q, what)
     if arr.ndim > 0 and arr.shape != shape:
-        check_batch_size(arr.shape, max(per_config, arr.shape[-1]))
+        check_batch_size(arr.shape, max(per_config, arr.shape[-1]), what)
     if arr.ndim == 0 or arr.shape[-1] != n:
         names = ", ".join(model.joint_names[:8]) + (", ..." if n > 8 else "")
         raise InputError(
-            f"q has shape {arr.shape}, expected (..., {n}) for model {model.name!r} "
+            f"{what} has shape {arr.shape}, expected (..., {n}) for model {model.name!r} "
             f"with {n} joints ({names})"
         )
-    _check_finite(arr, "q")
+    _check_finite(arr, what)
     if limits:
         warn_outside_limits(model, arr)
     return arr
@@ -229,3 +236,31 @@ def check_base_orientation(base_orientation: ArrayLike) -> Array:
             f"and it must be within {UNIT_TOLERANCE:g} of 1"
         )
     return arr / norm
+
+
+def check_motion(
+    model: Model, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike | None, *, per_config: int
+) -> tuple[Array, Array, Array]:
+    """Positions, velocities and accelerations checked as :func:`check_q` checks ``q``
+    (each error names its argument) and broadcast to one shape (..., n).
+
+    ``qdd=None`` stands for zero accelerations. Shapes that do not broadcast are an
+    :class:`InputError` naming all three; so is a broadcast batch beyond memory
+    (``per_config`` float64 values a configuration).
+    """
+    arrays = [check_q(model, q, per_config=per_config)]
+    arrays.append(check_q(model, qd, per_config=per_config, what="qd"))
+    if qdd is not None:
+        arrays.append(check_q(model, qdd, per_config=per_config, what="qdd"))
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    except ValueError:
+        given = ", ".join(
+            f"{name} {a.shape}" for name, a in zip(("q", "qd", "qdd"), arrays, strict=False)
+        )
+        raise InputError(f"the shapes of {given} do not broadcast to one batch") from None
+    check_batch_size(shape, per_config)
+    if qdd is None:
+        arrays.append(np.zeros(shape))
+    qa, qda, qdda = (np.broadcast_to(a, shape) for a in arrays)
+    return qa, qda, qdda
