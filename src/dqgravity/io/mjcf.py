@@ -3,21 +3,27 @@
 MuJoCo compiles the file first, so defaults, classes, includes, ``<frame>`` elements,
 angle units and inertias from geoms are exactly as MuJoCo itself sees them; this module
 reads the compiled ``mjModel`` arrays (``body_parentid``, ``body_pos``, ``body_quat``,
-``body_mass``, ``body_ipos``, ``jnt_*``) and goes through the :class:`~dqgravity.Builder`.
+``body_mass``, ``body_ipos``, ``body_inertia``, ``body_iquat``, ``jnt_*``, ``dof_armature``)
+and goes through the :class:`~dqgravity.Builder`.
 
 Mapping to the model:
 
-- Every body is a link with its own name, its centroid ``body_mass`` at ``body_ipos``
-  (eq. 15) in the body frame. The world body is the base link ``world``. Unnamed bodies
-  and joints are called ``body{id}`` and ``joint{id}``; a name the loader makes up
-  (these, ``{joint}_frame``, ``{body}_fixed``) that the file already uses gets ``~2``,
-  ``~3``, ... so it never clashes with the file's own names.
+- Every body is a link with its own name, its centroid ``body_mass`` at ``body_ipos`` (eq.
+  15) in the body frame, and its rotational inertia about that point in the body's axes,
+  ``R diag(body_inertia) R^T`` with ``R`` the turn of ``body_iquat`` (the principal axes
+  in the body frame); MuJoCo's values are kept as it compiled them (a massless body may
+  carry an inertia: ``dqgravity info`` lists it). The world body is the base link
+  ``world``. Unnamed bodies and joints are called ``body{id}`` and ``joint{id}``; a name
+  the loader makes up (these, ``{joint}_frame``, ``{body}_fixed``) that the file already
+  uses gets ``~2``, ``~3``, ... so it never clashes with the file's own names.
 - A body without joints is welded to its parent (a fixed joint at ``body_pos``,
   ``body_quat``).
 - ``hinge`` joints are ``revolute`` (``continuous`` when not limited), ``slide`` joints
-  ``prismatic``; the axis is ``jnt_axis`` and the limits are ``jnt_range`` when
-  ``jnt_limited``. ``q`` is MuJoCo's ``qpos``: a joint with a ``ref`` turns by
-  ``qpos - ref`` from the pose the file draws, as in MuJoCo.
+  ``prismatic``; the axis is ``jnt_axis``, the limits are ``jnt_range`` when
+  ``jnt_limited``, and ``dof_armature`` is the joint's ``joint_armature`` (damping,
+  friction loss and springs are passive forces, not part of the model). ``q`` is MuJoCo's
+  ``qpos``: a joint with a ``ref`` turns by ``qpos - ref`` from the pose the file draws,
+  as in MuJoCo.
 - A hinge turns about the line through ``jnt_pos`` (in the body frame), so its joint frame
   ``O_i`` is placed at ``jnt_pos``; a body with several joints chains them in MuJoCo's
   order, each joint's frame a massless link ``{joint}_frame``, and the body frame sits at
@@ -36,7 +42,9 @@ Mapping to the model:
   ``qpos``. Replace one by three hinges with the same ``pos``.
 
 The efforts equal MuJoCo's ``qfrc_bias`` at zero velocity (with ``gravcomp`` off), joint
-by joint, with the file's own gravity unless a call passes ``gravity=``.
+by joint, with the file's own gravity unless a call passes ``gravity=``; the inverse
+dynamics equal ``mj_inverse``'s ``qfrc_inverse + qfrc_passive`` (``mj_rne`` with the
+accelerations, plus ``dof_armature * qacc``), the base held still.
 """
 
 from __future__ import annotations
@@ -51,7 +59,8 @@ import numpy as np
 
 from .._errors import ParseError, check_robot_file
 from .._typing import BoolArray, IntArray
-from ..algebra.quaternion import qmul, qrotate
+from ..algebra.inertia import inertia_six
+from ..algebra.quaternion import qmul, qrotate, qto_matrix
 from ..model.builder import Builder
 from ..model.model import Model
 
@@ -146,7 +155,7 @@ def from_mujoco(
     if int(m.opt.disableflags) & _DISABLE_GRAVITY:
         gravity = np.zeros(3)
     builder.default_gravity = (float(gravity[0]), float(gravity[1]), float(gravity[2]))
-    builder.add_link(body_names[root], mass=float(m.body_mass[root]), com=m.body_ipos[root])
+    _add_link(builder, m, root, body_names[root])
     for b in range(root + 1, nbody):
         if inside[b]:
             _add_body(builder, m, b, body_names, joint_names, links, joints, error)
@@ -201,7 +210,7 @@ def _add_body(
     """Body ``b`` as a link, with its joints from its parent: a fixed joint when it has
     none, else a chain of them through a frame link per joint (module docstring)."""
     body = body_names[b]
-    builder.add_link(body, mass=float(m.body_mass[b]), com=m.body_ipos[b])
+    _add_link(builder, m, b, body)
     above = body_names[int(m.body_parentid[b])]
     r = np.asarray(m.body_quat[b], dtype=float)
     t = np.asarray(m.body_pos[b], dtype=float)
@@ -247,10 +256,29 @@ def _add_body(
             axis=axis,
             lower=lower,
             upper=upper,
+            armature=float(m.dof_armature[m.jnt_dofadr[j]]),
         )
         above, offset = child, pos
     if above != body:
         builder.add_joint(joints.fresh(f"{body}_fixed"), above, body, "fixed", xyz=-offset)
+
+
+def _add_link(builder: Builder, m: Any, b: int, name: str) -> None:
+    """Body ``b`` as link ``name``: its mass at ``body_ipos`` and its inertia about that
+    point, turned from the principal axes ``body_iquat`` into the body frame's."""
+    moments = np.asarray(m.body_inertia[b], dtype=float)
+    inertia = None
+    if np.any(moments):
+        # I = R diag(moments) R^T, R the principal axes (columns) in the body frame
+        rot = qto_matrix(np.asarray(m.body_iquat[b], dtype=float))
+        inertia = inertia_six((rot * moments) @ rot.T)
+    builder.add_link(
+        name,
+        mass=float(m.body_mass[b]),
+        com=m.body_ipos[b],
+        inertia=inertia,
+        as_written=True,
+    )
 
 
 #: ``mjtDisableBit.mjDSBL_GRAVITY``: ``<flag gravity="disable"/>``.

@@ -129,6 +129,7 @@ class _Joint:
     lower: float
     upper: float
     where: Where | None = None
+    armature: float = 0.0
 
 
 class Builder:
@@ -172,6 +173,7 @@ class Builder:
         com: ArrayLike = (0.0, 0.0, 0.0),
         where: Where | None = None,
         inertia: ArrayLike | None = None,
+        as_written: bool = False,
     ) -> None:
         """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame.
 
@@ -182,7 +184,9 @@ class Builder:
         massless link; else :class:`ModelError`. From a loader (``where`` given) the values
         are kept as the file writes them, as Pinocchio keeps them, since many published
         robot files break these rules; ``dqgravity info`` lists those links
-        (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`).
+        (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`). ``as_written=True``
+        does the same for a loader that has no line to give (MJCF, read from MuJoCo's
+        compiled model, where a massless body may carry an inertia).
 
         ``where`` ``(file, line)`` is where a loader read the link; errors about it, here
         or in :meth:`build`, are then :class:`ParseError` naming that file and line.
@@ -205,7 +209,7 @@ class Builder:
                 _NO_INERTIA if inertia is None else _vector(inertia, 6, f"inertia of link {name!r}")
             )
             problem = _inertia_problem(six, m, name)
-            if problem is not None and where is None:
+            if problem is not None and where is None and not as_written:
                 # a file's values are kept as written, as Pinocchio keeps them, and
                 # reported by analysis.diagnostics.unphysical_inertias (dqgravity info)
                 raise ModelError(problem)
@@ -233,6 +237,7 @@ class Builder:
         lower: float = -math.inf,
         upper: float = math.inf,
         where: Where | None = None,
+        armature: float = 0.0,
     ) -> None:
         """Add a joint that moves link ``child`` relative to link ``parent``.
 
@@ -241,7 +246,10 @@ class Builder:
         or ``quat`` (unit ``(w, x, y, z)``), or directly by ``origin``, a unit dual
         quaternion ``parent_from_child`` of shape (8,). ``axis`` (normalised here) is in
         the joint frame; ``pitch`` [m/rad] is for helical joints. ``kind`` is one of
-        ``JOINT_KINDS``; ``continuous`` ignores limits. ``where`` as in :meth:`add_link`.
+        ``JOINT_KINDS``; ``continuous`` ignores limits. ``armature`` [kg m^2 for a joint that
+        turns, kg for one that slides] is the rotor inertia reflected through the gear
+        (MJCF's ``armature``): the dynamics add ``armature * qdd`` to the joint's effort; it
+        must be finite and >= 0, and zero on a fixed joint. ``where`` as in :meth:`add_link`.
         """
         here = _Joint(name, parent, child, kind, _IDENTITY, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, where)
         if name in self._joints:
@@ -310,10 +318,11 @@ class Builder:
                 lo, hi = -math.inf, math.inf
             if lo > hi:
                 raise ModelError(f"joint {name!r} has lower limit {lo!r} > upper limit {hi!r}")
+            rotor = _armature(armature, name, kind)
         except ModelError as exc:
             raise self._error(str(exc), here) from None
         self._joints[name] = _Joint(
-            name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi, where
+            name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi, where, rotor
         )
 
     def _cycle(
@@ -409,6 +418,7 @@ class _Flat:
     joint_neutral: list[tuple[float, ...]] = field(default_factory=list)
     joint_lower: list[float] = field(default_factory=list)
     joint_upper: list[float] = field(default_factory=list)
+    joint_armature: list[float] = field(default_factory=list)
 
     def add(self, name: str, link: _Link, via: _Joint | None, parent_link: int) -> None:
         """Link ``name``, reached from link ``parent_link`` through joint ``via`` (``None``
@@ -433,6 +443,7 @@ class _Flat:
             )
             self.joint_lower.append(via.lower)
             self.joint_upper.append(via.upper)
+            self.joint_armature.append(via.armature)
             placement = _IDENTITY
         self.link_names.append(name)
         self.link_parent.append(parent_link)
@@ -467,10 +478,24 @@ class _Flat:
             link_placement=np.array(self.link_placement, dtype=float).reshape(-1, 8),
             link_centroid=np.array(self.link_centroid, dtype=float).reshape(-1, 4),
             link_inertia=np.array(self.link_inertia, dtype=float).reshape(-1, 6),
+            joint_armature=np.array(self.joint_armature, dtype=float).reshape(n),
             default_gravity=default_gravity,
             source_file=source_file,
             floating_base=floating_base,
         )
+
+
+def _armature(value: float, name: str, kind: str) -> float:
+    """Joint ``name``'s armature, checked: finite, >= 0, within the library's inertia bound
+    and zero on a fixed joint (which has no motion for a rotor to follow)."""
+    rotor = _scalar(value, f"armature of joint {name!r}")
+    if not (math.isfinite(rotor) and rotor >= 0.0):
+        raise ModelError(f"armature of joint {name!r} must be finite and >= 0, got {rotor!r}")
+    if rotor > MAX_INERTIA:
+        raise ModelError(f"armature of joint {name!r} is {rotor:g}, beyond {MAX_INERTIA:g} kg m^2")
+    if kind == "fixed" and rotor != 0.0:
+        raise ModelError(f"joint {name!r} is fixed: it has no motion for an armature of {rotor!r}")
+    return rotor
 
 
 def _inertia_problem(six: tuple[float, ...], mass: float, name: str) -> str | None:
