@@ -18,6 +18,9 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
+from dqgravity.algebra.inertia import inertia_matrix
+from dqgravity.analysis.diagnostics import unphysical_inertias
+from dqgravity.io.dh import DH_INERTIA_KEYS
 from dqgravity.model.builtin import UR5_LENGTHS, UR5_LINKS
 
 from ..conftest import assert_close, random_unit_quaternion
@@ -141,22 +144,30 @@ def test_ur5_from_equation_37_rows_equals_builtin() -> None:
 
 
 def rtb_rows(robot: Any) -> list[dict[str, Any]]:
-    """Our rows from a toolbox ``DHRobot``: its parameters, joint offsets, m and r."""
+    """Our rows from a toolbox ``DHRobot``: its parameters, joint offsets, m, r, the
+    inertia ``I`` about the com (the six columns) and the motor's ``Jm G^2``."""
     rows = []
     for link in robot.links:
         prismatic = bool(link.isprismatic)
-        rows.append(
-            {
-                "d": float(link.d) + (float(link.offset) if prismatic else 0.0),
-                "theta": float(link.theta) + (0.0 if prismatic else float(link.offset)),
-                "a": float(link.a),
-                "alpha": float(link.alpha),
-                "mass": float(link.m),
-                "com": np.asarray(link.r, dtype=float).reshape(3),
-                "joint": "prismatic" if prismatic else "revolute",
-            }
-        )
+        inertia = np.asarray(link.I, dtype=float).reshape(3, 3)
+        row = {
+            "d": float(link.d) + (float(link.offset) if prismatic else 0.0),
+            "theta": float(link.theta) + (0.0 if prismatic else float(link.offset)),
+            "a": float(link.a),
+            "alpha": float(link.alpha),
+            "mass": float(link.m),
+            "com": np.asarray(link.r, dtype=float).reshape(3),
+            "joint": "prismatic" if prismatic else "revolute",
+            "armature": float(link.Jm) * float(link.G) ** 2,
+        }
+        for key, (r, c) in zip(DH_INERTIA_KEYS, INERTIA_ENTRIES, strict=True):
+            row[key] = float(inertia[r, c])
+        rows.append(row)
     return rows
+
+
+#: Where each inertia column sits in the 3x3 tensor.
+INERTIA_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 @pytest.mark.parametrize("model", ["Puma560", "Stanford", "UR5", "IRB140", "Panda"])
@@ -175,6 +186,61 @@ def test_against_robotics_toolbox_gravload(rtb: Any, model: str) -> None:
         theirs = np.asarray(robot.gravload(q, gravity=gravity), dtype=float)
         assert_close(ours.gravity_torques(q, gravity=gravity), theirs, 1e-9)
     assert (model == "Panda") == (convention == "modified")
+
+
+needs_dynamics = pytest.mark.skipif(
+    not hasattr(dqg, "inverse_dynamics"), reason="dqg.inverse_dynamics is not built yet"
+)
+
+
+@needs_dynamics
+@pytest.mark.parametrize("model", ["Puma560", "Stanford", "UR5", "IRB140", "Panda"])
+def test_against_robotics_toolbox_rne(rtb: Any, model: str) -> None:
+    """The toolbox's recursive Newton-Euler ``rne`` (friction off; its motor inertia
+    ``Jm G^2 qdd`` is our armature) at random q, qd, qdd and gravity."""
+    robot = getattr(rtb.models.DH, model)().nofriction(coulomb=True, viscous=True)
+    convention = "modified" if robot.mdh else "standard"
+    ours = dqg.from_dh(rtb_rows(robot), convention, name=model)
+    rng = np.random.default_rng(len(model) + 1)
+    for _ in range(4):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, (3, robot.n))
+        gravity = rng.normal(size=3) * 5.0
+        theirs = np.asarray(robot.rne(q, qd, qdd, gravity=gravity), dtype=float)
+        assert_close(dqg.inverse_dynamics(ours, q, qd, qdd, gravity=gravity), theirs, 1e-9)
+
+
+@pytest.mark.parametrize("model", ["Puma560", "Stanford", "IRB140", "Panda"])
+def test_inertia_columns_are_the_toolbox_links_inertia(rtb: Any, model: str) -> None:
+    """The six columns are the link's inertia about its com in frame i (the toolbox's
+    ``I``); the published values that no rigid body has are kept and reported."""
+    robot = getattr(rtb.models.DH, model)()
+    convention = "modified" if robot.mdh else "standard"
+    ours = dqg.from_dh(rtb_rows(robot), convention, name=model)
+    for i, link in enumerate(robot.links):
+        six = ours.link_inertia[ours.link_index(f"link{i + 1}")]
+        np.testing.assert_array_equal(inertia_matrix(six), np.asarray(link.I, dtype=float))
+        assert ours.joint_armature[i] == float(link.Jm) * float(link.G) ** 2
+    reported = unphysical_inertias(ours)
+    expected = {"Puma560": ["link1", "link3"], "Stanford": ["link5"]}.get(model, [])
+    assert [s.split("'")[1] for s in reported] == expected
+
+
+def test_inertia_columns_and_armature() -> None:
+    """Absent columns are 0, no column is a point mass, and the link's inertia about
+    the joint origin (the modified convention: frame i is O_i) is the parallel-axis
+    theorem's; the armature reaches the joint."""
+    row = dict(GOOD, ixx=0.02, iyy=0.03, izz=0.04, ixy=-0.001, armature=0.5)
+    arm = dqg.from_dh([row, dict(GOOD)], "modified")
+    np.testing.assert_array_equal(arm.link_inertia[1], [0.02, -0.001, 0.0, 0.03, 0.0, 0.04])
+    np.testing.assert_array_equal(arm.link_inertia[2], np.zeros(6))
+    assert arm.joint_armature.tolist() == [0.5, 0.0]
+    c = np.asarray(GOOD["com"])
+    shifted = inertia_matrix(arm.link_inertia[1]) + GOOD["mass"] * (
+        c @ c * np.eye(3) - np.outer(c, c)
+    )
+    np.testing.assert_allclose(inertia_matrix(arm.body_inertia[0]), shifted, rtol=0, atol=1e-15)
+    standard = dqg.from_dh([row], "standard")
+    assert standard.joint_armature.tolist() == [0.5]
 
 
 # -- potential energy, both conventions, prismatic joints ------------------------------
@@ -290,6 +356,12 @@ def with_row(**changes: Any) -> list[dict[str, Any]]:
         ({"lower": math.nan}, r"key 'lower': must be a number or \+-inf, got nan"),
         ({"lower": 1.0, "upper": 0.0}, r"key 'lower': lower limit 1.0 > upper limit 0.0"),
         ({"name": ""}, r"DH row 2 \(rows\[1\]\), key 'name': must be a non-empty string"),
+        ({"ixy": math.nan}, r"DH row 2 \(rows\[1\]\), key 'ixy': must be finite, got nan"),
+        ({"izz": "0.1"}, r"key 'izz': must be a number, got '0.1'"),
+        ({"ixx": 2e15}, r"key 'ixx..izz': \(2e\+15, 0, 0, 0, 0, 0\) is beyond 1e\+15 kg m\^2"),
+        ({"armature": -0.5}, r"DH row 2 \(rows\[1\]\), key 'armature': must be >= 0, got -0.5"),
+        ({"armature": math.inf}, r"key 'armature': must be finite, got inf"),
+        ({"Ixx": 0.1}, r"has unknown key 'Ixx'; keys are .*ixx, ixy, ixz, iyy, iyz, izz, armature"),
     ],
 )
 def test_bad_rows(changes: dict[str, Any], message: str) -> None:

@@ -17,7 +17,9 @@ A row ``(d, theta, a, alpha)`` is one joint and the link it moves. Two conventio
     row, so frame ``i`` is the joint frame ``O_i`` itself.
 
 In both, ``com`` is the centre of mass of link ``i`` in frame ``i``, the frame the row
-produces (the convention of Corke's ``link.r``), and the model has the links ``base``
+produces (the convention of Corke's ``link.r``), the optional inertia columns ``ixx``,
+``ixy``, ``ixz``, ``iyy``, ``iyz``, ``izz`` are link ``i``'s rotational inertia about that
+centre of mass in frame ``i``'s axes (Corke's ``link.I``), and the model has the links ``base``
 (frame 0) and one link per row (frame ``i``, named ``link{i}`` unless the row says
 otherwise). The standard convention needs one more, massless link per row for the joint
 frame ``O_i``, named ``{joint}_frame``: it coincides with frame ``i-1`` at ``q_i = 0``
@@ -31,16 +33,19 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .._bounds import MAX_INERTIA
 from .._errors import ModelError
 from ..model.builder import Builder, transform_from_xyz_quat
 from ..model.model import Model
 
-__all__ = ["DH_CONVENTIONS", "DH_KEYS", "from_dh"]
+__all__ = ["DH_CONVENTIONS", "DH_INERTIA_KEYS", "DH_KEYS", "from_dh"]
 
 #: Accepted values of ``convention``.
 DH_CONVENTIONS = ("standard", "modified")
 _REQUIRED = ("d", "theta", "a", "alpha", "mass", "com")
-_OPTIONAL = ("joint", "name", "link", "lower", "upper")
+#: The inertia columns, in the order of :meth:`dqgravity.Builder.add_link`'s ``inertia``.
+DH_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+_OPTIONAL = ("joint", "name", "link", "lower", "upper", *DH_INERTIA_KEYS, "armature")
 #: Keys a row may have: the required ones first.
 DH_KEYS = _REQUIRED + _OPTIONAL
 _DH_JOINTS = ("revolute", "prismatic")
@@ -66,7 +71,16 @@ def from_dh(
         - optional ``joint``: ``"revolute"`` (default) or ``"prismatic"``;
         - optional ``name`` (joint name, default ``joint{i}``) and ``link`` (link name,
           default ``link{i}``), ``i`` counted from 1;
-        - optional ``lower`` and ``upper``: position limits [rad or m].
+        - optional ``lower`` and ``upper``: position limits [rad or m];
+        - optional ``ixx``, ``ixy``, ``ixz``, ``iyy``, ``iyz``, ``izz`` [kg m^2]: link
+          ``i``'s rotational inertia about its centre of mass, in frame ``i``'s axes; an
+          absent column is 0 (the three moments alone give a diagonal inertia), a row
+          without any is a point mass. Values no rigid body has (not positive
+          semi-definite, breaking ``I1 + I2 >= I3``, on a massless link) are kept as
+          given, as a robot file's are, and listed by ``dqgravity info``
+          (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`);
+        - optional ``armature`` [kg m^2 or kg]: the rotor inertia reflected through the
+          gear (``Jm G^2`` in Corke's terms), added as ``armature * qdd`` by the dynamics.
     convention : {"standard", "modified"}
         Which transform a row stands for; see the module documentation for the frames.
     name : str
@@ -82,8 +96,9 @@ def from_dh(
     ------
     ModelError
         For an unknown convention, an empty table, and a row with a missing or unknown
-        key, a non-finite or non-numeric value, a negative mass, a bad joint type or
-        limits; the message names the row (``DH row 3 (rows[2])``) and the key.
+        key, a non-finite or non-numeric value, a negative mass or armature, an inertia
+        beyond the library's bound, a bad joint type or limits; the message names the row
+        (``DH row 3 (rows[2])``) and the key.
     """
     if convention not in DH_CONVENTIONS:
         raise ModelError(
@@ -103,6 +118,8 @@ def from_dh(
         joint_name = r.text("name", f"joint{index + 1}")
         link_name = r.text("link", f"link{index + 1}")
         mass, com = r.mass_com()
+        inertia = r.inertia()
+        armature = r.armature()
         d, theta, a, alpha = (r.number(key) for key in ("d", "theta", "a", "alpha"))
         lower, upper = r.limit("lower", -math.inf), r.limit("upper", math.inf)
         kind = r.joint_kind()
@@ -113,20 +130,31 @@ def from_dh(
             seen[value] = index + 1
         if lower > upper:
             raise r.error("lower", f"lower limit {lower!r} > upper limit {upper!r}")
-        builder.add_link(link_name, mass=mass, com=com)
+        # published tables (the toolbox's Puma 560 among them) break the physical rules;
+        # their values are kept, as a file's are, and listed by dqgravity info
+        builder.add_link(link_name, mass=mass, com=com, inertia=inertia, as_written=True)
         if convention == "standard":
             # q_i acts at the start of the row (z of frame i-1, eq. 35 with J before the
             # row's fixed part), so the joint frame is a massless link rigid with link i.
             frame = f"{joint_name}_frame"
             builder.add_link(frame)
-            builder.add_joint(joint_name, parent, frame, kind, lower=lower, upper=upper)
+            builder.add_joint(
+                joint_name, parent, frame, kind, lower=lower, upper=upper, armature=armature
+            )
             origin = standard_dh(d, theta, a, alpha)
             builder.add_joint(f"{link_name}_fixed", frame, link_name, "fixed", origin=origin)
         else:
             # q_i acts at the end of the row (z of frame i): frame i is the joint frame.
             origin = modified_dh(d, theta, a, alpha)
             builder.add_joint(
-                joint_name, parent, link_name, kind, origin=origin, lower=lower, upper=upper
+                joint_name,
+                parent,
+                link_name,
+                kind,
+                origin=origin,
+                lower=lower,
+                upper=upper,
+                armature=armature,
             )
         parent = link_name
     return builder.build()
@@ -216,6 +244,24 @@ class _Row:
         if not all(math.isfinite(v) for v in c):
             raise self.error("com", f"must be finite, got {c}")
         return mass, (c[0], c[1], c[2])
+
+    def inertia(self) -> tuple[float, ...] | None:
+        """The six inertia columns (absent ones 0), or None for a point mass."""
+        if not any(key in self.row for key in DH_INERTIA_KEYS):
+            return None
+        six = tuple(self.number(key) if key in self.row else 0.0 for key in DH_INERTIA_KEYS)
+        if max(abs(x) for x in six) > MAX_INERTIA:
+            shown = ", ".join(f"{x:g}" for x in six)
+            raise self.error("ixx..izz", f"({shown}) is beyond {MAX_INERTIA:g} kg m^2")
+        return six
+
+    def armature(self) -> float:
+        if "armature" not in self.row:
+            return 0.0
+        rotor = self.number("armature")
+        if rotor < 0:
+            raise self.error("armature", f"must be >= 0, got {rotor!r}")
+        return rotor
 
     def joint_kind(self) -> str:
         kind = self.row.get("joint", "revolute")
