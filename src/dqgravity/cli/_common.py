@@ -14,6 +14,7 @@ from typing import Any
 from .._bounds import without_noise
 from .._errors import InputError, quoted
 from ..algebra.centroid import Centroid
+from ..algebra.inertia import RigidBody
 from ..analysis.diagnostics import far_centroids, no_mass
 from ..io.load import load
 from ..model.model import Model
@@ -22,6 +23,7 @@ from ..model.validate import as_number
 
 __all__ = [
     "PAYLOAD_FIELDS",
+    "PAYLOAD_INERTIA_FIELDS",
     "PLOT_FORMATS",
     "add_json_option",
     "add_limits_option",
@@ -137,7 +139,7 @@ def model_command(
     help_line, _, rest = text.partition("\n")
     description = " ".join(rest.split())
     parser: argparse.ArgumentParser = sub.add_parser(
-        name, help=help_line.strip(), description=description
+        name, help=help_line.strip(), description=description, formatter_class=_GroupFormatter
     )
     parser.add_argument("model", metavar="MODEL", help="built-in name (ur5) or robot file")
     parser.add_argument(
@@ -199,51 +201,83 @@ def add_pose_options(
         add_payload_option(
             parser,
             "--payload",
-            "a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame; repeat for more",
+            "a point mass [kg] at (CX, CY, CZ) [m] in LINK's frame, or with six more numbers "
+            "a rigid body: its inertia IXX IXY IXZ IYY IYZ IZZ [kg m^2] about that centre of "
+            "mass in LINK's axes (the dynamics, --qd/--qdd, use it; gravity sees the point "
+            "mass); repeat for more",
         )
 
 
 #: The fields of one ``LINK MASS CX CY CZ`` group (``--payload``, ``--known-payload``).
 PAYLOAD_FIELDS = ("LINK", "MASS", "CX", "CY", "CZ")
+#: The six optional fields after them that make the group a rigid body.
+PAYLOAD_INERTIA_FIELDS = ("IXX", "IXY", "IXZ", "IYY", "IYZ", "IZZ")
+
+
+class _GroupFormatter(argparse.HelpFormatter):
+    """Shows an option's values as its ``shown_values`` (``LINK MASS CX CY CZ [IXX ...]``)
+    where argparse would print ``LINK [LINK ...]`` for a variable count."""
+
+    def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
+        shown = getattr(action, "shown_values", None)
+        return shown if isinstance(shown, str) else super()._format_args(action, default_metavar)
+
+
+class _AppendGroup(argparse._AppendAction):
+    """``append`` of a group of values whose count :func:`payload_from` checks."""
+
+    shown_values = f"{' '.join(PAYLOAD_FIELDS)} [{' '.join(PAYLOAD_INERTIA_FIELDS)}]"
 
 
 def add_payload_option(parser: argparse.ArgumentParser, option: str, text: str) -> None:
-    """``option LINK MASS CX CY CZ`` (repeatable), read by :func:`payload_from`."""
-    parser.add_argument(option, nargs=5, action="append", metavar=PAYLOAD_FIELDS, help=text)
+    """``option LINK MASS CX CY CZ [IXX IXY IXZ IYY IYZ IZZ]`` (repeatable), read by
+    :func:`payload_from`."""
+    parser.add_argument(option, nargs="+", action=_AppendGroup, metavar="VALUE", help=text)
 
 
 def payload_from(
     values: list[list[str]] | None, option: str = "--payload"
-) -> dict[str, list[Centroid]] | None:
-    """The payload mapping ``{link: [Centroid, ...]}`` of repeated ``option LINK MASS CX CY
-    CZ`` groups, or None without any.
+) -> dict[str, list[Centroid | RigidBody]] | None:
+    """The payload mapping ``{link: [Centroid or RigidBody, ...]}`` of repeated ``option
+    LINK MASS CX CY CZ [IXX IXY IXZ IYY IYZ IZZ]`` groups, or None without any.
 
-    Every option that takes such groups is read here, with one set of checks: four numbers
-    in ASCII decimal notation, a finite mass >= 0 [kg] (0 is a load that weighs nothing),
-    a finite centre within the library's bounds. An error names the option, the group as
-    given (so the link) and the bad value. Whether the link exists is the model's to say.
+    Every option that takes such groups is read here, with one set of checks: four (or ten)
+    numbers in ASCII decimal notation, a finite mass >= 0 [kg] (0 is a load that weighs
+    nothing), a finite centre within the library's bounds, and an inertia a rigid body can
+    have (:class:`~dqgravity.RigidBody`). An error names the option, the group as given (so
+    the link) and the bad value. Whether the link exists is the model's to say.
     """
     if not values:
         return None
-    out: dict[str, list[Centroid]] = {}
-    for link, *fields in values:
-        what = f"{option} {link} {' '.join(fields)}"
+    out: dict[str, list[Centroid | RigidBody]] = {}
+    fields_of = {5: PAYLOAD_FIELDS, 11: PAYLOAD_FIELDS + PAYLOAD_INERTIA_FIELDS}
+    for group in values:
+        what = f"{option} {' '.join(group)}"
+        names = fields_of.get(len(group))
+        if names is None:
+            raise InputError(
+                f"{what}: expected {' '.join(PAYLOAD_FIELDS)} (a point mass) or those and "
+                f"{' '.join(PAYLOAD_INERTIA_FIELDS)} (a rigid body): 5 or 11 values, got "
+                f"{len(group)}"
+            )
         numbers = []
-        for name, text in zip(PAYLOAD_FIELDS[1:], fields, strict=True):
+        for name, text in zip(names[1:], group[1:], strict=True):
             try:
                 numbers.append(as_number(text, name))
             except InputError:
                 raise InputError(
-                    f"{what}: MASS CX CY CZ must be numbers, got {quoted(text)} for {name}"
+                    f"{what}: {' '.join(names[1:])} must be numbers, got {quoted(text)} for {name}"
                 ) from None
-        mass, *com = numbers
+        mass, com, inertia = numbers[0], numbers[1:4], numbers[4:]
         if not 0.0 <= mass < math.inf:
             raise InputError(f"{what}: the mass must be >= 0 and finite [kg], got {mass!r}")
         try:
-            centroid = Centroid(mass, com)
+            body: Centroid | RigidBody = (
+                RigidBody(mass, com, inertia) if inertia else Centroid(mass, com)
+            )
         except InputError as exc:
             raise InputError(f"{what}: {exc}") from None
-        out.setdefault(link, []).append(centroid)
+        out.setdefault(group[0], []).append(body)
     return out
 
 

@@ -1,4 +1,5 @@
-"""``dqgravity torques MODEL --q ...``: gravity efforts at one configuration."""
+"""``dqgravity torques MODEL --q ... [--qd ...] [--qdd ...]``: gravity efforts at one
+configuration, or the inverse dynamics of a moving robot."""
 
 from __future__ import annotations
 
@@ -7,8 +8,11 @@ import json
 
 import numpy as np
 
+from .. import calls
+from .._errors import InputError
 from ..fast import compiled as _compiled
 from ..model.joint_types import effort_units
+from ..model.model import Model
 from ..model.motors import torques_to_commands, torques_to_currents
 from . import _common
 
@@ -25,7 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         gravity g_i in that frame, and the torque [N m] or force [N] that holds the robot
         still against gravity. With --motors, also each motor's current [A] (the current
         that holds and starts to lift the load: i = d tau / (N k_t eta) + offset) and, for
-        drivers with units_per_amp, the command.""",
+        drivers with units_per_amp, the command. With --qd or --qdd (a missing one is
+        zeros) the effort is the inverse dynamics instead: what the joints must give for
+        the accelerations QDD at the velocities QD, joint armature included (recursive
+        Newton-Euler; equal to the gravity effort when both are zero); A_i and g_i stay
+        the gravity passes'.""",
     )
     p.add_argument(
         "--q",
@@ -34,6 +42,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         required=True,
         metavar="Q",
         help="joint positions [rad, m]",
+    )
+    p.add_argument(
+        "--qd",
+        nargs="+",
+        type=_common.number,
+        default=None,
+        metavar="QD",
+        help="joint velocities [rad/s, m/s]: print the inverse dynamics (default: zeros)",
+    )
+    p.add_argument(
+        "--qdd",
+        nargs="+",
+        type=_common.number,
+        default=None,
+        metavar="QDD",
+        help="joint accelerations [rad/s^2, m/s^2]: print the inverse dynamics (default: zeros)",
     )
     _common.add_pose_options(p)
     _common.add_motors_option(p, "adds each motor's current (and command) to the table")
@@ -46,6 +70,19 @@ def _or_none(values: np.ndarray) -> list[float | None]:
     return [None if np.isnan(v) else float(v) for v in values.tolist()]
 
 
+def _rates(robot: Model, values: list[float] | None, flag: str) -> np.ndarray:
+    """The values of ``flag`` (``--qd``, ``--qdd``), one per joint; zeros without it."""
+    if values is None:
+        return np.zeros(robot.n)
+    if len(values) != robot.n:
+        raise InputError(
+            f"{flag} has {len(values)} value{'s' if len(values) != 1 else ''}; model "
+            f"{_common.one_line(robot.name)!r} has {robot.n} joints "
+            f"({', '.join(robot.joint_names[:12])}{', ...' if robot.n > 12 else ''})"
+        )
+    return np.asarray(values, dtype=float)
+
+
 def run(args: argparse.Namespace) -> int:
     robot = _common.load_model(args.model, args.root)
     motors = _common.motors_from(robot, args.motors)
@@ -53,6 +90,9 @@ def run(args: argparse.Namespace) -> int:
     q = np.asarray(args.q, dtype=float)
     # "+ 0.0" turns the -0.0 of a vanishing torque into 0.0 for printing
     tau, a, g = _compiled.passes(robot, q, **kwargs)
+    if args.qd is not None or args.qdd is not None:
+        qd, qdd = _rates(robot, args.qd, "--qd"), _rates(robot, args.qdd, "--qdd")
+        tau = calls.inverse_dynamics(robot, q, qd, qdd, **kwargs)
     tau, a, g = _common.without_noise(tau), a + 0.0, _common.without_noise(g)
     units = effort_units(robot.joint_type)
     current = command = np.full(robot.n, np.nan)
