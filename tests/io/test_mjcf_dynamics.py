@@ -7,7 +7,8 @@
   the joint frames the loader adds, in which no code of the loader takes part.
 - ``dqg.inverse_dynamics`` equals ``mj_inverse``'s ``qfrc_inverse + qfrc_passive`` (that
   is ``mj_rne`` with the accelerations plus ``dof_armature * qacc``; MuJoCo's docs:
-  ``mj_rne`` leaves the armature out, ``mj_inverse`` adds it) with the base held still.
+  ``mj_rne`` leaves the armature out, ``mj_inverse`` adds it) with the base held still and
+  MuJoCo's constraints (joint limits, friction loss) off.
 """
 
 from __future__ import annotations
@@ -156,6 +157,9 @@ def check_inverse_dynamics(path: Path, seed: int, poses: int = 3) -> None:
 
     m = mujoco.MjModel.from_xml_path(str(path))
     m.body_gravcomp[:] = 0.0
+    # no constraint forces (a URDF's friction is MuJoCo's frictionloss, a constraint; the
+    # limits are others): the robot moves freely, as the inverse dynamics assume
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     robot = dqg.load(path)
     rng = np.random.default_rng(seed)
     dofs = np.array([m.jnt_dofadr[m.joint(name).id] for name in robot.joint_names], dtype=int)

@@ -93,6 +93,12 @@ def run(args: argparse.Namespace) -> int:
     if args.qd is not None or args.qdd is not None:
         qd, qdd = _rates(robot, args.qd, "--qd"), _rates(robot, args.qdd, "--qdd")
         tau = calls.inverse_dynamics(robot, q, qd, qdd, **kwargs)
+        if not np.all(np.isfinite(tau)):
+            # finite rates whose squares or products overflow (1e200 rad/s): no NaN printed
+            raise InputError(
+                f"--qd/--qdd: the efforts overflow ({tau.tolist()}); are the velocities "
+                "and accelerations in rad/s and rad/s^2?"
+            )
     tau, a, g = _common.without_noise(tau), a + 0.0, _common.without_noise(g)
     units = effort_units(robot.joint_type)
     current = command = np.full(robot.n, np.nan)
