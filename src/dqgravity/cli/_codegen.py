@@ -9,6 +9,7 @@ import sys
 from .._errors import InputError, quoted
 from .._files import write_files
 from ..fast.codegen import generate_c, generate_header
+from ..model.payload import payload_value
 from . import _common
 
 __all__ = ["register"]
@@ -57,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         robot,
         float32=args.float,
         prefix=args.prefix,
-        payload=_common.payload_from(args.payload),
+        # the generated C is gravity's: a rigid body's inertia plays no part in it
+        payload=payload_value(robot, _common.payload_from(args.payload)),
         base_orientation=None if tuple(args.base_quat) == (1.0, 0.0, 0.0, 0.0) else args.base_quat,
         motors=motors,
     )

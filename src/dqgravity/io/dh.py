@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import Any
 
 from .._bounds import MAX_INERTIA
@@ -119,7 +120,6 @@ def from_dh(
         link_name = r.text("link", f"link{index + 1}")
         mass, com = r.mass_com()
         inertia = r.inertia()
-        armature = r.armature()
         d, theta, a, alpha = (r.number(key) for key in ("d", "theta", "a", "alpha"))
         lower, upper = r.limit("lower", -math.inf), r.limit("upper", math.inf)
         kind = r.joint_kind()
@@ -130,6 +130,8 @@ def from_dh(
             seen[value] = index + 1
         if lower > upper:
             raise r.error("lower", f"lower limit {lower!r} > upper limit {upper!r}")
+        # the joint's own values, whichever link it moves
+        add_joint = partial(builder.add_joint, lower=lower, upper=upper, armature=r.armature())
         # published tables (the toolbox's Puma 560 among them) break the physical rules;
         # their values are kept, as a file's are, and listed by dqgravity info
         builder.add_link(link_name, mass=mass, com=com, inertia=inertia, as_written=True)
@@ -138,24 +140,13 @@ def from_dh(
             # row's fixed part), so the joint frame is a massless link rigid with link i.
             frame = f"{joint_name}_frame"
             builder.add_link(frame)
-            builder.add_joint(
-                joint_name, parent, frame, kind, lower=lower, upper=upper, armature=armature
-            )
+            add_joint(joint_name, parent, frame, kind)
             origin = standard_dh(d, theta, a, alpha)
             builder.add_joint(f"{link_name}_fixed", frame, link_name, "fixed", origin=origin)
         else:
             # q_i acts at the end of the row (z of frame i): frame i is the joint frame.
             origin = modified_dh(d, theta, a, alpha)
-            builder.add_joint(
-                joint_name,
-                parent,
-                link_name,
-                kind,
-                origin=origin,
-                lower=lower,
-                upper=upper,
-                armature=armature,
-            )
+            add_joint(joint_name, parent, link_name, kind, origin=origin)
         parent = link_name
     return builder.build()
 

@@ -265,44 +265,7 @@ class Builder:
                 here,
             )
         try:
-            if origin is not None:
-                if rpy is not None or quat is not None:
-                    raise ModelError(f"joint {name!r}: give origin or rpy/quat, not both")
-                o = _vector(origin, 8, f"origin of joint {name!r}")
-                norm = math.sqrt(sum(v * v for v in o[:4]))
-                if abs(norm - 1.0) > 1e-6:
-                    raise ModelError(
-                        f"origin of joint {name!r} is not a unit dual quaternion: "
-                        f"|direct part| = {norm!r}"
-                    )
-                o = tuple(v / norm for v in o)
-                # |translation| = 2 |dual part| for a unit dual quaternion (eq. 10)
-                if 2.0 * math.hypot(*o[4:]) > MAX_LENGTH:
-                    raise ModelError(
-                        f"origin of joint {name!r} translates by "
-                        f"{2.0 * math.hypot(*o[4:]):.6g} m, beyond {MAX_LENGTH:g} m"
-                    )
-            else:
-                what = f"origin xyz of joint {name!r}"
-                t = _length(_vector(xyz, 3, what), what)
-                if quat is not None:
-                    if rpy is not None:
-                        raise ModelError(f"joint {name!r}: give rpy or quat, not both")
-                    r = _vector(quat, 4, f"origin quaternion of joint {name!r}")
-                    norm = math.sqrt(sum(v * v for v in r))
-                    if abs(norm - 1.0) > 1e-6:
-                        raise ModelError(
-                            f"origin quaternion of joint {name!r} is not unit: norm {norm!r}"
-                        )
-                    r = tuple(v / norm for v in r)
-                else:
-                    e = (
-                        (0.0, 0.0, 0.0)
-                        if rpy is None
-                        else _vector(rpy, 3, f"rpy of joint {name!r}")
-                    )
-                    r = quat_from_rpy(*e)
-                o = transform_from_xyz_quat(t, r)
+            o = _joint_origin(name, xyz, rpy, quat, origin)
             a = _vector(axis, 3, f"axis of joint {name!r}")
             a_norm = math.hypot(a[0], a[1], a[2])  # no overflow for huge components
             if kind != "fixed" and a_norm < 1e-12:
@@ -483,6 +446,48 @@ class _Flat:
             source_file=source_file,
             floating_base=floating_base,
         )
+
+
+def _joint_origin(
+    name: str,
+    xyz: ArrayLike,
+    rpy: ArrayLike | None,
+    quat: ArrayLike | None,
+    origin: ArrayLike | None,
+) -> tuple[float, ...]:
+    """Joint ``name``'s ``parent_from_child`` (8,) at ``q = 0`` from the forms
+    :meth:`Builder.add_joint` takes, checked (unit, within ``MAX_LENGTH``)."""
+    if origin is not None:
+        if rpy is not None or quat is not None:
+            raise ModelError(f"joint {name!r}: give origin or rpy/quat, not both")
+        o = _vector(origin, 8, f"origin of joint {name!r}")
+        norm = math.sqrt(sum(v * v for v in o[:4]))
+        if abs(norm - 1.0) > 1e-6:
+            raise ModelError(
+                f"origin of joint {name!r} is not a unit dual quaternion: |direct part| = {norm!r}"
+            )
+        o = tuple(v / norm for v in o)
+        # |translation| = 2 |dual part| for a unit dual quaternion (eq. 10)
+        if 2.0 * math.hypot(*o[4:]) > MAX_LENGTH:
+            raise ModelError(
+                f"origin of joint {name!r} translates by "
+                f"{2.0 * math.hypot(*o[4:]):.6g} m, beyond {MAX_LENGTH:g} m"
+            )
+        return o
+    what = f"origin xyz of joint {name!r}"
+    t = _length(_vector(xyz, 3, what), what)
+    if quat is not None:
+        if rpy is not None:
+            raise ModelError(f"joint {name!r}: give rpy or quat, not both")
+        r = _vector(quat, 4, f"origin quaternion of joint {name!r}")
+        norm = math.sqrt(sum(v * v for v in r))
+        if abs(norm - 1.0) > 1e-6:
+            raise ModelError(f"origin quaternion of joint {name!r} is not unit: norm {norm!r}")
+        r = tuple(v / norm for v in r)
+    else:
+        e = (0.0, 0.0, 0.0) if rpy is None else _vector(rpy, 3, f"rpy of joint {name!r}")
+        r = quat_from_rpy(*e)
+    return transform_from_xyz_quat(t, r)
 
 
 def _armature(value: float, name: str, kind: str) -> float:
