@@ -129,6 +129,7 @@ class _Joint:
     lower: float
     upper: float
     where: Where | None = None
+    armature: float = 0.0
 
 
 class Builder:
@@ -172,6 +173,7 @@ class Builder:
         com: ArrayLike = (0.0, 0.0, 0.0),
         where: Where | None = None,
         inertia: ArrayLike | None = None,
+        as_written: bool = False,
     ) -> None:
         """Add a link with its centroid: ``mass`` [kg] at ``com`` [m] in the link frame.
 
@@ -182,7 +184,9 @@ class Builder:
         massless link; else :class:`ModelError`. From a loader (``where`` given) the values
         are kept as the file writes them, as Pinocchio keeps them, since many published
         robot files break these rules; ``dqgravity info`` lists those links
-        (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`).
+        (:func:`dqgravity.analysis.diagnostics.unphysical_inertias`). ``as_written=True``
+        does the same for a loader that has no line to give (MJCF, read from MuJoCo's
+        compiled model, where a massless body may carry an inertia).
 
         ``where`` ``(file, line)`` is where a loader read the link; errors about it, here
         or in :meth:`build`, are then :class:`ParseError` naming that file and line.
@@ -205,7 +209,7 @@ class Builder:
                 _NO_INERTIA if inertia is None else _vector(inertia, 6, f"inertia of link {name!r}")
             )
             problem = _inertia_problem(six, m, name)
-            if problem is not None and where is None:
+            if problem is not None and where is None and not as_written:
                 # a file's values are kept as written, as Pinocchio keeps them, and
                 # reported by analysis.diagnostics.unphysical_inertias (dqgravity info)
                 raise ModelError(problem)
@@ -233,6 +237,7 @@ class Builder:
         lower: float = -math.inf,
         upper: float = math.inf,
         where: Where | None = None,
+        armature: float = 0.0,
     ) -> None:
         """Add a joint that moves link ``child`` relative to link ``parent``.
 
@@ -241,7 +246,10 @@ class Builder:
         or ``quat`` (unit ``(w, x, y, z)``), or directly by ``origin``, a unit dual
         quaternion ``parent_from_child`` of shape (8,). ``axis`` (normalised here) is in
         the joint frame; ``pitch`` [m/rad] is for helical joints. ``kind`` is one of
-        ``JOINT_KINDS``; ``continuous`` ignores limits. ``where`` as in :meth:`add_link`.
+        ``JOINT_KINDS``; ``continuous`` ignores limits. ``armature`` [kg m^2 for a joint that
+        turns, kg for one that slides] is the rotor inertia reflected through the gear
+        (MJCF's ``armature``): the dynamics add ``armature * qdd`` to the joint's effort; it
+        must be finite and >= 0, and zero on a fixed joint. ``where`` as in :meth:`add_link`.
         """
         here = _Joint(name, parent, child, kind, _IDENTITY, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, where)
         if name in self._joints:
@@ -257,44 +265,7 @@ class Builder:
                 here,
             )
         try:
-            if origin is not None:
-                if rpy is not None or quat is not None:
-                    raise ModelError(f"joint {name!r}: give origin or rpy/quat, not both")
-                o = _vector(origin, 8, f"origin of joint {name!r}")
-                norm = math.sqrt(sum(v * v for v in o[:4]))
-                if abs(norm - 1.0) > 1e-6:
-                    raise ModelError(
-                        f"origin of joint {name!r} is not a unit dual quaternion: "
-                        f"|direct part| = {norm!r}"
-                    )
-                o = tuple(v / norm for v in o)
-                # |translation| = 2 |dual part| for a unit dual quaternion (eq. 10)
-                if 2.0 * math.hypot(*o[4:]) > MAX_LENGTH:
-                    raise ModelError(
-                        f"origin of joint {name!r} translates by "
-                        f"{2.0 * math.hypot(*o[4:]):.6g} m, beyond {MAX_LENGTH:g} m"
-                    )
-            else:
-                what = f"origin xyz of joint {name!r}"
-                t = _length(_vector(xyz, 3, what), what)
-                if quat is not None:
-                    if rpy is not None:
-                        raise ModelError(f"joint {name!r}: give rpy or quat, not both")
-                    r = _vector(quat, 4, f"origin quaternion of joint {name!r}")
-                    norm = math.sqrt(sum(v * v for v in r))
-                    if abs(norm - 1.0) > 1e-6:
-                        raise ModelError(
-                            f"origin quaternion of joint {name!r} is not unit: norm {norm!r}"
-                        )
-                    r = tuple(v / norm for v in r)
-                else:
-                    e = (
-                        (0.0, 0.0, 0.0)
-                        if rpy is None
-                        else _vector(rpy, 3, f"rpy of joint {name!r}")
-                    )
-                    r = quat_from_rpy(*e)
-                o = transform_from_xyz_quat(t, r)
+            o = _joint_origin(name, xyz, rpy, quat, origin)
             a = _vector(axis, 3, f"axis of joint {name!r}")
             a_norm = math.hypot(a[0], a[1], a[2])  # no overflow for huge components
             if kind != "fixed" and a_norm < 1e-12:
@@ -310,10 +281,11 @@ class Builder:
                 lo, hi = -math.inf, math.inf
             if lo > hi:
                 raise ModelError(f"joint {name!r} has lower limit {lo!r} > upper limit {hi!r}")
+            rotor = _armature(armature, name, kind)
         except ModelError as exc:
             raise self._error(str(exc), here) from None
         self._joints[name] = _Joint(
-            name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi, where
+            name, parent, child, kind, o, (a[0], a[1], a[2]), p, lo, hi, where, rotor
         )
 
     def _cycle(
@@ -409,6 +381,7 @@ class _Flat:
     joint_neutral: list[tuple[float, ...]] = field(default_factory=list)
     joint_lower: list[float] = field(default_factory=list)
     joint_upper: list[float] = field(default_factory=list)
+    joint_armature: list[float] = field(default_factory=list)
 
     def add(self, name: str, link: _Link, via: _Joint | None, parent_link: int) -> None:
         """Link ``name``, reached from link ``parent_link`` through joint ``via`` (``None``
@@ -433,6 +406,7 @@ class _Flat:
             )
             self.joint_lower.append(via.lower)
             self.joint_upper.append(via.upper)
+            self.joint_armature.append(via.armature)
             placement = _IDENTITY
         self.link_names.append(name)
         self.link_parent.append(parent_link)
@@ -467,10 +441,66 @@ class _Flat:
             link_placement=np.array(self.link_placement, dtype=float).reshape(-1, 8),
             link_centroid=np.array(self.link_centroid, dtype=float).reshape(-1, 4),
             link_inertia=np.array(self.link_inertia, dtype=float).reshape(-1, 6),
+            joint_armature=np.array(self.joint_armature, dtype=float).reshape(n),
             default_gravity=default_gravity,
             source_file=source_file,
             floating_base=floating_base,
         )
+
+
+def _joint_origin(
+    name: str,
+    xyz: ArrayLike,
+    rpy: ArrayLike | None,
+    quat: ArrayLike | None,
+    origin: ArrayLike | None,
+) -> tuple[float, ...]:
+    """Joint ``name``'s ``parent_from_child`` (8,) at ``q = 0`` from the forms
+    :meth:`Builder.add_joint` takes, checked (unit, within ``MAX_LENGTH``)."""
+    if origin is not None:
+        if rpy is not None or quat is not None:
+            raise ModelError(f"joint {name!r}: give origin or rpy/quat, not both")
+        o = _vector(origin, 8, f"origin of joint {name!r}")
+        norm = math.sqrt(sum(v * v for v in o[:4]))
+        if abs(norm - 1.0) > 1e-6:
+            raise ModelError(
+                f"origin of joint {name!r} is not a unit dual quaternion: |direct part| = {norm!r}"
+            )
+        o = tuple(v / norm for v in o)
+        # |translation| = 2 |dual part| for a unit dual quaternion (eq. 10)
+        if 2.0 * math.hypot(*o[4:]) > MAX_LENGTH:
+            raise ModelError(
+                f"origin of joint {name!r} translates by "
+                f"{2.0 * math.hypot(*o[4:]):.6g} m, beyond {MAX_LENGTH:g} m"
+            )
+        return o
+    what = f"origin xyz of joint {name!r}"
+    t = _length(_vector(xyz, 3, what), what)
+    if quat is not None:
+        if rpy is not None:
+            raise ModelError(f"joint {name!r}: give rpy or quat, not both")
+        r = _vector(quat, 4, f"origin quaternion of joint {name!r}")
+        norm = math.sqrt(sum(v * v for v in r))
+        if abs(norm - 1.0) > 1e-6:
+            raise ModelError(f"origin quaternion of joint {name!r} is not unit: norm {norm!r}")
+        r = tuple(v / norm for v in r)
+    else:
+        e = (0.0, 0.0, 0.0) if rpy is None else _vector(rpy, 3, f"rpy of joint {name!r}")
+        r = quat_from_rpy(*e)
+    return transform_from_xyz_quat(t, r)
+
+
+def _armature(value: float, name: str, kind: str) -> float:
+    """Joint ``name``'s armature, checked: finite, >= 0, within the library's inertia bound
+    and zero on a fixed joint (which has no motion for a rotor to follow)."""
+    rotor = _scalar(value, f"armature of joint {name!r}")
+    if not (math.isfinite(rotor) and rotor >= 0.0):
+        raise ModelError(f"armature of joint {name!r} must be finite and >= 0, got {rotor!r}")
+    if rotor > MAX_INERTIA:
+        raise ModelError(f"armature of joint {name!r} is {rotor:g}, beyond {MAX_INERTIA:g} kg m^2")
+    if kind == "fixed" and rotor != 0.0:
+        raise ModelError(f"joint {name!r} is fixed: it has no motion for an armature of {rotor!r}")
+    return rotor
 
 
 def _inertia_problem(six: tuple[float, ...], mass: float, name: str) -> str | None:
