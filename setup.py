@@ -47,9 +47,11 @@ setup(
     ext_modules=[
         Extension(
             "dqgravity.fast._core",
-            sources=[f"{CSRC}/module.c", f"{CSRC}/batch.c", f"{CSRC}/passes.c"],
+            sources=[
+                f"{CSRC}/{c}.c" for c in ("module", "dynmodule", "batch", "passes", "dynamics")
+            ],
             depends=[
-                *(f"{CSRC}/{h}.h" for h in ("batch", "passes", "sincos", "steps")),
+                *(f"{CSRC}/{h}.h" for h in ("batch", "dynamics", "passes", "sincos", "steps")),
                 "src/dqgravity/fast/joint_steps.h",
             ],
             optional=True,

@@ -90,11 +90,18 @@ static ptrdiff_t run_block(const struct job *job, ptrdiff_t start, ptrdiff_t sto
     return bad;
 }
 
+/* run_block as a dqg_block_fn. */
+static ptrdiff_t run_job(const void *job, ptrdiff_t start, ptrdiff_t stop)
+{
+    return run_block((const struct job *)job, start, stop);
+}
+
 #if defined(DQG_POSIX_THREADS) || defined(DQG_WIN32_THREADS)
 
 /* One thread's share of a batch. */
 struct block {
-    const struct job *job;
+    dqg_block_fn run;
+    const void *job;
     ptrdiff_t start;
     ptrdiff_t stop;
     ptrdiff_t bad;
@@ -110,7 +117,7 @@ struct block {
 static void *block_main(void *arg)
 {
     struct block *block = (struct block *)arg;
-    block->bad = run_block(block->job, block->start, block->stop);
+    block->bad = block->run(block->job, block->start, block->stop);
     return NULL;
 }
 
@@ -127,7 +134,7 @@ static void block_join(struct block *block)
 static unsigned __stdcall block_main(void *arg)
 {
     struct block *block = (struct block *)arg;
-    block->bad = run_block(block->job, block->start, block->stop);
+    block->bad = block->run(block->job, block->start, block->stop);
     return 0;
 }
 
@@ -147,7 +154,7 @@ static void block_join(struct block *block)
 
 /* rows cut into `threads` contiguous blocks of sizes differing by at most one; block 0 runs
  * on the calling thread, and so does any block whose thread could not be started. */
-static ptrdiff_t run_parallel(const struct job *job, ptrdiff_t rows, int threads)
+static ptrdiff_t run_parallel(dqg_block_fn run, const void *job, ptrdiff_t rows, int threads)
 {
     const ptrdiff_t size = rows / threads;
     const ptrdiff_t extra = rows % threads;
@@ -157,20 +164,21 @@ static ptrdiff_t run_parallel(const struct job *job, ptrdiff_t rows, int threads
     int k;
 
     if (blocks == NULL)
-        return run_block(job, 0, rows);
+        return run(job, 0, rows);
     for (k = 0; k < threads; ++k) {
+        blocks[k].run = run;
         blocks[k].job = job;
         blocks[k].start = k * size + (k < extra ? k : extra);
         blocks[k].stop = blocks[k].start + size + (k < extra ? 1 : 0);
         blocks[k].bad = 0;
         blocks[k].started = k > 0 && block_start(&blocks[k]);
     }
-    blocks[0].bad = run_block(job, blocks[0].start, blocks[0].stop);
+    blocks[0].bad = run(job, blocks[0].start, blocks[0].stop);
     for (k = 1; k < threads; ++k) {
         if (blocks[k].started)
             block_join(&blocks[k]);
         else
-            blocks[k].bad = run_block(job, blocks[k].start, blocks[k].stop);
+            blocks[k].bad = run(job, blocks[k].start, blocks[k].stop);
     }
     for (k = 0; k < threads; ++k) {
         if (blocks[k].bad < 0)
@@ -194,18 +202,26 @@ ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double 
     job.out = out;
     if (rows <= 0 || plan->n <= 0)
         return 0;
+    return dqg_split_rows(run_job, &job, rows,
+                          rows * plan->n >= DQG_PARALLEL_MIN_WORK ? threads : 1);
+}
+
+ptrdiff_t dqg_split_rows(dqg_block_fn run, const void *job, ptrdiff_t rows, int threads)
+{
+    if (rows <= 0)
+        return 0;
 #if defined(DQG_POSIX_THREADS) || defined(DQG_WIN32_THREADS)
-    if (threads > 1 && rows > 1 && rows * plan->n >= DQG_PARALLEL_MIN_WORK) {
+    if (threads > 1 && rows > 1) {
         if (threads > DQG_MAX_THREADS)
             threads = DQG_MAX_THREADS;
         if (rows < threads)
             threads = (int)rows;
-        return run_parallel(&job, rows, threads);
+        return run_parallel(run, job, rows, threads);
     }
 #else
     (void)threads;
 #endif
-    return run_block(&job, 0, rows);
+    return run(job, 0, rows);
 }
 
 ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,

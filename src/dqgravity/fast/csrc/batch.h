@@ -43,6 +43,17 @@ ptrdiff_t dqg_gravity_rows(const dqg_plan *plan, const double *g0, const double 
 ptrdiff_t dqg_passes_rows(const dqg_plan *plan, const double *g0, const double *q, double *out,
                           double *centroids, double *gravity, ptrdiff_t rows);
 
+/* Rows start .. stop - 1 of a job (read only, shared by every thread): a count, or
+ * DQG_NO_MEMORY. */
+typedef ptrdiff_t (*dqg_block_fn)(const void *job, ptrdiff_t start, ptrdiff_t stop);
+
+/* run(job, ...) over rows cut into up to `threads` contiguous blocks of sizes differing by
+ * at most one, one thread each (the first on the calling thread, and any whose thread
+ * could not start); serially for threads <= 1 or a build without threads. Returns the sum
+ * of the blocks' counts, or DQG_NO_MEMORY if any block ran out. The caller decides whether
+ * a batch is worth several threads. */
+ptrdiff_t dqg_split_rows(dqg_block_fn run, const void *job, ptrdiff_t rows, int threads);
+
 /* "posix", "win32" or "none": how dqg_gravity_rows runs threads in this build. */
 const char *dqg_threading(void);
 

@@ -36,6 +36,7 @@
  * target an older 1.x API by default (1.23 for NumPy 2.4's, see numpyconfig.h), which
  * the package's numpy>=1.24 satisfies. No API deprecated since NumPy 1.7 is used. */
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#define PY_ARRAY_UNIQUE_SYMBOL dqg_ARRAY_API /* shared with dynmodule.c */
 #include <numpy/arrayobject.h>
 
 #include <stddef.h>
@@ -44,6 +45,9 @@
 
 #include "batch.h"
 #include "passes.h"
+
+/* The dynamics' types and calls (dynmodule.c): 0, or -1 with an exception. */
+int dqg_add_dynamics(PyObject *module);
 
 /* Below this many joint evaluations (rows x joints, a few microseconds) a call keeps the
  * GIL: releasing and taking it back costs as much as a few joints, and other threads wait
@@ -1280,6 +1284,8 @@ PyMODINIT_FUNC PyInit__core(void)
             goto fail;
         }
     }
+    if (dqg_add_dynamics(m) < 0)
+        goto fail;
     return m;
 
 fail:

@@ -1,0 +1,656 @@
+/*
+ * The dynamics of dynamics.h with every dual-quaternion product written out:
+ *
+ * 1. root to leaves, per joint: B_i = N_i J_i (eq. 35-36), as the gravity passes compute
+ *    it (joint_steps.h: r_i = c r_N + s (r_N u), t_i = t_N + d_i R(r_N) u); the parent's
+ *    twist and its derivative moved into O_i by B_i, plus the joint's own
+ *    (S_i qd_i, S_i qdd_i + twist x S_i qd_i, S_i = (turn u, slide u)); the base's
+ *    derivative is -g_0 (gravity as an acceleration of the base); then the body's wrench
+ *    F_i = I_i a_i + v_i x* (I_i v_i);
+ * 2. leaves to root: tau_i = S_i . F_i (+ armature qdd_i), then F_parent += B_i F_i,
+ *    moved as the centroids are (eq. 32-33).
+ *
+ * The mass matrix composes the bodies leaves to root (C_parent += B_i C_i B_i^{-*} for
+ * the centroid, eq. 24, and the rotational inertia turned and moved by the parallel-axis
+ * theorem), then takes each column's wrench I^c_i S_i up to the root. The regressor runs
+ * the kinematics of 1., moves each link's twist into its link frame, and takes the ten
+ * wrenches of a unit of each inertial parameter up to the root.
+ *
+ * Rotations: each joint's r_i turns six vectors (four down, two up), so r_i is expanded
+ * once into its 3x3 matrix (by the formula of the sandwich r x r^*) and the matrix applied:
+ * 9 multiplications a vector instead of the sandwich's 18. Build with
+ * -DDQG_DYN_SANDWICH to apply r x r^* and r^* x r directly instead (the ablation:
+ * benchmarks/ablation/bench_dynamics_ablation.py).
+ */
+#include "dynamics.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "batch.h"
+#include "steps.h"
+
+typedef struct dqg_v3 v3;
+typedef struct dqg_v4 v4;
+
+DQG_INLINE v3 ld3(const double *p)
+{
+    v3 a;
+    a.x = p[0];
+    a.y = p[1];
+    a.z = p[2];
+    return a;
+}
+
+DQG_INLINE void st3(double *p, v3 a)
+{
+    p[0] = a.x;
+    p[1] = a.y;
+    p[2] = a.z;
+}
+
+DQG_INLINE v3 add(v3 a, v3 b)
+{
+    a.x += b.x;
+    a.y += b.y;
+    a.z += b.z;
+    return a;
+}
+
+DQG_INLINE v3 sub(v3 a, v3 b)
+{
+    a.x -= b.x;
+    a.y -= b.y;
+    a.z -= b.z;
+    return a;
+}
+
+DQG_INLINE v3 scale(double s, v3 a)
+{
+    a.x *= s;
+    a.y *= s;
+    a.z *= s;
+    return a;
+}
+
+DQG_INLINE v3 cross(v3 a, v3 b)
+{
+    v3 c;
+    c.x = a.y * b.z - a.z * b.y;
+    c.y = a.z * b.x - a.x * b.z;
+    c.z = a.x * b.y - a.y * b.x;
+    return c;
+}
+
+DQG_INLINE double dot(v3 a, v3 b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+/* I x for a symmetric inertia of six numbers (ixx, ixy, ixz, iyy, iyz, izz). */
+DQG_INLINE v3 inertia_times(const double *in, v3 x)
+{
+    v3 y;
+    y.x = in[0] * x.x + in[1] * x.y + in[2] * x.z;
+    y.y = in[1] * x.x + in[3] * x.y + in[4] * x.z;
+    y.z = in[2] * x.x + in[4] * x.y + in[5] * x.z;
+    return y;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* The rotation of a joint: up = r x r^* (O_i to the parent), down = r^* x r (back)      */
+/* ------------------------------------------------------------------------------------ */
+
+#if defined(DQG_DYN_SANDWICH)
+
+/* Doubles a rotation takes in the scratch. */
+#define ROT_SIZE 4
+
+typedef struct {
+    double w, x, y, z;
+} rot;
+
+DQG_INLINE rot rot_of(v4 r)
+{
+    rot q;
+    q.w = r.w;
+    q.x = r.x;
+    q.y = r.y;
+    q.z = r.z;
+    return q;
+}
+
+DQG_INLINE void rot_store(double *p, rot q)
+{
+    p[0] = q.w;
+    p[1] = q.x;
+    p[2] = q.y;
+    p[3] = q.z;
+}
+
+DQG_INLINE rot rot_load(const double *p)
+{
+    rot q;
+    q.w = p[0];
+    q.x = p[1];
+    q.y = p[2];
+    q.z = p[3];
+    return q;
+}
+
+/* r x r^* = x + w e + v x e with e = 2 v x x (v the vector part of r). */
+DQG_INLINE v3 rot_up(rot q, v3 a)
+{
+    v3 v, e;
+    v.x = q.x;
+    v.y = q.y;
+    v.z = q.z;
+    e = cross(v, a);
+    e = add(e, e);
+    return add(add(a, scale(q.w, e)), cross(v, e));
+}
+
+/* r^* x r = x - w e + v x e with e = 2 v x x. */
+DQG_INLINE v3 rot_down(rot q, v3 a)
+{
+    v3 v, e;
+    v.x = q.x;
+    v.y = q.y;
+    v.z = q.z;
+    e = cross(v, a);
+    e = add(e, e);
+    return add(sub(a, scale(q.w, e)), cross(v, e));
+}
+
+#else
+
+#define ROT_SIZE 9
+
+/* R(r), row major: R x = r x r^*. */
+typedef struct {
+    double m[9];
+} rot;
+
+DQG_INLINE rot rot_of(v4 r)
+{
+    const double xx = r.x * r.x, yy = r.y * r.y, zz = r.z * r.z;
+    const double xy = r.x * r.y, xz = r.x * r.z, yz = r.y * r.z;
+    const double wx = r.w * r.x, wy = r.w * r.y, wz = r.w * r.z;
+    rot R;
+    R.m[0] = 1.0 - 2.0 * (yy + zz);
+    R.m[1] = 2.0 * (xy - wz);
+    R.m[2] = 2.0 * (xz + wy);
+    R.m[3] = 2.0 * (xy + wz);
+    R.m[4] = 1.0 - 2.0 * (xx + zz);
+    R.m[5] = 2.0 * (yz - wx);
+    R.m[6] = 2.0 * (xz - wy);
+    R.m[7] = 2.0 * (yz + wx);
+    R.m[8] = 1.0 - 2.0 * (xx + yy);
+    return R;
+}
+
+DQG_INLINE void rot_store(double *p, rot R)
+{
+    memcpy(p, R.m, sizeof R.m);
+}
+
+DQG_INLINE rot rot_load(const double *p)
+{
+    rot R;
+    memcpy(R.m, p, sizeof R.m);
+    return R;
+}
+
+DQG_INLINE v3 rot_up(rot R, v3 a)
+{
+    v3 b;
+    b.x = R.m[0] * a.x + R.m[1] * a.y + R.m[2] * a.z;
+    b.y = R.m[3] * a.x + R.m[4] * a.y + R.m[5] * a.z;
+    b.z = R.m[6] * a.x + R.m[7] * a.y + R.m[8] * a.z;
+    return b;
+}
+
+DQG_INLINE v3 rot_down(rot R, v3 a)
+{
+    v3 b;
+    b.x = R.m[0] * a.x + R.m[3] * a.y + R.m[6] * a.z;
+    b.y = R.m[1] * a.x + R.m[4] * a.y + R.m[7] * a.z;
+    b.z = R.m[2] * a.x + R.m[5] * a.y + R.m[8] * a.z;
+    return b;
+}
+
+#endif
+
+/* Scratch columns of a joint: its rotation (ROT_SIZE), t_i (3), the twist (w, v) and its
+ * derivative (aw, av), the wrench (n, f); the mass matrix keeps the composite body
+ * (m, h, I: 10) where the regressor and the RNEA keep the twist. */
+enum {
+    D_ROT = 0,
+    D_T = 9,
+    D_W = 12,
+    D_V = 15,
+    D_AW = 18,
+    D_AV = 21,
+    D_N = 24,
+    D_F = 27,
+    D_BODY = 12 /* mass matrix: (m, h, I) of the composite body */
+};
+typedef char dyn_work_row_fits[D_F + 3 == DQG_DYN_WORK_ROW && ROT_SIZE <= D_T ? 1 : -1];
+
+/* A joint's motion subspace S_i = (turn u, slide u) applied to a wrench: its effort. */
+DQG_INLINE double effort_of(const double *row, v3 n, v3 f)
+{
+    const v3 u = ld3(row + DQG_DYN_U);
+    return row[DQG_DYN_TURN] * dot(u, n) + row[DQG_DYN_SLIDE] * dot(u, f);
+}
+
+/* B_i of joint i at q_i (eq. 35-36): its rotation and its translation t_i, as the gravity
+ * passes compute them (c, s = cos, sin(turn q_i / 2)). */
+DQG_INLINE void joint_placement(const double *row, double qi, rot *R, v3 *t)
+{
+    const double x = 0.5 * (row[DQG_DYN_TURN] * qi);
+    double s, c;
+    struct dqg_motion mo;
+    if (fabs(x) < DQG_SINCOS_RANGE) {
+        sincos_reduced(x, &s, &c);
+    } else {
+        s = sin(x);
+        c = cos(x);
+    }
+    mo = dqg_motion_at(1, c, s, row[DQG_DYN_SLIDE], qi);
+    *R = rot_of(dqg_rotation_at(dqg_load4(row + DQG_DYN_RN, 1), dqg_load4(row + DQG_DYN_RNU, 1), mo));
+    *t = dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo);
+}
+
+/* A wrench (n, f) of O_i moved into its parent by B_i: f' = R f, n' = R n + t x f'. */
+DQG_INLINE void wrench_up(rot R, v3 t, v3 *n, v3 *f)
+{
+    const v3 fp = rot_up(R, *f);
+    *n = add(rot_up(R, *n), cross(t, fp));
+    *f = fp;
+}
+
+/* How many of count values are NaN or infinite. */
+static ptrdiff_t count_bad(const double *x, ptrdiff_t count)
+{
+    ptrdiff_t bad = 0, i;
+    for (i = 0; i < count; ++i)
+        bad += !isfinite(x[i]);
+    return bad;
+}
+
+ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *links,
+                             ptrdiff_t n_links)
+{
+    ptrdiff_t i;
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const double parent = row[DQG_DYN_PARENT];
+        const int root = parent == -1.0;
+        const int inner = parent >= 0.0 && parent < (double)i && parent == floor(parent);
+        if (!(root || inner))
+            return i;
+        if (!(isfinite(row[DQG_DYN_TURN]) && isfinite(row[DQG_DYN_SLIDE])))
+            return i;
+    }
+    if (n > INT32_MAX)
+        return n;
+    for (i = 0; links != NULL && i < n_links; ++i) {
+        const double j = links[i * DQG_LINK_COLUMNS + DQG_LINK_JOINT];
+        if (!(j >= -1.0 && j < (double)n && j == floor(j)))
+            return n_links + 1 + i;
+    }
+    return -1;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Recursive Newton-Euler                                                                */
+/* ------------------------------------------------------------------------------------ */
+
+/* Root to leaves, joint i: B_i, the twist (w, v) and its derivative (aw, av) in O_i from
+ * the parent's scratch p (NULL: the base, at rest with derivative (0, -g0)), into the
+ * joint's scratch w; with wrench, also the body's wrench F_i = I_i a_i + v_i x* I_i v_i. */
+DQG_INLINE void joint_down(const double *row, double qi, double qdi, double qddi,
+                           const double *p, v3 g0, double *w, int wrench)
+{
+    const v3 u = ld3(row + DQG_DYN_U);
+    const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
+    const v3 zero = {0.0, 0.0, 0.0};
+    rot R;
+    v3 t, wp, vp, awp, avp, wi, vi, awi, avi, sw, sv;
+    joint_placement(row, qi, &R, &t);
+    rot_store(w + D_ROT, R);
+    st3(w + D_T, t);
+    if (p == NULL) {
+        wp = vp = awp = zero;
+        avp = scale(-1.0, g0);
+    } else {
+        wp = ld3(p + D_W);
+        vp = ld3(p + D_V);
+        awp = ld3(p + D_AW);
+        avp = ld3(p + D_AV);
+    }
+    /* the parent's twist and derivative, moved into O_i by B_i */
+    wi = rot_down(R, wp);
+    vi = rot_down(R, add(vp, cross(wp, t)));
+    awi = rot_down(R, awp);
+    avi = rot_down(R, add(avp, cross(awp, t)));
+    /* plus the joint's: S qdd + (w, v) x S qd, and S qd */
+    sw = scale(turn * qdi, u);
+    sv = scale(slide * qdi, u);
+    awi = add(awi, add(cross(wi, sw), scale(turn * qddi, u)));
+    avi = add(avi, add(add(cross(wi, sv), cross(vi, sw)), scale(slide * qddi, u)));
+    wi = add(wi, sw);
+    vi = add(vi, sv);
+    st3(w + D_W, wi);
+    st3(w + D_V, vi);
+    st3(w + D_AW, awi);
+    st3(w + D_AV, avi);
+    if (wrench) {
+        /* I (w, v) = (I_o w + h x v, m v - h x w) for the body's (m, h, I_o) */
+        const double m = row[DQG_DYN_BODY];
+        const v3 h = ld3(row + DQG_DYN_BODY + 1);
+        const double *in = row + DQG_DYN_INERTIA;
+        const v3 lw = add(inertia_times(in, wi), cross(h, vi));
+        const v3 lv = sub(scale(m, vi), cross(h, wi));
+        const v3 n = add(add(inertia_times(in, awi), cross(h, avi)),
+                         add(cross(wi, lw), cross(vi, lv)));
+        const v3 f = add(sub(scale(m, avi), cross(h, awi)), cross(wi, lv));
+        st3(w + D_N, n);
+        st3(w + D_F, f);
+    }
+}
+
+/* Root to leaves over every joint (joint_down). */
+DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
+                         const double *qd, const double *qdd, double *work, int wrench)
+{
+    ptrdiff_t i;
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        joint_down(row, q[i], qd[i], qdd[i], p < 0 ? NULL : work + p * DQG_DYN_WORK_ROW, g0,
+                   work + i * DQG_DYN_WORK_ROW, wrench);
+    }
+}
+
+ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                   const double *qd, const double *qdd, double *out, double *work)
+{
+    const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
+    ptrdiff_t i;
+    all_down(plan, n, ld3(g0), q, qd, qdd, work, 1);
+    /* Leaves to root: F_i is complete once every child (index > i) is in; its effort,
+     * then F_parent += B_i F_i. qdd_i is read before out_i is written (out may be qdd). */
+    for (i = n - 1; i >= 0; --i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        double *w = work + i * DQG_DYN_WORK_ROW;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        v3 nv = ld3(w + D_N), fv = ld3(w + D_F);
+        out[i] = effort_of(row, nv, fv) + row[DQG_DYN_ARMATURE] * qdd[i];
+        if (p >= 0) {
+            double *pw = work + p * DQG_DYN_WORK_ROW;
+            wrench_up(rot_load(w + D_ROT), ld3(w + D_T), &nv, &fv);
+            st3(pw + D_N, add(ld3(pw + D_N), nv));
+            st3(pw + D_F, add(ld3(pw + D_F), fv));
+        }
+    }
+    return bad;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Mass matrix: composite rigid bodies                                                   */
+/* ------------------------------------------------------------------------------------ */
+
+/* A body (m, h, I: 10 doubles, I about the origin of O_i) moved by B_i = (R, t) into the
+ * parent and added to the parent's composite c: m' = m, h' = R h + m t (the centroid's
+ * move, eq. 24), I' = R I R^T - (t a^T + a t^T) + 2 (a . t) E + m (|t|^2 E - t t^T) with
+ * a = R h (the parallel-axis theorem for a body whose centre is not at its origin). */
+DQG_INLINE void body_up(rot R, v3 t, const double *b, double *c)
+{
+    const double m = b[0];
+    const v3 a = rot_up(R, ld3(b + 1));
+    const double *in = b + 4;
+    v3 c0, c1, c2, r0, r1, r2;
+    double at, tt;
+    /* R I R^T, column by column of I R^T: (I R^T)_k = I (row k of R) */
+    {
+        v3 e;
+        e.x = 1.0;
+        e.y = 0.0;
+        e.z = 0.0;
+        c0 = rot_up(R, inertia_times(in, rot_down(R, e))); /* R I R^T e_x */
+        e.x = 0.0;
+        e.y = 1.0;
+        c1 = rot_up(R, inertia_times(in, rot_down(R, e)));
+        e.y = 0.0;
+        e.z = 1.0;
+        c2 = rot_up(R, inertia_times(in, rot_down(R, e)));
+    }
+    at = dot(a, t);
+    tt = dot(t, t);
+    r0 = c0;
+    r1 = c1;
+    r2 = c2;
+    c[0] += m;
+    c[1] += a.x + m * t.x;
+    c[2] += a.y + m * t.y;
+    c[3] += a.z + m * t.z;
+    c[4] += r0.x - 2.0 * t.x * a.x + 2.0 * at + m * (tt - t.x * t.x);        /* ixx */
+    c[5] += r1.x - (t.x * a.y + a.x * t.y) - m * t.x * t.y;                  /* ixy */
+    c[6] += r2.x - (t.x * a.z + a.x * t.z) - m * t.x * t.z;                  /* ixz */
+    c[7] += r1.y - 2.0 * t.y * a.y + 2.0 * at + m * (tt - t.y * t.y);        /* iyy */
+    c[8] += r2.y - (t.y * a.z + a.y * t.z) - m * t.y * t.z;                  /* iyz */
+    c[9] += r2.z - 2.0 * t.z * a.z + 2.0 * at + m * (tt - t.z * t.z);        /* izz */
+}
+
+ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out,
+                   double *work)
+{
+    const ptrdiff_t bad = count_bad(q, n);
+    ptrdiff_t i, j;
+    /* B_i of every joint, and its body as the start of its composite */
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        double *w = work + i * DQG_DYN_WORK_ROW;
+        rot R;
+        v3 t;
+        joint_placement(row, q[i], &R, &t);
+        rot_store(w + D_ROT, R);
+        st3(w + D_T, t);
+        memcpy(w + D_BODY, row + DQG_DYN_BODY, 4 * sizeof(double));
+        memcpy(w + D_BODY + 4, row + DQG_DYN_INERTIA, 6 * sizeof(double));
+    }
+    /* Leaves to root: the composite of i is complete once its children are in */
+    for (i = n - 1; i >= 0; --i) {
+        const ptrdiff_t p = (ptrdiff_t)plan[i * DQG_DYN_COLUMNS + DQG_DYN_PARENT];
+        const double *w = work + i * DQG_DYN_WORK_ROW;
+        if (p >= 0)
+            body_up(rot_load(w + D_ROT), ld3(w + D_T), w + D_BODY,
+                    work + p * DQG_DYN_WORK_ROW + D_BODY);
+    }
+    memset(out, 0, (size_t)n * (size_t)n * sizeof(double));
+    /* Column i: the wrench I^c_i S_i, and its effort at i and at every joint above */
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const double *c = work + i * DQG_DYN_WORK_ROW + D_BODY;
+        const v3 u = ld3(row + DQG_DYN_U);
+        const v3 sw = scale(row[DQG_DYN_TURN], u), sv = scale(row[DQG_DYN_SLIDE], u);
+        const v3 h = ld3(c + 1);
+        v3 nv = add(inertia_times(c + 4, sw), cross(h, sv));
+        v3 fv = sub(scale(c[0], sv), cross(h, sw));
+        out[i * n + i] = effort_of(row, nv, fv) + row[DQG_DYN_ARMATURE];
+        for (j = i;;) {
+            const double *w = work + j * DQG_DYN_WORK_ROW;
+            const ptrdiff_t p = (ptrdiff_t)plan[j * DQG_DYN_COLUMNS + DQG_DYN_PARENT];
+            double e;
+            if (p < 0)
+                break;
+            wrench_up(rot_load(w + D_ROT), ld3(w + D_T), &nv, &fv);
+            e = effort_of(plan + p * DQG_DYN_COLUMNS, nv, fv);
+            out[p * n + i] = e;
+            out[i * n + p] = e;
+            j = p;
+        }
+    }
+    return bad;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Regressor                                                                             */
+/* ------------------------------------------------------------------------------------ */
+
+/* The ten wrenches (n, f) in the link frame of a unit of each inertial parameter of a
+ * body with twist (w, v) and derivative (aw, av) in that frame: m gives
+ * (0, av + w x v); h = e gives (e x (av + w x v), aw x e + w x (w x e)); an inertia entry
+ * E gives (E aw + w x (E w), 0). Those are the terms of I a + v x* I v. */
+DQG_INLINE void unit_wrenches(v3 w, v3 v, v3 aw, v3 av, v3 *nv, v3 *fv)
+{
+    static const double units[6][6] = {
+        /* (ixx, ixy, ixz, iyy, iyz, izz) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz */
+        {1, 0, 0, 0, 0, 0}, {0, 1, 0, 0, 0, 0}, {0, 0, 0, 1, 0, 0},
+        {0, 0, 1, 0, 0, 0}, {0, 0, 0, 0, 1, 0}, {0, 0, 0, 0, 0, 1},
+    };
+    const v3 zero = {0.0, 0.0, 0.0};
+    const v3 lin = add(av, cross(w, v));
+    int k;
+    nv[0] = zero;
+    fv[0] = lin;
+    for (k = 0; k < 3; ++k) {
+        v3 e = zero;
+        if (k == 0)
+            e.x = 1.0;
+        else if (k == 1)
+            e.y = 1.0;
+        else
+            e.z = 1.0;
+        nv[1 + k] = cross(e, lin);
+        fv[1 + k] = add(cross(aw, e), cross(w, cross(w, e)));
+    }
+    for (k = 0; k < 6; ++k) {
+        nv[4 + k] = add(inertia_times(units[k], aw), cross(w, inertia_times(units[k], w)));
+        fv[4 + k] = zero;
+    }
+}
+
+ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, ptrdiff_t n_links,
+                        const double *g0, const double *q, const double *qd,
+                        const double *qdd, double *out, double *work)
+{
+    const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
+    const ptrdiff_t cols = 10 * n_links;
+    ptrdiff_t k;
+    all_down(plan, n, ld3(g0), q, qd, qdd, work, 0);
+    memset(out, 0, (size_t)n * (size_t)cols * sizeof(double));
+    for (k = 0; k < n_links; ++k) {
+        const double *link = links + k * DQG_LINK_COLUMNS;
+        const ptrdiff_t j = (ptrdiff_t)link[DQG_LINK_JOINT];
+        const double *w = work + j * DQG_DYN_WORK_ROW;
+        v3 nv[10], fv[10], tp, wj, awj;
+        rot rp;
+        int c;
+        if (j < 0) /* a link fixed to the base: no effort */
+            continue;
+        /* the body's twist and derivative moved into the link frame by the placement */
+        rp = rot_of(dqg_load4(link + DQG_LINK_R, 1));
+        tp = ld3(link + DQG_LINK_T);
+        wj = ld3(w + D_W);
+        awj = ld3(w + D_AW);
+        unit_wrenches(rot_down(rp, wj), rot_down(rp, add(ld3(w + D_V), cross(wj, tp))),
+                      rot_down(rp, awj), rot_down(rp, add(ld3(w + D_AV), cross(awj, tp))), nv,
+                      fv);
+        for (c = 0; c < 10; ++c) {
+            ptrdiff_t i = j;
+            wrench_up(rp, tp, &nv[c], &fv[c]); /* into O_j */
+            for (;;) {
+                const double *row = plan + i * DQG_DYN_COLUMNS;
+                const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+                const double *wi = work + i * DQG_DYN_WORK_ROW;
+                out[i * cols + 10 * k + c] = effort_of(row, nv[c], fv[c]);
+                if (p < 0)
+                    break;
+                wrench_up(rot_load(wi + D_ROT), ld3(wi + D_T), &nv[c], &fv[c]);
+                i = p;
+            }
+        }
+    }
+    return bad;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Batches                                                                               */
+/* ------------------------------------------------------------------------------------ */
+
+struct dyn_job {
+    enum dqg_dyn_kind kind;
+    const double *plan;
+    ptrdiff_t n;
+    const double *links;
+    ptrdiff_t n_links;
+    const double *g0;
+    const double *q, *qd, *qdd;
+    double *out;
+    ptrdiff_t out_size; /* doubles of out a row */
+};
+
+static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
+{
+    const struct dyn_job *job = (const struct dyn_job *)arg;
+    const ptrdiff_t n = job->n;
+    double stack[DQG_DYN_WORK_SIZE(DQG_DYN_STACK_JOINTS)];
+    double *heap = NULL;
+    double *work = stack;
+    ptrdiff_t bad = 0, r;
+    if (n > DQG_DYN_STACK_JOINTS) {
+        heap = (double *)malloc(DQG_DYN_WORK_SIZE(n) * sizeof(double));
+        if (heap == NULL)
+            return DQG_NO_MEMORY;
+        work = heap;
+    }
+    for (r = start; r < stop; ++r) {
+        const double *q = job->q + r * n;
+        double *out = job->out + r * job->out_size;
+        if (job->kind == DQG_DYN_RNEA)
+            bad += dqg_rnea(job->plan, n, job->g0, q, job->qd + r * n, job->qdd + r * n, out,
+                            work);
+        else if (job->kind == DQG_DYN_CRBA)
+            bad += dqg_crba(job->plan, n, q, out, work);
+        else
+            bad += dqg_regressor(job->plan, n, job->links, job->n_links, job->g0, q,
+                                 job->qd + r * n, job->qdd + r * n, out, work);
+    }
+    free(heap);
+    return bad;
+}
+
+ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
+                            const double *links, ptrdiff_t n_links, const double *g0,
+                            const double *q, const double *qd, const double *qdd, double *out,
+                            ptrdiff_t rows, int threads)
+{
+    struct dyn_job job;
+    double work_per_row;
+    job.kind = kind;
+    job.plan = plan;
+    job.n = n;
+    job.links = links;
+    job.n_links = n_links;
+    job.g0 = g0;
+    job.q = q;
+    job.qd = qd;
+    job.qdd = qdd;
+    job.out = out;
+    job.out_size = kind == DQG_DYN_RNEA ? n : kind == DQG_DYN_CRBA ? n * n : 10 * n * n_links;
+    if (rows <= 0 || n <= 0) {
+        if (rows > 0 && job.out_size > 0)
+            memset(out, 0, (size_t)rows * (size_t)job.out_size * sizeof(double));
+        return 0;
+    }
+    /* a joint evaluation is a joint of RNEA; the mass matrix and the regressor do more */
+    work_per_row = kind == DQG_DYN_RNEA ? (double)n : (double)n + (double)job.out_size;
+    if ((double)rows * work_per_row < DQG_DYN_PARALLEL_MIN_WORK)
+        threads = 1;
+    return dqg_split_rows(dyn_block, &job, rows, threads);
+}

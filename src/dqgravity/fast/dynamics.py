@@ -1,0 +1,378 @@
+"""The dynamics of a moving robot on the compiled C core, for NumPy arrays and lists.
+
+:func:`inverse_dynamics` (recursive Newton-Euler), :func:`mass_matrix` (composite rigid
+bodies), :func:`nonlinear_effects` and :func:`dynamics_regressor` validate their arguments
+at the boundary and hand the model's dynamics plan (:func:`dynamics_plan`) to the C core
+(``csrc/dynamics.c``): twists ``w + eps v`` and wrenches ``n + eps f`` in each joint frame
+``O_i``, moved between frames by ``B_i = N_i J_i`` (eq. 35-36) as the gravity passes move
+centroids (eq. 24, 32-33); gravity enters as the base's acceleration ``-g_0``, so that
+``inverse_dynamics(q, 0, 0)`` is :func:`dqgravity.gravity_torques` (eq. 28-29). Batches
+split over the CPUs with the GIL released.
+
+The common call, NumPy arrays of one shape with the default pose arguments and no payload,
+goes straight to the core, which checks shapes, dtypes, NaN and joint limits itself and
+hands anything else back to the careful path here (which names the bad argument, warns
+about joint limits, converts lists and broadcasts ``qd`` and ``qdd`` against ``q``).
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, TypeAlias
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._errors import InputError
+from .._typing import Array
+from ..algebra.dual_quaternion import dqtranslation
+from ..algebra.quaternion import qmul, qrotate
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.joint_types import joint_rates
+from ..model.payload import payload_inertias
+from ..model.validate import (
+    PayloadLike,
+    as_float_array,
+    check_base_orientation,
+    check_batch_size,
+    check_gravity,
+    check_q,
+)
+from ..reference.gravity import base_gravity
+from .core import THREADS, core
+
+if TYPE_CHECKING:
+    from ..model.model import Model
+
+__all__ = [
+    "DYNAMICS_COLUMNS",
+    "DYNAMICS_LAYOUT",
+    "LINK_COLUMNS",
+    "LINK_LAYOUT",
+    "DynamicsPlanArrays",
+    "dynamics_plan",
+    "dynamics_regressor",
+    "inverse_dynamics",
+    "make_dynamics_plan",
+    "mass_matrix",
+    "nonlinear_effects",
+]
+
+#: The columns of a dynamics plan row ``i`` (joint ``i``), by name: the one definition of
+#: the layout (the C core's ``DQG_DYN_*`` offsets in ``csrc/dynamics.h`` are tested against
+#: it). The first columns are those of the gravity plan (:data:`~dqgravity.fast.plan.
+#: PLAN_LAYOUT`) in the order the dynamics read them; ``body`` is ``C_i = (m, h = m c)``
+#: in ``O_i`` and ``inertia`` the body's rotational inertia about the origin of ``O_i``
+#: (``Model.body_inertia``), both with any payload. Row ``n`` holds gravity in the base
+#: frame ``g_0`` in columns 0:3. Column 31 is padding (rows of 256 bytes).
+DYNAMICS_LAYOUT: MappingProxyType[str, slice] = MappingProxyType(
+    {
+        "rn": slice(0, 4),  # r_N, the rotation of N_i
+        "rnu": slice(4, 8),  # r_N u, u as a pure quaternion
+        "tn": slice(8, 11),  # t_N, the translation of N_i
+        "ru": slice(11, 14),  # R(r_N) u, the axis in the parent frame
+        "u": slice(14, 17),  # u, the axis in O_i
+        "turn": slice(17, 18),  # [rad per unit of q]
+        "slide": slice(18, 19),  # [m per unit of q]
+        "parent": slice(19, 20),  # the parent joint, -1 for the base
+        "body": slice(20, 24),  # C_i = (m, m c) in O_i
+        "inertia": slice(24, 30),  # (ixx, ixy, ixz, iyy, iyz, izz) about O_i's origin
+        "armature": slice(30, 31),  # [kg m^2 or kg]
+    }
+)
+
+#: Columns of a dynamics plan row (:data:`DYNAMICS_LAYOUT`).
+DYNAMICS_COLUMNS = 32
+
+#: The columns of a link row (for the regressor): the link's placement ``joint_from_link``
+#: as its rotation and translation, and the joint that moves it (-1: the base).
+LINK_LAYOUT: MappingProxyType[str, slice] = MappingProxyType(
+    {"r": slice(0, 4), "t": slice(4, 7), "joint": slice(7, 8)}
+)
+
+#: Columns of a link row (:data:`LINK_LAYOUT`).
+LINK_COLUMNS = 8
+
+#: A dynamics plan as arrays: rows (n + 1, DYNAMICS_COLUMNS) and links (L, LINK_COLUMNS),
+#: float64, C-contiguous.
+DynamicsPlanArrays: TypeAlias = tuple[NDArray[np.float64], NDArray[np.float64]]
+
+#: Kinds of :func:`_core.dynamics`.
+_RNEA, _CRBA, _REGRESSOR = 0, 1, 2
+
+#: Where :func:`dynamics_plan` keeps a model's plan: its instance dictionary, as
+#: ``functools.cached_property`` keeps ``Model.plan`` (a property of that name attached to
+#: ``Model`` later finds it there).
+_KEPT = "dynamics_plan"
+
+# the calls of the core that the hot paths make, looked up once
+_rnea = None if core is None else core.rnea
+_crba = None if core is None else core.crba
+
+
+def make_dynamics_plan(
+    model: Model, payload: PayloadLike = None, g0: ArrayLike | None = None
+) -> DynamicsPlanArrays:
+    """The dynamics plan of ``model`` as arrays: rows (n + 1, :data:`DYNAMICS_COLUMNS`) and
+    links (L, :data:`LINK_COLUMNS`).
+
+    A payload's centroids and inertias (:func:`~dqgravity.model.payload.payload_inertias`)
+    are added to the bodies; ``g0`` (3,) fills row ``n`` (default: the model's own gravity
+    with the base upright).
+    """
+    n = model.n
+    neutral = model.joint_neutral
+    axis = model.joint_axis
+    r = neutral[:, :4]
+    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    body = np.array(model.body_centroid)
+    inertia = np.array(model.body_inertia)
+    if payload is not None:
+        extra_centroid, extra_inertia = payload_inertias(model, payload)
+        body += extra_centroid[1:]
+        inertia += extra_inertia[1:]
+    col = DYNAMICS_LAYOUT
+    plan = np.zeros((n + 1, DYNAMICS_COLUMNS))
+    plan[:n, col["rn"]] = r
+    plan[:n, col["rnu"]] = qmul(r, np.concatenate([np.zeros((n, 1)), axis], axis=1))
+    plan[:n, col["tn"]] = dqtranslation(neutral)
+    plan[:n, col["ru"]] = qrotate(r, axis)
+    plan[:n, col["u"]] = axis
+    plan[:n, col["turn"]] = turn[:, None]
+    plan[:n, col["slide"]] = slide[:, None]
+    plan[:n, col["parent"]] = model.joint_parent[:, None]
+    plan[:n, col["body"]] = body
+    plan[:n, col["inertia"]] = inertia
+    plan[:n, col["armature"]] = model.joint_armature[:, None]
+    plan[n, 0:3] = np.asarray(model.default_gravity, dtype=float) if g0 is None else g0
+    links = np.zeros((len(model.link_names), LINK_COLUMNS))
+    links[:, LINK_LAYOUT["r"]] = model.link_placement[:, :4]
+    links[:, LINK_LAYOUT["t"]] = dqtranslation(model.link_placement)
+    links[:, LINK_LAYOUT["joint"]] = model.link_joint[:, None]
+    return plan, links
+
+
+def _limits(model: Model) -> Array | None:
+    """The joint limits (2, n) the core tests q against, None for a model without any."""
+    if not (np.isfinite(model.joint_lower).any() or np.isfinite(model.joint_upper).any()):
+        return None
+    return np.ascontiguousarray(np.stack([model.joint_lower, model.joint_upper]))
+
+
+def dynamics_plan(model: Model) -> Any:
+    """The model's dynamics plan in the core (``_core.DynamicsPlan``: checked, immutable),
+    with its default gravity and joint limits; made on first use and kept on the model."""
+    kept = model.__dict__.get(_KEPT)
+    if kept is None:
+        kept = _made_plan(model, make_dynamics_plan(model), _limits(model))
+        model.__dict__[_KEPT] = kept  # as cached_property stores (Model is frozen)
+    return kept
+
+
+def _made_plan(model: Model, arrays: DynamicsPlanArrays, limits: Array | None) -> Any:
+    if core is None:
+        raise RuntimeError(
+            f"dqgravity's compiled core is missing: the dynamics of {model.name!r} run "
+            "through dqgravity.reference.dynamics instead"
+        )
+    return core.DynamicsPlan(arrays[0], arrays[1], limits)
+
+
+def _plan_for(model: Model, payload: PayloadLike) -> Any:
+    """The model's plan, or a new one with the payload added to the bodies."""
+    if payload is None:
+        return dynamics_plan(model)
+    return _made_plan(model, make_dynamics_plan(model, payload), None)
+
+
+def _g0(model: Model, gravity: Any, base_orientation: Any) -> Array:
+    """Gravity in the base frame ``g_0 = r_base^* g r_base`` (eq. 34 at the base), checked;
+    None for either argument is its default (the model's own gravity, the base upright)."""
+    g = model_gravity(model, DEFAULT_GRAVITY if gravity is None else gravity)
+    b = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
+    return np.ascontiguousarray(base_gravity(check_gravity(g), check_base_orientation(b)))
+
+
+def _check_rate(model: Model, x: ArrayLike, what: str) -> Array:
+    """``qd`` or ``qdd`` as a finite float64 array (..., n), or InputError naming it."""
+    if isinstance(x, np.ndarray) and x.ndim > 0:  # a view may be far bigger than its memory
+        check_batch_size(x.shape, x.shape[-1], what)
+    arr = as_float_array(x, what)
+    if arr.ndim == 0 or arr.shape[-1] != model.n:
+        raise InputError(
+            f"{what} has shape {arr.shape}, expected (..., {model.n}) for model "
+            f"{model.name!r} with {model.n} joints, like q"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise InputError(f"{what}{list(bad)} is {float(arr[bad])!r}; all values must be finite")
+    return arr
+
+
+def _states(
+    model: Model, q: Any, qd: Any, qdd: Any, per_config: int
+) -> tuple[Array, Array, Array, tuple[int, ...]]:
+    """q, qd, qdd validated and broadcast to one batch shape, each a C-contiguous (N, n)
+    array, and that batch shape; refused before any memory is spent when the call's arrays,
+    ``per_config`` float64 values a configuration, would not fit."""
+    n = model.n
+    qa = check_q(model, q, limits=True, per_config=per_config)
+    qda = _check_rate(model, qd, "qd")
+    qdda = _check_rate(model, qdd, "qdd")
+    try:
+        shape = np.broadcast_shapes(qa.shape, qda.shape, qdda.shape)
+    except ValueError:
+        raise InputError(
+            f"q, qd and qdd have shapes {qa.shape}, {qda.shape} and {qdda.shape}, which do "
+            "not broadcast to one batch of configurations"
+        ) from None
+    check_batch_size(shape, 3 * n + per_config)
+    rows = int(np.prod(shape[:-1], dtype=np.int64))  # not reshape(-1, n): n may be 0
+
+    def flat(a: Array) -> Array:
+        return np.ascontiguousarray(np.broadcast_to(a, shape).reshape(rows, n))
+
+    return flat(qa), flat(qda), flat(qdda), shape[:-1]
+
+
+def inverse_dynamics(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+    payload: PayloadLike = None,
+) -> Array:
+    """Joint efforts (..., n) that give the robot accelerations ``qdd`` at ``q``, ``qd``.
+
+    Recursive Newton-Euler with dual-quaternion twists and wrenches: root to leaves, each
+    body's twist and its derivative in ``O_i``, and its wrench ``F_i = I_i a_i + v_i x*
+    I_i v_i``; leaves to root, ``tau_i = turn_i u . n_i + slide_i u . f_i`` (the joint rule
+    of :mod:`dqgravity.model.joint_types`), plus ``joint_armature[i] * qdd[i]``, then
+    ``F_parent += B_i F_i``. With ``qd = qdd = 0`` these are the gravity torques (eq.
+    28-29); equals Pinocchio's ``rnea(model, data, q, qd, qdd)``.
+
+    Parameters
+    ----------
+    q, qd, qdd : array (..., n)
+        Joint positions [rad or m], velocities [rad/s or m/s] and accelerations [rad/s^2
+        or m/s^2] in the order of ``joint_names``; batch shapes broadcast together.
+    gravity : array (3,) or None
+        Gravitational acceleration in the world frame [m/s^2]; None: the model's own.
+    base_orientation : array (4,) or None
+        ``world_from_base`` as a unit quaternion ``(w, x, y, z)``; None: upright.
+    payload : mapping or None
+        ``{link_name: Centroid or RigidBody}``, added to the robot for this call (a
+        ``Centroid`` is a point mass).
+    """
+    if gravity is None and base_orientation is None and payload is None:
+        plan = model.__dict__.get(_KEPT)
+        if plan is not None and _rnea is not None:
+            out = _rnea(plan, q, qd, qdd, THREADS)
+            if out is not None:
+                result: Array = out
+                return result
+    return _run(_RNEA, model, q, qd, qdd, gravity, base_orientation, payload)
+
+
+def nonlinear_effects(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+    payload: PayloadLike = None,
+) -> Array:
+    """Coriolis, centrifugal and gravity efforts (..., n): :func:`inverse_dynamics` with
+    ``qdd = 0`` (Pinocchio's ``nonLinearEffects``). Arguments as there."""
+    if gravity is None and base_orientation is None and payload is None:
+        plan = model.__dict__.get(_KEPT)
+        if plan is not None and _rnea is not None and type(q) is np.ndarray:
+            out = _rnea(plan, q, qd, np.zeros(q.shape), THREADS)
+            if out is not None:
+                result: Array = out
+                return result
+    shape = np.shape(q)
+    zeros = np.zeros(shape if len(shape) else (model.n,))
+    return _run(_RNEA, model, q, qd, zeros, gravity, base_orientation, payload)
+
+
+def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
+    """The joint-space mass matrix (..., n, n) at ``q``, symmetric, armature on its diagonal.
+
+    Composite rigid bodies: leaves to root, each body added into its parent moved by
+    ``B_i`` (its centroid as in eq. 24, its rotational inertia turned and moved by the
+    parallel-axis theorem); then column ``i`` is the wrench of joint ``i``'s unit motion
+    on its composite body, taken up to the root. Equals Pinocchio's ``crba`` (symmetrised).
+    ``payload`` as for :func:`inverse_dynamics`.
+    """
+    if payload is None:
+        plan = model.__dict__.get(_KEPT)
+        if plan is not None and _crba is not None:
+            out = _crba(plan, q, THREADS)
+            if out is not None:
+                result: Array = out
+                return result
+    n = model.n
+    qa, _, _, batch = _states(model, q, np.zeros(n), np.zeros(n), per_config=n * n)
+    plan = _plan_for(model, payload)
+    out = np.empty((qa.shape[0], n, n))
+    _call(_CRBA, plan, np.zeros(3), qa, qa, qa, out)
+    return out.reshape(batch + (n, n))
+
+
+def dynamics_regressor(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+) -> Array:
+    """The efforts as a linear map of every link's ten inertial parameters, (..., n, 10 L).
+
+    Columns ``10 k .. 10 k + 9`` belong to link ``k`` of ``link_names``: its
+    ``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz)`` in the link frame, inertia about
+    the link frame's origin (:meth:`dqgravity.Model.inertial_parameters`, Pinocchio's
+    ``dynamicParameters`` order), so that ``dynamics_regressor(q, qd, qdd) @
+    model.inertial_parameters()`` is :func:`inverse_dynamics` without armature. Each
+    column is the efforts of a unit of that parameter: the terms of ``I a + v x* I v`` for
+    that unit, moved from the link frame into its joint's and up to the root. Arguments as
+    for :func:`inverse_dynamics`.
+    """
+    n, cols = model.n, 10 * len(model.link_names)
+    qa, qda, qdda, batch = _states(model, q, qd, qdd, per_config=n * cols)
+    out = np.empty((qa.shape[0], n, cols))
+    _call(_REGRESSOR, dynamics_plan(model), _g0(model, gravity, base_orientation), qa, qda, qdda, out)
+    return out.reshape(batch + (n, cols))
+
+
+def _run(
+    kind: int,
+    model: Model,
+    q: Any,
+    qd: Any,
+    qdd: Any,
+    gravity: Any,
+    base_orientation: Any,
+    payload: Any,
+) -> Array:
+    """The careful path of the efforts: every argument checked, then the core."""
+    g0 = _g0(model, gravity, base_orientation)
+    qa, qda, qdda, batch = _states(model, q, qd, qdd, per_config=model.n)
+    plan = _plan_for(model, payload)
+    out = np.empty(qa.shape)
+    _call(kind, plan, g0, qa, qda, qdda, out)
+    return out.reshape(batch + (model.n,))
+
+
+def _call(kind: int, plan: Any, g0: Array, q: Array, qd: Array, qdd: Array, out: Array) -> None:
+    """The core's dynamics on checked arguments (whose NaN were refused already)."""
+    assert core is not None  # a plan exists only with the core
+    bad = core.dynamics(kind, plan, g0, q, qd, qdd, out, THREADS)
+    if bad:  # not reached: the arguments were checked finite
+        raise InputError(f"{bad} values of q, qd, qdd are not finite")
