@@ -347,7 +347,9 @@ def dynamics_regressor(
     n, cols = model.n, 10 * len(model.link_names)
     qa, qda, qdda, batch = _states(model, q, qd, qdd, per_config=n * cols)
     out = np.empty((qa.shape[0], n, cols))
-    _call(_REGRESSOR, dynamics_plan(model), _g0(model, gravity, base_orientation), qa, qda, qdda, out)
+    _call(
+        _REGRESSOR, dynamics_plan(model), _g0(model, gravity, base_orientation), qa, qda, qdda, out
+    )
     return out.reshape(batch + (n, cols))
 
 
