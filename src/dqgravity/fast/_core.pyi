@@ -44,3 +44,33 @@ class Kernel:
     def _general(self, q: Any, out: Any, /, *state: Any) -> Any: ...
     # out None: a new float64 array for an ndarray q on the fast path, else _general(q, None)
     def __call__(self, q: Any, out: Any = None) -> Any: ...
+
+# The dynamics (src/dqgravity/fast/csrc/dynmodule.c, dynamics.c).
+DYNAMICS_COLUMNS: int
+#: {name: (start, stop)} of the dynamics plan's columns (dqgravity.fast.dynamics.DYNAMICS_LAYOUT)
+DYNAMICS_LAYOUT: dict[str, tuple[int, int]]
+LINK_COLUMNS: int
+LINK_LAYOUT: dict[str, tuple[int, int]]
+DYNAMICS_PARALLEL_MIN_WORK: int
+
+@final
+class DynamicsPlan:
+    """An immutable, checked copy of a dynamics plan (n + 1, DYNAMICS_COLUMNS) and its
+    links (L, LINK_COLUMNS), with the joint limits (2, n) or None."""
+
+    def __new__(cls, plan: Any, links: Any, limits: Any, /) -> DynamicsPlan: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_links(self) -> int: ...
+    @property
+    def g0(self) -> tuple[float, float, float]: ...
+
+# the hot paths: a new array, or None for anything they do not take
+def rnea(plan: DynamicsPlan, q: Any, qd: Any, qdd: Any, threads: int, /) -> Any: ...
+def crba(plan: DynamicsPlan, q: Any, threads: int, /) -> Any: ...
+
+# kind 0 efforts (N, n), 1 mass matrices (N, n, n), 2 regressors (N, n, 10 L), into out
+def dynamics(
+    kind: int, plan: DynamicsPlan, g0: Any, q: Any, qd: Any, qdd: Any, out: Any, threads: int, /
+) -> int: ...

@@ -239,12 +239,28 @@ enum {
 };
 typedef char dyn_work_row_fits[D_F + 3 == DQG_DYN_WORK_ROW && ROT_SIZE <= D_T ? 1 : -1];
 
-/* A joint's motion subspace S_i = (turn u, slide u) applied to a wrench: its effort. */
-DQG_INLINE double effort_of(const double *row, v3 n, v3 f)
+/* A joint's motion subspace S_i = (turn u, slide u) applied to a wrench: its effort,
+ * without the moment's term if turns is 0 and without the force's if slides is 0. */
+DQG_INLINE double effort_by(int turns, int slides, const double *row, v3 n, v3 f)
 {
     const v3 u = ld3(row + DQG_DYN_U);
-    return row[DQG_DYN_TURN] * dot(u, n) + row[DQG_DYN_SLIDE] * dot(u, f);
+    const double torque = turns ? row[DQG_DYN_TURN] * dot(u, n) : 0.0;
+    return slides ? torque + row[DQG_DYN_SLIDE] * dot(u, f) : torque;
 }
+
+/* effort_by with every term. */
+DQG_INLINE double effort_of(const double *row, v3 n, v3 f)
+{
+    return effort_by(1, 1, row, n, f);
+}
+
+/* f(turns, slides, ...) with the constants that say which of a joint's weights are not 0,
+ * so that the terms of a zero weight (a revolute joint's slide) are left out: (1, 0)
+ * without a slide, (0, 1) without a turn, else (1, 1). */
+#define BY_WEIGHTS(row, f, ...)                                                             \
+    ((row)[DQG_DYN_SLIDE] == 0.0  ? f(1, 0, __VA_ARGS__)                                    \
+     : (row)[DQG_DYN_TURN] == 0.0 ? f(0, 1, __VA_ARGS__)                                    \
+                                  : f(1, 1, __VA_ARGS__))
 
 /* B_i of joint i at q_i (eq. 35-36): its rotation and its translation t_i, as the gravity
  * passes compute them (c, s = cos, sin(turn q_i / 2)). */
@@ -253,7 +269,10 @@ DQG_INLINE void joint_placement(const double *row, double qi, rot *R, v3 *t)
     const double x = 0.5 * (row[DQG_DYN_TURN] * qi);
     double s, c;
     struct dqg_motion mo;
-    if (fabs(x) < DQG_SINCOS_RANGE) {
+    if (x == 0.0) { /* a joint that does not turn, or at 0: what the polynomials give */
+        s = x;
+        c = 1.0;
+    } else if (fabs(x) < DQG_SINCOS_RANGE) {
         sincos_reduced(x, &s, &c);
     } else {
         s = sin(x);
@@ -312,8 +331,8 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
 /* Root to leaves, joint i: B_i, the twist (w, v) and its derivative (aw, av) in O_i from
  * the parent's scratch p (NULL: the base, at rest with derivative (0, -g0)), into the
  * joint's scratch w; with wrench, also the body's wrench F_i = I_i a_i + v_i x* I_i v_i. */
-DQG_INLINE void joint_down(const double *row, double qi, double qdi, double qddi,
-                           const double *p, v3 g0, double *w, int wrench)
+DQG_INLINE void joint_down(int turns, int slides, const double *row, double qi, double qdi,
+                           double qddi, const double *p, v3 g0, double *w, int wrench)
 {
     const v3 u = ld3(row + DQG_DYN_U);
     const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
@@ -338,12 +357,19 @@ DQG_INLINE void joint_down(const double *row, double qi, double qdi, double qddi
     awi = rot_down(R, awp);
     avi = rot_down(R, add(avp, cross(awp, t)));
     /* plus the joint's: S qdd + (w, v) x S qd, and S qd */
-    sw = scale(turn * qdi, u);
-    sv = scale(slide * qdi, u);
-    awi = add(awi, add(cross(wi, sw), scale(turn * qddi, u)));
-    avi = add(avi, add(add(cross(wi, sv), cross(vi, sw)), scale(slide * qddi, u)));
-    wi = add(wi, sw);
-    vi = add(vi, sv);
+    if (turns) {
+        sw = scale(turn * qdi, u);
+        awi = add(awi, add(cross(wi, sw), scale(turn * qddi, u)));
+        avi = add(avi, cross(vi, sw));
+    }
+    if (slides) {
+        sv = scale(slide * qdi, u);
+        avi = add(avi, add(cross(wi, sv), scale(slide * qddi, u)));
+    }
+    if (turns)
+        wi = add(wi, sw);
+    if (slides)
+        vi = add(vi, sv);
     st3(w + D_W, wi);
     st3(w + D_V, vi);
     st3(w + D_AW, awi);
@@ -371,8 +397,9 @@ DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        joint_down(row, q[i], qd[i], qdd[i], p < 0 ? NULL : work + p * DQG_DYN_WORK_ROW, g0,
-                   work + i * DQG_DYN_WORK_ROW, wrench);
+        BY_WEIGHTS(row, joint_down, row, q[i], qd[i], qdd[i],
+                   p < 0 ? NULL : work + p * DQG_DYN_WORK_ROW, g0, work + i * DQG_DYN_WORK_ROW,
+                   wrench);
     }
 }
 
@@ -389,7 +416,7 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
         v3 nv = ld3(w + D_N), fv = ld3(w + D_F);
-        out[i] = effort_of(row, nv, fv) + row[DQG_DYN_ARMATURE] * qdd[i];
+        out[i] = BY_WEIGHTS(row, effort_by, row, nv, fv) + row[DQG_DYN_ARMATURE] * qdd[i];
         if (p >= 0) {
             double *pw = work + p * DQG_DYN_WORK_ROW;
             wrench_up(rot_load(w + D_ROT), ld3(w + D_T), &nv, &fv);
