@@ -18,9 +18,10 @@
  *
  * Rotations: each joint's r_i turns six vectors (four down, two up), so r_i is expanded
  * once into its 3x3 matrix (by the formula of the sandwich r x r^*) and the matrix applied:
- * 9 multiplications a vector instead of the sandwich's 18. Build with
- * -DDQG_DYN_SANDWICH to apply r x r^* and r^* x r directly instead (the ablation:
- * benchmarks/ablation/bench_dynamics_ablation.py).
+ * 9 multiplications a vector instead of the sandwich's 18. Build with -DDQG_DYN_SANDWICH
+ * to apply r x r^* and r^* x r directly instead: measured the same for Newton-Euler and
+ * 5-15% slower for the mass matrix, which turns each composite inertia
+ * (benchmarks/ablation/bench_dynamics_ablation.py).
  */
 #include "dynamics.h"
 
