@@ -46,6 +46,7 @@ from .analysis.envelope import torque_envelope
 from .analysis.sweep import torque_sweep
 from .arrays.levels import Levels, make_levels
 from .fast import compiled as _fast
+from .fast import dynamics as _fast_dynamics
 from .fast.compiled import compile_gravity, default_kernel
 from .fast.core import core
 from .fast.plan import Plan, make_plan
@@ -183,15 +184,16 @@ def route_dynamics(*arguments: Any, payload: Any = None) -> str:
     return NUMPY
 
 
-def _routed_dynamics(numpy_call: Callable[_P, _R]) -> Callable[_P, _R]:
-    """A dynamics call behind :func:`route_dynamics`. ``numpy_call`` serves NumPy inputs
-    (today the reference, :mod:`dqgravity.reference.dynamics`; the C core plugs in here);
-    the other libraries' arrays run the function of the same name in
-    :mod:`dqgravity.arrays.api` once it has one. Name, signature and documentation are
-    those of ``numpy_call``."""
-    name = numpy_call.__name__
+def _routed_dynamics(reference_call: Callable[_P, _R]) -> Callable[_P, _R]:
+    """A dynamics call behind :func:`route_dynamics`. NumPy inputs run the C core's
+    function of the same name (:mod:`dqgravity.fast.dynamics`), or without the core the
+    reference (:mod:`dqgravity.reference.dynamics`); the other libraries' arrays run the
+    function of the same name in :mod:`dqgravity.arrays.api`. Name, signature and
+    documentation are those of the reference, the specification."""
+    name = reference_call.__name__
+    numpy_call: Callable[_P, _R] = reference_call if core is None else getattr(_fast_dynamics, name)
 
-    @wraps(numpy_call)
+    @wraps(reference_call)
     def call(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         arguments = (*args[1:], *(v for k, v in kwargs.items() if k != "payload"))
         if route_dynamics(*arguments, payload=kwargs.get("payload")) == NUMPY:
@@ -216,9 +218,48 @@ def _libraries(arguments: tuple[Any, ...]) -> str:
     return ", ".join(sorted(names)) or "another library"
 
 
-inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
+_routed_inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
+_routed_mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
 nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
-mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
+_ndarray = np.ndarray
+
+
+@wraps(_dynamics.inverse_dynamics)
+def inverse_dynamics(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+    payload: PayloadLike = None,
+) -> Array:
+    if (
+        type(q) is _ndarray
+        and type(qd) is _ndarray
+        and type(qdd) is _ndarray
+        and gravity is None
+        and base_orientation is None
+        and payload is None
+        and core is not None
+    ):
+        # the common call: NumPy arrays and the model's own pose, straight to the core
+        result: Array = _fast_dynamics.inverse_dynamics(model, q, qd, qdd)
+        return result
+    return _routed_inverse_dynamics(
+        model, q, qd, qdd, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
+
+
+@wraps(_dynamics.mass_matrix)
+def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
+    if type(q) is _ndarray and payload is None and core is not None:
+        result: Array = _fast_dynamics.mass_matrix(model, q)  # the common call, as above
+        return result
+    return _routed_mass_matrix(model, q, payload=payload)
+
+
 dynamics_regressor = _routed_dynamics(_dynamics.dynamics_regressor)
 
 
