@@ -1,16 +1,19 @@
 """Velocities and accelerations from a logged trajectory, without phase lag.
 
 A robot's log holds positions sampled in time; calibrating against the efforts of a moving
-robot needs ``qd`` and ``qdd`` too. :func:`differentiate_log` low-pass filters the
-positions forwards and backwards (a Butterworth filter run by SciPy's ``sosfiltfilt``: the
-two passes cancel each other's phase, so no row is shifted in time) and differentiates the
-filtered positions by central differences on the logged times.
+robot needs ``qd`` and ``qdd`` too. :func:`differentiate_log` puts the positions on a
+uniform time grid at the log's median sampling period (linear interpolation: loggers
+jitter), low-pass filters them forwards and backwards (a Butterworth filter run by SciPy's
+``sosfiltfilt``: the two passes cancel each other's phase, so no row is shifted in time),
+differentiates them by central differences on the grid and reads all three back at the
+logged times.
 
 Rows whose estimate cannot be trusted are marked, not guessed: the time axis is cut into
-segments wherever it stops increasing or jumps (a gap longer than
-:data:`GAP_FACTOR` sampling periods), and the first and last :data:`EDGE_PERIODS` periods
-of the cut-off frequency of each segment (where the filter's start-up shows) are left out,
-as are segments too short to filter. :attr:`Differentiated.keep` says which rows remain.
+segments wherever it stops increasing or jumps (a gap longer than :data:`GAP_FACTOR`
+sampling periods and longer than :data:`GAP_CUTOFF_FRACTION` of the cut-off's period), and
+the first and last :data:`EDGE_PERIODS` periods of the cut-off frequency of each segment
+(where the filter's start-up shows) are left out, as are segments too short to filter.
+:attr:`Differentiated.keep` says which rows remain.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "EDGE_PERIODS",
     "FILTER_ORDER",
+    "GAP_CUTOFF_FRACTION",
     "GAP_FACTOR",
     "Differentiated",
     "default_cutoff",
@@ -43,8 +47,10 @@ DEFAULT_CUTOFF_HZ = 10.0
 DEFAULT_CUTOFF_FRACTION = 0.1
 #: The Butterworth filter's order (run twice, forwards and backwards: order 8 in effect).
 FILTER_ORDER = 4
-#: A step in time longer than this many median sampling periods starts a new segment.
+#: A step in time longer than this many median sampling periods, and longer than this
+#: fraction of the cut-off's period, starts a new segment.
 GAP_FACTOR = 5.0
+GAP_CUTOFF_FRACTION = 0.1
 #: Rows within this many periods of the cut-off frequency of a segment's ends are dropped.
 EDGE_PERIODS = 2.0
 
@@ -99,31 +105,51 @@ def _checked(t: ArrayLike, q: ArrayLike) -> tuple[Array, Array]:
     return ta, qa
 
 
-def _segments(t: Array) -> tuple[list[tuple[int, int]], float, list[str]]:
-    """Runs ``[start, stop)`` of increasing, gap-free time, the median period, notes."""
-    dt = np.diff(t)
-    forward = dt[dt > 0]
+def _period(t: Array) -> float:
+    """The median step of the increasing steps of ``t`` [s]."""
+    forward = np.diff(t)
+    forward = forward[forward > 0]
     if len(forward) == 0:
         raise InputError("t never increases: a log needs times in increasing order")
-    period = float(np.median(forward))
-    cuts = np.flatnonzero((dt <= 0) | (dt > GAP_FACTOR * period)) + 1
+    return float(np.median(forward))
+
+
+def _segments(t: Array, gap: float) -> tuple[list[tuple[int, int]], list[str]]:
+    """Runs ``[start, stop)`` of increasing time without a step over ``gap``, and notes."""
+    dt = np.diff(t)
+    back, jump = dt <= 0, dt > gap
     notes = []
-    n_back, n_gap = int(np.sum(dt <= 0)), int(np.sum(dt > GAP_FACTOR * period))
-    if n_back:
-        notes.append(f"time stops increasing at {n_back} row(s); the log is cut there")
-    if n_gap:
-        notes.append(f"{n_gap} gap(s) longer than {GAP_FACTOR:g} periods; the log is cut there")
-    bounds = [0, *cuts.tolist(), len(t)]
-    return list(itertools.pairwise(bounds)), period, notes
+    if back.any():
+        notes.append(f"time stops increasing at {int(back.sum())} row(s); the log is cut there")
+    if jump.any():
+        notes.append(
+            f"{int(jump.sum())} gap(s) longer than {gap * 1e3:.3g} ms; the log is cut there"
+        )
+    bounds = [0, *(np.flatnonzero(back | jump) + 1).tolist(), len(t)]
+    return list(itertools.pairwise(bounds)), notes
 
 
-def _filter(sos: Any, q: Array, edge: int) -> Array:
-    """``q`` filtered forwards and backwards, padded at each end by its odd extension over
-    a few edge lengths (SciPy's default pad is too short for a low cut-off)."""
+def _segment_derivatives(
+    sos: Any, t: Array, q: Array, period: float, edge: int
+) -> tuple[Array, Array, Array]:
+    """``(q, qd, qdd)`` at the times ``t`` of one segment: on a uniform grid of step
+    ``period``, filtered forwards and backwards (padded at each end by the odd extension
+    over a few edge lengths: SciPy's default pad is too short for a low cut-off), central
+    differences, and read back at ``t`` by linear interpolation."""
     from scipy.signal import sosfiltfilt  # type: ignore[import-untyped]
 
-    out: Array = sosfiltfilt(sos, q, axis=0, padlen=min(len(q) - 1, 3 * edge))
-    return out
+    steps = max(round((t[-1] - t[0]) / period), 2)
+    grid = np.linspace(t[0], t[-1], steps + 1)
+    h = grid[1] - grid[0]
+    on_grid = np.stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])], axis=1)
+    filtered = sosfiltfilt(sos, on_grid, axis=0, padlen=min(len(grid) - 1, 3 * edge))
+    velocity = np.gradient(filtered, h, axis=0)
+    acceleration = np.gradient(velocity, h, axis=0)
+
+    def back(values: Array) -> Array:
+        return np.stack([np.interp(t, grid, values[:, j]) for j in range(q.shape[1])], axis=1)
+
+    return back(filtered), back(velocity), back(acceleration)
 
 
 def differentiate_log(
@@ -135,8 +161,8 @@ def differentiate_log(
     positions are low-pass filtered forwards and backwards (Butterworth of order
     :data:`FILTER_ORDER`, SciPy's ``sosfiltfilt``) at ``cutoff_hz`` (default
     :func:`default_cutoff` of the median sampling rate), then differentiated twice by
-    central differences on the logged times (``numpy.gradient``, exact for quadratics on
-    uneven steps). Returns a :class:`Differentiated` ``(q, qd, qdd)`` of the rows kept
+    central differences (module docstring: on a uniform grid at the median period, read
+    back at the logged times). Returns a :class:`Differentiated` ``(q, qd, qdd)`` of the rows kept
     (filtered positions, [rad or m], [/s], [/s^2]); its ``keep`` marks them among the rows
     of the log, and ``notes`` says what was dropped: the filter's edges, rows around a gap
     or a step back in time, segments too short to filter.
@@ -150,7 +176,7 @@ def differentiate_log(
     from scipy.signal import butter
 
     ta, qa = _checked(t, q)
-    segments, period, notes = _segments(ta)
+    period = _period(ta)
     rate = 1.0 / period
     cutoff = default_cutoff(rate) if cutoff_hz is None else cutoff_hz
     if not (isinstance(cutoff, (int, float)) and 0.0 < float(cutoff) < 0.5 * rate):
@@ -158,22 +184,24 @@ def differentiate_log(
             f"cutoff_hz must be a frequency between 0 and half the sampling rate "
             f"({0.5 * rate:g} Hz), got {cutoff_hz!r}"
         )
-    sos = butter(FILTER_ORDER, float(cutoff), fs=rate, output="sos")
-    edge = math.ceil(EDGE_PERIODS * rate / float(cutoff))
+    cutoff = float(cutoff)
+    segments, notes = _segments(ta, max(GAP_FACTOR * period, GAP_CUTOFF_FRACTION / cutoff))
+    sos = butter(FILTER_ORDER, cutoff, fs=rate, output="sos")
+    edge = math.ceil(EDGE_PERIODS * rate / cutoff)
     keep = np.zeros(len(ta), dtype=bool)
     qf, qd, qdd = (np.zeros_like(qa) for _ in range(3))
     short = 0
     for start, stop in segments:
-        if stop - start <= max(2 * edge, 3 * (2 * FILTER_ORDER + 1)):
+        span = ta[stop - 1] - ta[start]
+        if span <= max(2 * EDGE_PERIODS / cutoff, 3 * (2 * FILTER_ORDER + 1) * period):
             short += stop - start
             continue
-        ts = ta[start:stop]
-        filtered = _filter(sos, qa[start:stop], edge)
-        velocity = np.gradient(filtered, ts, axis=0)
-        qf[start:stop] = filtered
-        qd[start:stop] = velocity
-        qdd[start:stop] = np.gradient(velocity, ts, axis=0)
-        keep[start + edge : stop - edge] = True
+        rows = slice(start, stop)
+        qf[rows], qd[rows], qdd[rows] = _segment_derivatives(sos, ta[rows], qa[rows], period, edge)
+        inner = (ta[rows] >= ta[start] + EDGE_PERIODS / cutoff) & (
+            ta[rows] <= ta[stop - 1] - EDGE_PERIODS / cutoff
+        )
+        keep[rows] = inner
     if short:
         notes.append(f"{short} row(s) in segments too short to filter dropped")
     dropped = len(ta) - int(keep.sum()) - short
