@@ -85,6 +85,12 @@ class Calibration:
     consistent : bool
         The corrected model reproduces the base parameters exactly (else it is the
         consistent model nearest to them, and a warning says so).
+    dynamics : str
+        How the fit treated the motion's efforts (``calibrate(dynamics=...)``):
+        ``"prior"`` took the prior inertias' off the signals, ``"none"`` fitted a robot at
+        rest. The corrected model keeps the prior's rotational inertias about each centre
+        of mass; :meth:`signal` and :meth:`torque` include its motion efforts when given
+        ``qdd``.
     """
 
     model: Model
@@ -109,6 +115,7 @@ class Calibration:
     base_orientation: Array
     n_samples: int
     condition_number: float
+    dynamics: str = "none"
 
     def _pose(self) -> dict[str, Any]:
         return {"gravity": self.gravity, "base_orientation": self.base_orientation}
@@ -124,27 +131,61 @@ class Calibration:
         out: Array = c * np.sign(v) + visc * v
         return out
 
-    def torque(self, signal: ArrayLike, qd: ArrayLike | None = None) -> Array:
+    def torque(
+        self,
+        signal: ArrayLike,
+        qd: ArrayLike | None = None,
+        qdd: ArrayLike | None = None,
+        *,
+        q: ArrayLike | None = None,
+    ) -> Array:
         """Joint efforts (..., n) from drive signals (..., n): ``g_i (s_i - o_i)``.
 
         With ``qd``, the friction ``c_i sign(qd_i) + v_i qd_i`` is taken off: the result is
-        then the effort that reaches the links (gravity and external forces).
+        then the effort that reaches the links (gravity, motion and external forces). With
+        ``qdd`` (and the poses ``q`` and velocities ``qd`` it needs), the corrected model's
+        motion efforts (inverse dynamics minus gravity) are taken off too: what remains is
+        gravity and the external forces.
         """
         s = as_float_array(signal, "signal")
         if s.shape[-1:] != (self.model.n,):
             raise InputError(f"signal has shape {s.shape}; its last axis must be {self.model.n}")
         out: Array = self.gains * (s - self.offsets) - self._friction(qd, s.shape)
+        if qdd is not None:
+            if q is None or qd is None:
+                raise InputError(
+                    "torque(signal, qd, qdd) takes the motion's efforts off, which needs the "
+                    "poses too: pass q=..."
+                )
+            out = out - self._motion(q, qd, qdd, None)
+        return out
+
+    def _motion(self, q: ArrayLike, qd: ArrayLike | None, qdd: ArrayLike, payload: Any) -> Array:
+        """The corrected model's motion efforts: inverse dynamics minus gravity."""
+        pose = {**self._pose(), "payload": payload}
+        qa = as_float_array(q, "q")
+        v = np.zeros(qa.shape) if qd is None else qd
+        out: Array = self.model.inverse_dynamics(q, v, qdd, **pose) - self.model.gravity_torques(
+            q, **pose
+        )
         return out
 
     def signal(
-        self, q: ArrayLike, qd: ArrayLike | None = None, payload: Mapping[str, Any] | None = None
+        self,
+        q: ArrayLike,
+        qd: ArrayLike | None = None,
+        qdd: ArrayLike | None = None,
+        payload: Mapping[str, Any] | None = None,
     ) -> Array:
         """The signals (..., n) the corrected model predicts at poses ``q`` (..., n).
 
-        ``s_i = (tau_i(q) + c_i sign(qd_i) + v_i qd_i) / g_i + o_i`` with ``tau`` the
-        corrected model's gravity efforts carrying ``payload`` ({link: Centroid}).
+        ``s_i = (tau_i + c_i sign(qd_i) + v_i qd_i) / g_i + o_i`` with ``tau`` the
+        corrected model's gravity efforts carrying ``payload`` ({link: Centroid}), and with
+        ``qdd`` its inverse dynamics (gravity and the motion's efforts) at ``q, qd, qdd``.
         """
         tau = self.model.gravity_torques(q, payload=payload, **self._pose())
+        if qdd is not None:
+            tau = tau + self._motion(q, qd, qdd, payload)
         out: Array = (tau + self._friction(qd, tau.shape)) / self.gains + self.offsets
         return out
 

@@ -87,6 +87,50 @@ __all__ = ["Calibration", "LinkChange", "calibrate"]
 
 
 # -- the fit -----------------------------------------------------------------------------
+#: The ways of treating the motion's efforts (``calibrate(dynamics=...)``).
+DYNAMICS_MODES = ("prior", "none")
+
+
+def _dynamics_mode(dynamics: str | None, qd: Array | None, qdd: Array | None) -> str:
+    """``dynamics`` checked against the inputs, its default filled in."""
+    if dynamics is None:
+        return "none" if qdd is None else "prior"
+    if dynamics not in DYNAMICS_MODES:
+        raise InputError(
+            f"dynamics must be one of {', '.join(map(repr, DYNAMICS_MODES))}, got {dynamics!r}"
+        )
+    if dynamics == "prior" and (qd is None or qdd is None):
+        missing = " and ".join(name for name, v in (("qd", qd), ("qdd", qdd)) if v is None)
+        raise InputError(
+            f"dynamics='prior' needs the velocities and accelerations; {missing} not given "
+            "(dqgravity.differentiate_log makes them from a log's times and positions)"
+        )
+    return dynamics
+
+
+def motion_efforts(
+    robot: Model,
+    q: Array,
+    qd: Array,
+    qdd: Array,
+    gravity: Any,
+    base_orientation: Any,
+    known_payload: Any,
+    mounted: Array,
+) -> Array:
+    """The motion's efforts (K, n) of ``robot``'s own inertias: inverse dynamics minus
+    gravity, with the known payload's on the rows it is mounted on."""
+    pose = {"gravity": gravity, "base_orientation": base_orientation}
+    out: Array = robot.inverse_dynamics(q, qd, qdd, **pose) - robot.gravity_torques(q, **pose)
+    rows = np.flatnonzero(mounted)
+    if known_payload is not None and len(rows):
+        loaded = {**pose, "payload": known_payload}
+        out[rows] = robot.inverse_dynamics(
+            q[rows], qd[rows], qdd[rows], **loaded
+        ) - robot.gravity_torques(q[rows], **loaded)
+    return out
+
+
 def _payload_centroids(robot: Model, payload: Any) -> list[tuple[int, Array]]:
     """The known loads as (link index, compact centroid (4,)), from the one payload value."""
     value = payload_value(robot, payload, "known_payload")
@@ -124,6 +168,8 @@ def calibrate(
     signal: ArrayLike,
     *,
     qd: ArrayLike | None = None,
+    qdd: ArrayLike | None = None,
+    dynamics: str | None = None,
     known_payload: Mapping[str, Any] | None = None,
     payload_mounted: ArrayLike | None = None,
     gains: bool | ArrayLike = True,
@@ -145,6 +191,15 @@ def calibrate(
         order.
     qd : array (K, n), optional
         Joint velocities at the samples; without them friction is not fitted.
+    qdd : array (K, n), optional
+        Joint accelerations at the samples (with ``qd``; :func:`dqgravity.differentiate_log`
+        makes both from a log's positions). They let the fit see a moving robot.
+    dynamics : {"prior", "none"}, optional
+        What is done with the motion's efforts (inertia, Coriolis and centrifugal efforts,
+        armature): ``"prior"`` (the default with ``qdd``) subtracts those of the prior
+        model's inertias before the fit (a known effort, like a known payload's), so that
+        the centroids are fitted to gravity alone; ``"none"`` (the default without
+        ``qdd``) fits the signals as efforts of a robot at rest.
     known_payload : {link: Centroid}, optional
         A load of known mass and centre of mass (in the link's frame); it fixes the scale
         of the gains.
@@ -188,6 +243,8 @@ def calibrate(
         q,
         signal,
         qd=qd,
+        qdd=qdd,
+        dynamics=dynamics,
         known_payload=known_payload,
         payload_mounted=payload_mounted,
         gains=gains,
@@ -213,6 +270,8 @@ def prepare(
     signal: ArrayLike,
     *,
     qd: ArrayLike | None,
+    qdd: ArrayLike | None = None,
+    dynamics: str | None = None,
     known_payload: Mapping[str, Any] | None,
     payload_mounted: ArrayLike | None,
     gains: bool | ArrayLike,
@@ -231,6 +290,8 @@ def prepare(
     qa, sa = _check_samples(robot, q, signal, "signal")
     k_rows, n = qa.shape
     qda = None if qd is None else _check_like(robot, qd, "qd", qa.shape)
+    qdda = None if qdd is None else _check_like(robot, qdd, "qdd", qa.shape)
+    mode = _dynamics_mode(dynamics, qda, qdda)
     w = _check_weights(weights, sa.shape)
     if not (isinstance(com_box, (int, float)) and 0.0 < float(com_box) < math.inf):
         raise InputError(f"com_box must be a positive length in metres, got {com_box!r}")
@@ -247,7 +308,15 @@ def prepare(
     prior_gain, fit_gains = _gain_prior(gains, n)
     # the data, reduced a chunk of poses at a time to a factor per joint (.reduced)
     chunk = check_size(robot, r, r + 4 * n)
-    data = reduce_samples(robot, qa, sa, qda, g0, structure.columns, loads, mounted, w, chunk)
+    motion = None
+    if mode == "prior":
+        assert qda is not None and qdda is not None
+        motion = motion_efforts(
+            robot, qa, qda, qdda, g_world, base_orientation, known_payload, mounted
+        )
+    data = reduce_samples(
+        robot, qa, sa, qda, g0, structure.columns, loads, mounted, w, chunk, known=motion
+    )
     return Problem(
         robot=robot,
         data=data,
@@ -260,6 +329,7 @@ def prepare(
         mounted=mounted,
         weighted=w is not None,
         com_box=float(com_box),
+        dynamics=mode,
         gravity=check_gravity(g_world),
         base_orientation=check_base_orientation(base_orientation),
     )
@@ -319,6 +389,7 @@ def report(
         base_orientation=problem.base_orientation,
         n_samples=data.k_rows,
         condition_number=fit.condition_number,
+        dynamics=problem.dynamics,
     )
 
 

@@ -43,6 +43,7 @@ class Problem:
     mounted: Array  # (K,) 0/1: the known payload on that pose
     weighted: bool  # weights given
     com_box: float
+    dynamics: str  # "prior": the prior's motion efforts taken off; "none"
     gravity: Array  # (3,) in the world frame
     base_orientation: Array  # (4,)
 

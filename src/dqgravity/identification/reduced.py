@@ -6,8 +6,9 @@ pose ``k`` and joint ``i``
 
     phi_ki = (Y_1(q_k)[i] (r,), y_P,ki, sign(qd_ki), qd_ki, 1, s_ki)     (p = r + 5)
 
-(base-parameter columns, the known payload's effort where mounted, friction features, the
-offset's 1 and the signal), so that the residuals of joint ``i`` over all poses are
+(base-parameter columns, the known efforts: the known payload's where mounted and the
+motion's of the prior inertias where asked for, friction features, the offset's 1 and the
+signal), so that the residuals of joint ``i`` over all poses are
 ``Phi_i theta_i`` and their Jacobian is ``Phi_i D_i`` for small matrices ``theta_i`` and
 ``D_i`` the parameters give. With ``Phi_i = Q_i R_i`` (Householder QR, ``R_i`` (p, p)),
 ``|Phi_i (theta_i + D_i x)| = |R_i (theta_i + D_i x)|`` exactly, so every least-squares
@@ -131,12 +132,16 @@ def reduce_samples(
     mounted: Array,
     w: Array | None,
     chunk: int,
+    *,
+    known: Array | None = None,
 ) -> Reduced:
     """Factors of the features of ``q``, ``signal``, ``qd`` (K, n), a chunk at a time.
 
     ``columns`` (r,) are the independent regressor columns, ``payload`` the known loads as
     (link index, compact centroid (4,)), ``mounted`` (K,) where they are, ``w`` (K n,)
-    the weights or ``None``.
+    the weights or ``None``. ``known`` (K, n) are other known efforts (the prior model's
+    motion efforts), added to the known payload's in the feature ``y_P``; the payload's
+    alone make ``payload_ms``, which tells whether the data fix the gains.
     """
     k_rows, n = q.shape
     r = len(columns)
@@ -160,6 +165,8 @@ def reduce_samples(
         del y
         seen = np.maximum(seen, np.abs(y1).max(axis=(0, 2), initial=0.0))
         payload_ss += np.sum(y_payload**2, axis=0)
+        if known is not None:
+            y_payload += known[rows]
         phi = np.empty((n, c, p))
         phi[:, :, :r] = y1.transpose(1, 0, 2)
         del y1

@@ -1,0 +1,133 @@
+"""Calibration on a real robot's log: the Franka Emika Panda excitation of Gaz et al.
+
+    python benchmarks/bench_real_logs.py FOLDER [--cutoff HZ]
+
+FOLDER holds the four files of ``matlab/data/Exciting_Traj/Trajectory_1/rbt_log/`` of the
+public repository ``marcocognetti/FrankaEmikaPandaDynModel`` (C. Gaz, M. Cognetti, A.
+Oliva, P. Robuffo Giordano, A. De Luca, "Dynamic Identification of the Franka Emika Panda
+Robot With Retrieval of Feasible Parameters Using Penalty-Based Optimization", RA-L 2019;
+GPL-3: the data are read from where you put them, never copied here). Without the folder
+the benchmark says so and exits 0.
+
+The robot is example-robot-data's ``panda.urdf`` with its finger joints fixed. Positions
+are differentiated by :func:`dqgravity.differentiate_log`; the first two thirds of the log
+fit :func:`dqgravity.calibrate` (measured joint torques: ``gains=False``, offsets and
+friction fitted), the last third is predicted. Printed per joint: the RMS error [N m] of the
+URDF as shipped (its inverse dynamics), of ``calibrate(dynamics="none")`` (the fit of a
+robot at rest), and of ``dynamics="prior"`` (the prior inertias' motion efforts taken off
+first), with the targets: at or below the authors' identified model on joints 2-6 (0.67,
+0.77, 0.19, 0.19, 0.12 N m on the same split) and at most half the URDF's error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+import dqgravity as dqg
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import cpu_name
+from peers import robots_dir
+
+#: The authors' identified model on joints 2-6, held-out last third [N m RMS].
+AUTHORS = {2: 0.67, 3: 0.77, 4: 0.19, 5: 0.19, 6: 0.12}
+FILES = ("time", "positions", "velocity", "torques")
+
+
+def panda_without_fingers() -> dqg.Model:
+    """example-robot-data's Panda with its two finger joints fixed (the log has 7 joints)."""
+    robots = robots_dir()
+    if robots is None:
+        raise SystemExit("example-robot-data is not installed")
+    text = (robots / "panda_description" / "urdf" / "panda.urdf").read_text()
+    fixed = re.sub(r'(<joint name="panda_finger_joint[12]" type=)"prismatic"', r'\1"fixed"', text)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "panda_fixed_fingers.urdf"
+        path.write_text(fixed)
+        return dqg.load(path)
+
+
+def read_log(folder: Path) -> dict[str, np.ndarray]:
+    out = {}
+    for name in FILES:
+        values = np.loadtxt(folder / f"exciting_traj_{name}.txt")
+        out[name] = values if name == "time" else values.reshape(-1, 7)
+    return out
+
+
+def rms(a: np.ndarray) -> np.ndarray:
+    out: np.ndarray = np.sqrt(np.mean(a**2, axis=0))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path, nargs="?")
+    parser.add_argument("--cutoff", type=float, default=None)
+    args = parser.parse_args()
+    if args.folder is None or not (args.folder / "exciting_traj_time.txt").exists():
+        print("bench_real_logs: the Panda log folder is not given or absent; skipped")
+        return
+    robot = panda_without_fingers()
+    log = read_log(args.folder)
+    moved = dqg.differentiate_log(log["time"], log["positions"], cutoff_hz=args.cutoff)
+    q, qd, qdd = moved
+    tau = log["torques"][moved.keep]
+    k = len(q)
+    fit, test = slice(0, 2 * k // 3), slice(2 * k // 3, k)
+    print(f"machine: {cpu_name()}")
+    print(
+        f"log: {len(log['time'])} rows, {moved.rate_hz:.0f} Hz, cut-off {moved.cutoff_hz:g} Hz; "
+        f"{k} kept ({'; '.join(moved.notes) or 'all'}); fit on {fit.stop}, predict {k - fit.stop}"
+    )
+    shipped = rms(robot.inverse_dynamics(q[test], qd[test], qdd[test]) - tau[test])
+    rows = {"URDF as shipped": shipped}
+    for mode in ("none", "prior"):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", dqg.PlausibilityWarning)
+            cal = dqg.calibrate(
+                robot,
+                q[fit],
+                tau[fit],
+                qd=qd[fit],
+                qdd=qdd[fit] if mode == "prior" else None,
+                dynamics=mode,
+                gains=False,
+            )
+        seconds = time.perf_counter() - t0
+        predicted = cal.signal(q[test], qd[test], qdd[test] if mode == "prior" else None)
+        rows[f'dynamics="{mode}" ({seconds:.1f} s)'] = rms(predicted - tau[test])
+    signal_rms = rms(tau[test])
+    header = "| model | " + " | ".join(f"joint {j}" for j in range(1, 8)) + " |"
+    print(header)
+    print("|---" * 8 + "|")
+    for name, err in rows.items():
+        print(f"| {name} | " + " | ".join(f"{e:.3f}" for e in err) + " |")
+    print("| signal RMS | " + " | ".join(f"{e:.3f}" for e in signal_rms) + " |")
+    print(
+        "| authors' model | "
+        + " | ".join(f"{AUTHORS[j]:.2f}" if j in AUTHORS else "" for j in range(1, 8))
+        + " |"
+    )
+    for name, err in rows.items():
+        if name.startswith("URDF"):
+            continue
+        verdicts = []
+        for j in AUTHORS:
+            ok = err[j - 1] <= AUTHORS[j] and err[j - 1] <= 0.5 * shipped[j - 1]
+            verdicts.append(f"joint {j} {'PASS' if ok else 'FAIL'}")
+        print(f"{name}: " + ", ".join(verdicts))
+
+
+if __name__ == "__main__":
+    main()
