@@ -10,13 +10,16 @@ import argparse
 import json
 import math
 import os
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from .._errors import InputError
 from ..identification import Calibration, LinkChange, calibrate
-from ..io.samples import read_table
+from ..identification.calibration import DYNAMICS_MODES
+from ..identification.logs import differentiate_log
+from ..io.samples import Samples, read_table
 from ..model.joint_types import effort_units
 from ..model.model import Model
 from . import _common
@@ -35,9 +38,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         write the corrected link masses and centres of mass back as a URDF (a copy of the
         model's file with only those values changed; JSON for other models). DATA is a CSV
         file with a header naming q_<joint>, tau_<joint> (the signal) and optionally
-        qd_<joint> (velocities, for friction) and payload (1 on the rows recorded with the
-        known payload mounted, 0 on the others). The known payload fixes the gains' scale.
-        Exit status 1 when a plausibility check warns.""",
+        qd_<joint> (velocities, for friction), qdd_<joint> (accelerations), t (the time of
+        a log's row [s]: the velocities and accelerations not given are derived from the
+        positions, filtered without phase lag at --cutoff) and payload (1 on the rows
+        recorded with the known payload mounted, 0 on the others). The known payload fixes
+        the gains' scale. With accelerations, --dynamics prior (the default then) takes the
+        prior model's motion efforts off the signals before the fit. Exit status 1 when a
+        plausibility check warns.""",
     )
     p.add_argument("data", metavar="DATA", help="CSV file of poses, signals and velocities")
     _common.add_payload_option(
@@ -45,6 +52,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--known-payload",
         "a load of known MASS [kg] and centre (CX, CY, CZ) [m] in LINK's frame, "
         "mounted on the rows whose payload column is 1; repeat for more loads",
+    )
+    p.add_argument(
+        "--dynamics",
+        choices=DYNAMICS_MODES,
+        default=None,
+        help="the motion's efforts: 'prior' takes the prior inertias' off before the fit "
+        "(the default with accelerations or a t column), 'none' fits a robot at rest",
+    )
+    p.add_argument(
+        "--cutoff",
+        type=_common.number,
+        metavar="HZ",
+        default=None,
+        help="low-pass cut-off for the velocities and accelerations derived from a t column "
+        "(default: min(10 Hz, a tenth of the sampling rate))",
     )
     p.add_argument("--no-gains", action="store_true", help="the signals are efforts: gains 1")
     p.add_argument("--no-offsets", action="store_true", help="do not fit signal offsets")
@@ -88,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     if payload is not None:
         for link in payload:
             robot.link_index(link)  # an unknown link is reported before the file is read
-    table = read_table(args.data, robot)
+    table = _moving(args, read_table(args.data, robot))
     if table.payload is not None and payload is None:
         raise InputError(
             f"{args.data}: the column 'payload' marks rows recorded with a payload, but no "
@@ -99,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
         table.q,
         table.tau,
         qd=table.qd,
+        qdd=table.qdd,
+        dynamics=args.dynamics,
         known_payload=payload,
         payload_mounted=table.payload,
         gains=not args.no_gains,
@@ -116,6 +140,42 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_report(args, robot, cal, changes, written)
     return 1 if cal.warnings else 0
+
+
+def _moving(args: argparse.Namespace, table: Samples) -> Samples:
+    """The table with the velocities and accelerations a ``t`` column gives (the rows the
+    derivation cannot trust dropped, with a note), and a note for a column not used."""
+    unused = table.ignored(("qd_", "qdd_", "t", "payload"))
+    if unused is not None:
+        _common.note(f"{args.data}: {unused}")
+    if table.t is None:
+        if args.cutoff is not None:
+            raise InputError("--cutoff filters a log's derived rates: the data have no 't' column")
+        return table
+    if table.qd is not None and table.qdd is not None:
+        _common.note(f"{args.data}: the file gives qd_ and qdd_; column 't' is not used")
+        return table
+    log = differentiate_log(table.t, table.q, cutoff_hz=args.cutoff)
+    keep = log.keep
+    _common.note(
+        f"{args.data}: velocities and accelerations derived from column 't' "
+        f"({log.rate_hz:.4g} Hz, cut-off {log.cutoff_hz:.4g} Hz); "
+        f"{int(keep.sum())} of {len(keep)} rows kept" + "".join(f"; {text}" for text in log.notes)
+    )
+
+    def kept(values: np.ndarray | None) -> np.ndarray | None:
+        return None if values is None else values[keep]
+
+    return replace(
+        table,
+        q=table.q[keep],
+        tau=table.tau[keep],
+        qd=log[1] if table.qd is None else table.qd[keep],
+        qdd=log[2] if table.qdd is None else table.qdd[keep],
+        t=table.t[keep],
+        payload=kept(table.payload),
+        direction=kept(table.direction),
+    )
 
 
 def _document(

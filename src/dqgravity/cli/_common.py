@@ -56,6 +56,11 @@ def one_line(text: str, keep: str = "") -> str:
     )
 
 
+def note(text: str) -> None:
+    """A note on standard error: what a command did with its input, not a problem."""
+    print(f"dqgravity: note: {one_line(text)}", file=sys.stderr)
+
+
 def load_model(name: str, root: str | None = None) -> Model:
     """:func:`dqgravity.load`, warning on stderr (one line each) when no link has mass
     (every effort of such a model is 0, which a mesh-only URDF without ``<inertial>``

@@ -15,9 +15,9 @@ import numpy as np
 
 from ..identification import PayloadEstimate, identify_payload
 from ..io.load import load
-from ..io.samples import read_samples
+from ..io.samples import read_table
 from ..model.joint_types import effort_units
-from ._common import add_json_option, add_pose_options, model_command
+from ._common import add_json_option, add_pose_options, model_command, note
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -43,7 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run_identify(args: argparse.Namespace) -> int:
     robot = load(args.model, robot_root=args.root)
     robot.link_index(args.link)  # an unknown link is reported before the file is read
-    q, tau = read_samples(args.data, robot)
+    table = read_table(args.data, robot, optional=False)
+    unused = table.ignored(())
+    if unused is not None:
+        note(f"{args.data}: {unused}")
+    q, tau = table.q, table.tau
     est = identify_payload(
         robot,
         q,

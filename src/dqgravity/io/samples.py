@@ -8,10 +8,14 @@ and ``calibrate``.
   the model's order, then ``tau`` in the same order.
 * One pose a row: positions [rad or m] and the measured efforts [N m or N] (for
   ``calibrate``, the drive signals in their own units).
-* ``calibrate`` also reads, when the header names them, ``qd_<joint>`` for every joint
-  (velocities [rad/s or m/s]) and ``payload`` (1 on the rows recorded with the known
-  payload mounted, 0 on the others); without a header it reads ``3 n`` numbers a row as
-  ``q``, ``tau``, ``qd``.
+* A header may also name these columns, which every command accepts (one that does not
+  use a column ignores it and says so): ``qd_<joint>`` and ``qdd_<joint>`` for every joint
+  (velocities [rad/s or m/s] and accelerations [rad/s^2 or m/s^2]), ``t`` (the sample time
+  [s] of a log: ``calibrate`` then derives velocities and accelerations it is not given,
+  :func:`dqgravity.differentiate_log`), ``payload`` (1 on the rows recorded with the known
+  payload mounted, 0 on the others) and ``direction`` (what ``suggest-poses --calibration``
+  writes: +1 or -1, the way the joints moved into the pose). Without a header a row of
+  ``3 n`` numbers is read as ``q``, ``tau``, ``qd``.
 * Files saved by a spreadsheet are read as they come: a UTF-8 byte order mark at the start,
   and fields in double quotes (``"q_joint1"``, ``"0.25"``).
 
@@ -44,6 +48,7 @@ __all__ = [
     "MAX_SAMPLE_FILE",
     "MAX_SAMPLE_LINE",
     "MAX_SAMPLE_VALUES",
+    "SampleFileWarning",
     "Samples",
     "read_samples",
     "read_table",
@@ -55,6 +60,15 @@ MAX_SAMPLE_LINE = 1 << 20
 #: Most numbers a sample file may hold (rows times columns; 8 bytes each once read): ten
 #: million poses of a 3-joint arm, or a million of a 33-joint robot with q, tau and qd.
 MAX_SAMPLE_VALUES = 100_000_000
+
+#: The optional columns of one value a row, and the values a field of each may hold.
+_SINGLE = ("t", "payload", "direction")
+_ALLOWED = {"payload": (0, 1), "direction": (-1, 1)}
+
+
+class SampleFileWarning(UserWarning):
+    """Something in a sample file worth a look that does not stop it being read."""
+
 
 # Bytes read at a time; a block is cut after its last complete line.
 _BLOCK = 1 << 20
@@ -189,6 +203,30 @@ class Samples:
     tau: Array
     qd: Array | None = None
     payload: Array | None = None
+    qdd: Array | None = None
+    t: Array | None = None
+    direction: Array | None = None
+
+    def present(self) -> tuple[str, ...]:
+        """The optional columns the file has, by their names in a header (``qd_``, ...)."""
+        return tuple(
+            name
+            for name, value in (
+                ("qd_", self.qd),
+                ("qdd_", self.qdd),
+                ("t", self.t),
+                ("payload", self.payload),
+                ("direction", self.direction),
+            )
+            if value is not None
+        )
+
+    def ignored(self, used: tuple[str, ...]) -> str | None:
+        """A note naming the optional columns present that a command does not ``use``."""
+        unused = [name for name in self.present() if name not in used]
+        if not unused:
+            return None
+        return "column(s) " + ", ".join(repr(c) for c in unused) + " read but not used here"
 
 
 def read_samples(path: str | os.PathLike[str], robot: Model) -> tuple[Array, Array]:
@@ -210,6 +248,7 @@ class _Layout:
         self.columns = columns  # the table's columns
         self.order = order  # table column c is file column order[c]
         self.payload = header.index("payload") if "payload" in header else -1
+        self.direction = header.index("direction") if "direction" in header else -1
 
 
 def _layout(
@@ -218,8 +257,9 @@ def _layout(
     """The layout from the first row, and whether that row is a header."""
     n = robot.n
     extra_qd = [f"qd_{j}" for j in robot.joint_names]
+    extra_qdd = [f"qdd_{j}" for j in robot.joint_names]
     required = [f"q_{j}" for j in robot.joint_names] + [f"tau_{j}" for j in robot.joint_names]
-    known = required + (extra_qd + ["payload"] if optional else [])
+    known = required + extra_qd + extra_qdd + list(_SINGLE)
     # a header has no number at all; a row with some numbers is data, typos included
     if any(_is_number(field) for field in first):
         counts = (2 * n, 3 * n) if optional else (2 * n,)
@@ -237,7 +277,7 @@ def _layout(
     position: dict[str, int] = {}
     for k, column in enumerate(first, start=1):
         if column not in known:
-            more = ", optional qd_<joint> and payload" if optional else ""
+            more = ", optional qd_<joint>, qdd_<joint>, t, payload and direction"
             raise ParseError(
                 f"unknown column {column!r}; the columns must be q_<joint> and "
                 f"tau_<joint>{more} for the joints {', '.join(robot.joint_names)}",
@@ -254,9 +294,10 @@ def _layout(
             )
         position[column] = k - 1
     missing = [c for c in required if c not in position]
-    some_qd = [c for c in extra_qd if c in position]
-    if some_qd and len(some_qd) < n:
-        missing += [c for c in extra_qd if c not in position]
+    for extra in (extra_qd, extra_qdd):
+        some = [c for c in extra if c in position]
+        if some and len(some) < n:
+            missing += [c for c in extra if c not in position]
     if missing:
         raise ParseError(
             f"the header has no column {', '.join(repr(c) for c in missing)}",
@@ -280,8 +321,9 @@ def _row(name: str, layout: _Layout, fields: list[str], line: int) -> list[float
             value = as_number(field, "field")
         except InputError:
             value = math.nan
-        if not math.isfinite(value) or (header[k - 1] == "payload" and value not in (0, 1)):
-            why = "0 or 1" if header[k - 1] == "payload" else "a finite number"
+        allowed = _ALLOWED.get(header[k - 1])
+        if not math.isfinite(value) or (allowed is not None and value not in allowed):
+            why = "a finite number" if allowed is None else " or ".join(map(str, allowed))
             raise ParseError(
                 f"{field!r} is not {why}",
                 path=name,
@@ -318,19 +360,20 @@ def _plain_block(block: bytes, layout: _Layout) -> Array | None:
     if values.size != len(ends) * width or not np.all(np.isfinite(values)):
         return None
     rows = values.reshape(len(ends), width)
-    if layout.payload >= 0:
-        mark = rows[:, layout.payload]
-        if not np.all((mark == 0.0) | (mark == 1.0)):
+    for column, allowed in ((layout.payload, (0.0, 1.0)), (layout.direction, (-1.0, 1.0))):
+        if column >= 0 and not np.all(np.isin(rows[:, column], allowed)):
             return None
     out: Array = rows[:, layout.order]
     return out
 
 
 def read_table(path: str | os.PathLike[str], robot: Model, *, optional: bool = True) -> Samples:
-    """:func:`read_samples` with the optional ``qd_<joint>`` and ``payload`` columns.
+    """:func:`read_samples` with the optional columns (module docstring).
 
-    ``qd_`` columns must be there for every joint or for none; ``payload`` fields must be
-    0 or 1.
+    ``qd_`` and ``qdd_`` columns must be there for every joint or for none; ``payload``
+    fields must be 0 or 1, ``direction`` fields -1 or 1. ``optional=False`` (for a command
+    that reads q and tau only) reads the same columns; the caller says which it ignores
+    (:meth:`Samples.ignored`).
     """
     name = os.fspath(path)
     n = robot.n
@@ -385,8 +428,30 @@ def read_table(path: str | os.PathLike[str], robot: Model, *, optional: bool = T
     data = table.done()
     columns = layout.columns
     where = {c: i for i, c in enumerate(columns)}
-    extra_qd = [f"qd_{j}" for j in robot.joint_names]
-    # table columns: q, tau, then qd when there, then payload (views: no copy)
-    qd = data[:, 2 * n : 3 * n] if n > 0 and extra_qd[0] in where else None
-    payload = data[:, where["payload"]] if "payload" in where else None
-    return Samples(q=data[:, :n], tau=data[:, n : 2 * n], qd=qd, payload=payload)
+    # table columns: q, tau, then qd and qdd when there, then the single ones (views)
+    start = 2 * n
+    rates: list[Array | None] = []
+    for prefix in ("qd_", "qdd_"):
+        there = n > 0 and f"{prefix}{robot.joint_names[0]}" in where
+        rates.append(data[:, start : start + n] if there else None)
+        start += n if there else 0
+    single = {c: (data[:, where[c]] if c in where else None) for c in _SINGLE}
+    t = single["t"]
+    if t is not None and len(t) > 1 and not np.all(np.diff(t) > 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        note = "; calibrate cuts the log there" if optional else ""
+        warnings.warn(
+            f"{name}: column 't' does not increase at data row {k + 2} "
+            f"({t[k]!r} then {t[k + 1]!r}){note}",
+            SampleFileWarning,
+            stacklevel=2,
+        )
+    return Samples(
+        q=data[:, :n],
+        tau=data[:, n : 2 * n],
+        qd=rates[0],
+        payload=single["payload"],
+        qdd=rates[1],
+        t=t,
+        direction=single["direction"],
+    )
