@@ -35,30 +35,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         Newton-Euler; equal to the gravity effort when both are zero); A_i and g_i stay
         the gravity passes'.""",
     )
-    p.add_argument(
-        "--q",
-        nargs="+",
-        type=_common.number,
-        required=True,
-        metavar="Q",
-        help="joint positions [rad, m]",
-    )
-    p.add_argument(
-        "--qd",
-        nargs="+",
-        type=_common.number,
-        default=None,
-        metavar="QD",
-        help="joint velocities [rad/s, m/s]: print the inverse dynamics (default: zeros)",
-    )
-    p.add_argument(
-        "--qdd",
-        nargs="+",
-        type=_common.number,
-        default=None,
-        metavar="QDD",
-        help="joint accelerations [rad/s^2, m/s^2]: print the inverse dynamics (default: zeros)",
-    )
+    for flag, required, unit, more in (
+        ("--q", True, "rad, m", ""),
+        ("--qd", False, "rad/s, m/s", ": print the inverse dynamics (default: zeros)"),
+        ("--qdd", False, "rad/s^2, m/s^2", ": print the inverse dynamics (default: zeros)"),
+    ):
+        what = {"--q": "positions", "--qd": "velocities", "--qdd": "accelerations"}[flag]
+        p.add_argument(
+            flag,
+            nargs="+",
+            type=_common.number,
+            required=required,
+            default=None,
+            metavar=flag[2:].upper(),
+            help=f"joint {what} [{unit}]{more}",
+        )
     _common.add_pose_options(p)
     _common.add_motors_option(p, "adds each motor's current (and command) to the table")
     _common.add_json_option(p)
