@@ -185,16 +185,25 @@ def _payload_parts(
             (d, ab) for d, ab in enumerate(layout.bounds) if ab[0] <= slot < ab[1]
         )
         if layout.padded:
-            start, stop = 0, layout.slots
-        onehot = np.zeros(stop - start)
-        onehot[slot - start] = 1.0
-        shape = (stop - start,) + (1,) * nb
-        e = xp.reshape(xp.asarray(onehot, dtype=dtype, device=device), shape)
-        if layout.padded:
-            body = tuple(b + e * m for b, m in zip(body, extra, strict=True))
+            body = add_at_slot(c, body, slot, extra, dtype, nb)
         else:
-            body[d] = tuple(b + e * m for b, m in zip(body[d], extra, strict=True))
+            body[d] = add_at_slot(c, body[d], slot - start, extra, dtype, nb)
     return body, tuple(base_parts)
+
+
+def add_at_slot(
+    c: P.Constants, values: P.Parts, slot: int, extra: Any, dtype: Any, nb: int
+) -> P.Parts:
+    """``values`` (components (w, 1 x nb) or (w, *batch)) with ``extra`` (components of
+    shape () or numbers) added to row ``slot`` only: through a one-hot column, which keeps
+    ``extra`` differentiable and the call traceable."""
+    xp = c.xp
+    rows = int(values[0].shape[0])
+    onehot = np.zeros(rows)
+    onehot[slot] = 1.0
+    device = c.backend.device(c.turn)
+    e = xp.reshape(xp.asarray(onehot, dtype=dtype, device=device), (rows,) + (1,) * nb)
+    return tuple(b + e * m for b, m in zip(values, extra, strict=True))
 
 
 def _setup(
@@ -206,8 +215,10 @@ def _setup(
     *,
     limits: bool,
     motion: bool = True,
+    checked: bool = False,
 ) -> _Call:
-    """Validate, convert, and compute the joint transforms of one call."""
+    """Validate, convert, and compute the joint transforms of one call (``checked``: ``q``
+    is an array of its namespace checked already, as the dynamics check it)."""
     fields = [f for _, c in payload_items(model, payload) if c.is_array for f in (c.mass, c.com)]
     xp = namespace(q, gravity, base_orientation, *fields)
     be = backend_for(xp)
@@ -220,7 +231,8 @@ def _setup(
 
         dtype = float_dtype(xp, like, "q")
         qa = xp.asarray(as_float_array(q, "q"), dtype=dtype, device=be.device(like))
-    check_q(model, xp, qa, limits=limits)
+    if not checked:
+        check_q(model, xp, qa, limits=limits)
     device = be.device(qa)
     g = gravity_vector(xp, model_gravity(model, gravity), dtype, device)
     b = unit_quaternion(xp, base_orientation, dtype, device)

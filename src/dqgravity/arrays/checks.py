@@ -79,14 +79,15 @@ def _first_bad(xp: ModuleType, arr: Any, what: str) -> None:
         raise InputError(f"{what}{where} is {value!r}; all values must be finite")
 
 
-def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
+def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool, what: str = "q") -> None:
     """``q`` (..., n): the shape always; finite values and (with ``limits``) the joint-limit
-    warning when not traced, with one reduction read back."""
+    warning when not traced, with one reduction read back. ``what`` names the argument
+    (``qd`` and ``qdd`` of the dynamics are checked the same way, without limits)."""
     n = model.n
     if q.ndim == 0 or q.shape[-1] != n:
         names = ", ".join(model.joint_names[:8]) + (", ..." if n > 8 else "")
         raise InputError(
-            f"q has shape {tuple(q.shape)}, expected (..., {n}) for model {model.name!r} "
+            f"{what} has shape {tuple(q.shape)}, expected (..., {n}) for model {model.name!r} "
             f"with {n} joints ({names})"
         )
     if is_traced(q) or n == 0:
@@ -100,7 +101,7 @@ def check_q(model: Model, xp: ModuleType, q: Any, *, limits: bool) -> None:
             return  # NaN fails both comparisons, so this is finite as well
     elif bool(xp.all(xp.isfinite(q))):
         return
-    _first_bad(xp, q, "q")
+    _first_bad(xp, q, what)
     if limits:
         warn_outside_limits(model, to_numpy(q).astype(float))
 

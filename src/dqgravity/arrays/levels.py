@@ -208,7 +208,9 @@ def _slot_constants(model: Model, layout: Layout) -> dict[str, Array]:
     ``R_N + sin(a) R_N K + (1 - cos(a)) R_N K^2`` for a turn ``a``; ``tN`` (3, S) the
     translation of ``N_i``; ``RNu`` (3, S) the axis in the parent frame; ``u`` (3, S);
     ``turn`` and ``slide`` (S,) (:func:`dqgravity.model.joint_types.joint_rates`); ``body``
-    (4, S) the body centroids ``C_i``.
+    (4, S) the body centroids ``C_i``; for the dynamics, ``inertia`` (6, S) the bodies'
+    rotational inertias about the joint origins (``Model.body_inertia``) and ``armature``
+    (S,).
     """
     s = layout.slots
     real = np.zeros(s, dtype=bool)
@@ -231,6 +233,8 @@ def _slot_constants(model: Model, layout: Layout) -> dict[str, Array]:
         "turn": turn[j],
         "slide": slide[j],
         "body": model.body_centroid[j],
+        "inertia": model.body_inertia[j],
+        "armature": model.joint_armature[j],
     }
     out = {}
     for name, v in values.items():

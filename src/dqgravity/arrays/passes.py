@@ -42,6 +42,8 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 from .backends import Backend
 from .levels import Layout
 
@@ -54,11 +56,13 @@ __all__ = [
     "efforts",
     "gravity_pass",
     "joint_motion",
+    "leaves_to_root",
     "matmul",
     "matvec",
     "matvec_t",
     "move",
     "pose_pass",
+    "root_to_leaves",
     "rotate_inverse",
     "to_joints",
     "torques",
@@ -379,6 +383,92 @@ def pose_pass(c: Constants, r: Any, t: Any, scan: bool) -> tuple[Parts, Parts]:
         parts.append(above)
     x = _join(xp, parts, batch)
     return x[:9], x[9:]
+
+
+Step = Any  # Callable[[Parts, tuple[Parts, ...]], Parts]
+
+
+def root_to_leaves(c: Constants, step: Step, base: Parts, xs: tuple[Any, ...], scan: bool) -> Parts:
+    """Values (each (S, *batch)) carried root to leaves: level ``d``'s are
+    ``step(above, x_d)`` with ``above`` its parents' values (``base``, components of shape
+    (), for the roots) and ``x_d`` the level's rows of the inputs ``xs`` (a tuple of inputs,
+    each a component tuple over all slots or a list of them level by level; all slots for
+    the scan). The generic form of :func:`gravity_pass` and :func:`pose_pass`."""
+    xp, be, layout = c.xp, c.backend, c.layout
+    if scan:
+        stacked = tuple(_stacked(xp, x, layout) for x in xs)
+        first = step(base, tuple(tuple(v[0, ...] for v in x) for x in stacked))
+        batch = tuple(first[0].shape[1:])
+        for v in first[1:]:
+            batch = tuple(np.broadcast_shapes(batch, tuple(v.shape[1:])))
+        first = _full(xp, first, batch)
+
+        def body(above: Parts, inputs: Any) -> tuple[Parts, Parts]:
+            x, index = inputs
+            values = step(_up(be, above, index), x)
+            values = _full(xp, values, batch)
+            return values, values
+
+        rest_xs = tuple(tuple(v[1:, ...] for v in x) for x in stacked)
+        _, rest = be.scan(body, first, (rest_xs, c.up_index[1:, ...]))
+        return _flat(
+            xp,
+            tuple(xp.concat([f[None, ...], s], axis=0) for f, s in zip(first, rest, strict=True)),
+        )
+    cut = [_levels(x, layout) for x in xs]
+    parts: list[Parts] = []
+    above = base
+    for d, spec in enumerate(c.up):
+        above = step(_up(be, above, spec), tuple(x[d] for x in cut))
+        parts.append(above)
+    batch: tuple[int, ...] = ()
+    for p in parts:
+        for v in p:
+            batch = tuple(np.broadcast_shapes(batch, tuple(v.shape[1:])))
+    return _join(xp, parts, batch)
+
+
+def leaves_to_root(c: Constants, own: Any, r: Any, t: Any, move: Step, scan: bool) -> Parts:
+    """Totals (each (S, *batch)) accumulated leaves to root: ``total_i = own_i + sum_children
+    move(R_c, t_c, total_c)``, ``own`` a component tuple over all slots (or a list of them
+    level by level, for the loop) and ``move`` the change of frame from a child ``O_c`` to
+    its parent's by ``B_c``. The generic form of :func:`centroid_pass` (whose ``move`` is
+    eq. 24)."""
+    xp, be, layout = c.xp, c.backend, c.layout
+    batch = _batch(r)
+
+    def step(below: Parts, od: Parts, rd: Parts, td: Parts, spec: Any) -> tuple[Parts, Parts]:
+        total = od if spec == () else add(od, _down(be, below, spec))
+        return move(rd, td, total), total
+
+    if scan:
+        k = layout.children
+        full = _full(xp, own, batch)
+        init = tuple(xp.zeros_like(v[: layout.width, ...]) for v in full)
+
+        def body_fn(below: Parts, xs: Any) -> tuple[Parts, Parts]:
+            od, rd, td, index = xs
+            moved, total = step(below, od, rd, td, (index, k))
+            return _full(xp, moved, batch), total
+
+        xs = (
+            _stacked(xp, full, layout),
+            _stacked(xp, r, layout),
+            _stacked(xp, t, layout),
+            c.down_index,
+        )
+        _, totals = be.scan(body_fn, init, xs, reverse=True)
+        return _flat(xp, totals)
+    parts: list[Parts] = []
+    below: Parts = ()
+    levels = list(
+        zip(_levels(own, layout), _levels(r, layout), _levels(t, layout), c.down, strict=True)
+    )
+    for od, rd, td, spec in reversed(levels):
+        below, total = step(below, od, rd, td, spec)
+        parts.append(total)
+    parts.reverse()
+    return _join(xp, parts, batch)
 
 
 def _effort(k: Any, revolute: bool, a: Parts, g: Parts) -> Any:
