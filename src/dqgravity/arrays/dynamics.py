@@ -58,9 +58,9 @@ from ..algebra.quaternion import qto_matrix
 from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from . import passes as P
 from . import spatial as X
-from .api import _Call, _last, _link_constants, _setup, add_at_slot
 from .backends import backend_for
 from .checks import array_of, check_q, float_dtype, payload_items
+from .inputs import Call, add_at_slot, last, link_constants, setup
 from .levels import Levels
 
 if TYPE_CHECKING:
@@ -72,8 +72,7 @@ __all__ = ["dynamics_regressor", "inverse_dynamics", "mass_matrix", "nonlinear_e
 #: Ixy, Iyy, Ixz, Iyz, Izz)``, each as the unit inertia ``(m, h, six)`` it stands for
 #: (``six`` in the order ``(ixx, ixy, ixz, iyy, iyz, izz)``).
 _UNIT_PARAMETERS = tuple(
-    tuple(1.0 if k == j else 0.0 for k in range(10))
-    for j in (0, 1, 2, 3, 4, 5, 7, 6, 8, 9)
+    tuple(1.0 if k == j else 0.0 for k in range(10)) for j in (0, 1, 2, 3, 4, 5, 7, 6, 8, 9)
 )
 
 
@@ -83,7 +82,7 @@ class _Motion:
     (S, *batch) (``qdd`` None: zero), the constants of :func:`_constants` and the bodies'
     inertias with the payload (10 components, (S, 1 x nb) or (S, *batch))."""
 
-    call: _Call
+    call: Call
     qd: Any
     qdd: Any
     k: dict[str, Any]
@@ -132,7 +131,7 @@ def _constants(levels: Levels, c: P.Constants, dtype: Any, nb: int) -> dict[str,
     return found
 
 
-def _payload_inertia(model: Model, m: _Call, k: dict[str, Any], payload: Any) -> P.Parts:
+def _payload_inertia(model: Model, m: Call, k: dict[str, Any], payload: Any) -> P.Parts:
     """The bodies' inertias (10 components, (S, ...)) with every payload entry's added to
     its joint's body (payloads on the base do not move, and are left out): a
     :class:`~dqgravity.RigidBody` with its inertia, a :class:`~dqgravity.Centroid` as a
@@ -195,7 +194,7 @@ def _setup_motion(
 ) -> _Motion:
     """Validate and convert ``q``, ``qd``, ``qdd`` (each (..., n), broadcast together;
     ``qd``, ``qdd`` None: zero) and the pose ``(gravity, base_orientation, payload)``, and
-    make the joint transforms (:func:`dqgravity.arrays.api._setup`)."""
+    make the joint transforms (:func:`dqgravity.arrays.inputs.setup`)."""
     gravity, base_orientation, payload = pose
     gravity = _default(gravity, DEFAULT_GRAVITY)
     base_orientation = _default(base_orientation, DEFAULT_BASE_ORIENTATION)
@@ -222,9 +221,7 @@ def _setup_motion(
         name: a if tuple(a.shape) == shape else xp.broadcast_to(a, shape)
         for name, a in arrays.items()
     }
-    call = _setup(
-        model, arrays["q"], gravity, base_orientation, None, limits=limits, checked=True
-    )
+    call = setup(model, arrays["q"], gravity, base_orientation, None, limits=limits, checked=True)
     c = call.c
 
     def slots(name: str) -> Any:
@@ -289,7 +286,7 @@ def _efforts(m: _Motion, wrench: P.Parts) -> Any:
     if m.qdd is not None and k["any_armature"]:
         effort = effort + k["armature"] * m.qdd
     effort = call.xp.broadcast_to(effort, wrench[0].shape)
-    return _last(call.xp, P.to_joints(call.c, effort))
+    return last(call.xp, P.to_joints(call.c, effort))
 
 
 def _newton_euler(m: _Motion) -> Any:
@@ -386,7 +383,8 @@ def mass_matrix(model: Model, q: Any, *, payload: Any = None) -> Any:
     )
     n = model.n
     nb = len(call.batch)
-    eye = xp.reshape(xp.eye(n, dtype=upper.dtype, device=c.backend.device(c.turn)), (n, n) + (1,) * nb)
+    device = c.backend.device(c.turn)
+    eye = xp.reshape(xp.eye(n, dtype=upper.dtype, device=device), (n, n) + (1,) * nb)
     mass = upper + xp.permute_dims(upper, (1, 0, *range(2, 2 + nb))) - eye * upper
     if k["any_armature"]:
         mass = mass + eye * xp.expand_dims(P.to_joints(c, k["armature"]), axis=1)
@@ -419,7 +417,7 @@ def dynamics_regressor(
     xp, c, be = call.xp, call.c, call.c.backend
     motion = _velocities(m)
     rx, tx = P.pose_pass(c, call.r, call.t, call.scan)
-    links = _link_constants(model.levels, c, call.g0[0].dtype, len(call.batch))
+    links = link_constants(model.levels, c, call.g0[0].dtype, len(call.batch))
     index = links["index"]
     # the base row: at rest, accelerating up against gravity; its pose the identity
     rest = (*(0.0,) * 9, *(-g for g in call.g0))

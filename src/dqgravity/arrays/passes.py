@@ -421,11 +421,11 @@ def root_to_leaves(c: Constants, step: Step, base: Parts, xs: tuple[Any, ...], s
     for d, spec in enumerate(c.up):
         above = step(_up(be, above, spec), tuple(x[d] for x in cut))
         parts.append(above)
-    batch: tuple[int, ...] = ()
+    shape: tuple[int, ...] = ()
     for p in parts:
         for v in p:
-            batch = tuple(np.broadcast_shapes(batch, tuple(v.shape[1:])))
-    return _join(xp, parts, batch)
+            shape = tuple(np.broadcast_shapes(shape, tuple(v.shape[1:])))
+    return _join(xp, parts, shape)
 
 
 def leaves_to_root(c: Constants, own: Any, r: Any, t: Any, move: Step, scan: bool) -> Parts:
