@@ -114,9 +114,9 @@ def _constants(levels: Levels, c: P.Constants, dtype: Any, nb: int) -> dict[str,
         return xp.reshape(xp.asarray(np.array(v), dtype=dtype, device=device), s)
 
     turn, slide, u = values["turn"], values["slide"], values["u"]
-    sw = tuple(arr(turn * a) for a in u)
-    sv = tuple(arr(slide * a) for a in u)
     with be.eager():
+        sw = tuple(arr(turn * a) for a in u)
+        sv = tuple(arr(slide * a) for a in u)
         found = {
             "inertia": tuple(arr(v) for v in (*values["body"], *values["inertia"])),
             "sw": sw,
