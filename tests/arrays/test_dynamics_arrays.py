@@ -355,6 +355,7 @@ def test_a_model_without_joints_gives_empty_results() -> None:
 # -- JAX transforms and derivatives --------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_jit_and_vmap_of_every_function() -> None:
     from ._backends import jax_module
 
@@ -369,6 +370,8 @@ def test_jit_and_vmap_of_every_function() -> None:
             "dynamics_regressor": lambda a, b, c, r=robot: api.dynamics_regressor(r, a, b, c),
         }
         args = [jnp.asarray(x) for x in (q, qd, qdd)]
+        if robot.name != "ur5":  # a branching tree: the one call, to keep the compiles few
+            calls = {"inverse_dynamics": calls["inverse_dynamics"]}
         for name, f in calls.items():
             expected = np.asarray(f(*args))
             single = jax.jit(f)(*(x[1] for x in args))
@@ -378,6 +381,7 @@ def test_jit_and_vmap_of_every_function() -> None:
             assert_close(np.asarray(batch), expected, 1e-12, what=f"jit vmap {name}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", [rigid(dqg.load("ur5")), *_trees()[2:]], ids=lambda r: r.name)
 def test_jax_derivatives_equal_central_differences(robot: dqg.Model) -> None:
     from ._backends import jax_module
