@@ -91,7 +91,7 @@ def main() -> None:
     )
     shipped = rms(robot.inverse_dynamics(q[test], qd[test], qdd[test]) - tau[test])
     rows = {"URDF as shipped": shipped}
-    for mode in ("none", "prior"):
+    for mode in ("none", "prior", "fit"):
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", dqg.PlausibilityWarning)
@@ -100,12 +100,12 @@ def main() -> None:
                 q[fit],
                 tau[fit],
                 qd=qd[fit],
-                qdd=qdd[fit] if mode == "prior" else None,
+                qdd=None if mode == "none" else qdd[fit],
                 dynamics=mode,
                 gains=False,
             )
         seconds = time.perf_counter() - t0
-        predicted = cal.signal(q[test], qd[test], qdd[test] if mode == "prior" else None)
+        predicted = cal.signal(q[test], qd[test], None if mode == "none" else qdd[test])
         rows[f'dynamics="{mode}" ({seconds:.1f} s)'] = rms(predicted - tau[test])
     signal_rms = rms(tau[test])
     header = "| model | " + " | ".join(f"joint {j}" for j in range(1, 8)) + " |"

@@ -238,6 +238,7 @@ def _signal_fit(problem: Problem, values: dict[str, np.ndarray]) -> SignalFit:
     return SignalFit(
         beta=values["beta"],
         beta_std=np.full(r, 0.01),
+        beta_cov=np.diag(np.full(r, 0.01**2)),
         gain=values["gain"],
         gain_std=std,
         coulomb=values["coulomb"],

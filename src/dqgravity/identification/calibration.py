@@ -75,9 +75,12 @@ from .reduced import (
     ONE,
     SIGNAL,
     check_size,
+    gravity_features,
     memory_named,
     reduce_samples,
 )
+from .dynamic import dynamic_features, dynamic_structure, parameters_per_row, payload_parameters
+from .inertial import nearest_inertias
 from .robot import _structure
 
 if TYPE_CHECKING:
@@ -88,7 +91,7 @@ __all__ = ["Calibration", "LinkChange", "calibrate"]
 
 # -- the fit -----------------------------------------------------------------------------
 #: The ways of treating the motion's efforts (``calibrate(dynamics=...)``).
-DYNAMICS_MODES = ("prior", "none")
+DYNAMICS_MODES = ("prior", "none", "fit")
 
 
 def _dynamics_mode(dynamics: str | None, qd: Array | None, qdd: Array | None) -> str:
@@ -99,10 +102,10 @@ def _dynamics_mode(dynamics: str | None, qd: Array | None, qdd: Array | None) ->
         raise InputError(
             f"dynamics must be one of {', '.join(map(repr, DYNAMICS_MODES))}, got {dynamics!r}"
         )
-    if dynamics == "prior" and (qd is None or qdd is None):
+    if dynamics != "none" and (qd is None or qdd is None):
         missing = " and ".join(name for name, v in (("qd", qd), ("qdd", qdd)) if v is None)
         raise InputError(
-            f"dynamics='prior' needs the velocities and accelerations; {missing} not given "
+            f"dynamics={dynamics!r} needs the velocities and accelerations; {missing} not given "
             "(dqgravity.differentiate_log makes them from a log's times and positions)"
         )
     return dynamics
@@ -297,26 +300,43 @@ def prepare(
         raise InputError(f"com_box must be a positive length in metres, got {com_box!r}")
     g_world = model_gravity(robot, gravity)
     g0 = checked_base_gravity(g_world, base_orientation)
-    structure = _structure(robot, g0)
+    if mode == "fit":
+        structure = dynamic_structure(robot, g_world, base_orientation)
+    else:
+        structure = _structure(robot, g0)
     r = len(structure.columns)
     if r == 0:
         raise IdentificationError(
             "no joint effort depends on any link centroid", undetermined=("all",)
         )
     mounted = _mounted(payload_mounted, k_rows, known_payload is not None)
-    loads = _payload_centroids(robot, known_payload)
     prior_gain, fit_gains = _gain_prior(gains, n)
     # the data, reduced a chunk of poses at a time to a factor per joint (.reduced)
-    chunk = check_size(robot, r, r + 4 * n)
     motion = None
+    if mode == "fit":
+        assert qda is not None and qdda is not None
+        chunk = check_size(robot, r, r + 4 * n, per_row=parameters_per_row(robot))
+        features = dynamic_features(
+            robot,
+            qa,
+            qda,
+            qdda,
+            g_world,
+            base_orientation,
+            structure.columns,
+            payload_parameters(robot, known_payload),
+            mounted,
+        )
+    else:
+        chunk = check_size(robot, r, r + 4 * n)
+        loads = _payload_centroids(robot, known_payload)
+        features = gravity_features(robot, qa, g0, structure.columns, loads, mounted)
     if mode == "prior":
         assert qda is not None and qdda is not None
         motion = motion_efforts(
             robot, qa, qda, qdda, g_world, base_orientation, known_payload, mounted
         )
-    data = reduce_samples(
-        robot, qa, sa, qda, g0, structure.columns, loads, mounted, w, chunk, known=motion
-    )
+    data = reduce_samples(features, r, sa, qda, w, chunk, known=motion)
     return Problem(
         robot=robot,
         data=data,
@@ -354,20 +374,11 @@ def report(
         if f"gain {names[j]!r}" in undetermined and not math.isnan(coulomb[j])
     ]
     data = problem.data
-    # the base parameters that trade off with a gain the data leave free are not
-    # determined either: the corrected model takes them from the prior
-    consistent = nearest_consistent(
-        np.asarray(problem.robot.link_centroid),
-        problem.structure.base_matrix,
-        fit.beta,
-        fit.beta_std,
-        box=problem.com_box,
-        free_directions=refined.free_beta,
-    )
-    found = _warnings(problem, fit, fitted, consistent.exact, consistent.worst)
+    model, exact, worst = _corrected(problem, refined)
+    found = _warnings(problem, fit, fitted, exact, worst)
     _checks.warn_all(found)
     return Calibration(
-        model=replace(problem.robot, link_centroid=consistent.theta.reshape(-1, 4)),
+        model=model,
         prior=problem.robot,
         gains=fit.gain,
         offsets=fit.offset,
@@ -384,13 +395,48 @@ def report(
         base_parameters=fit.beta,
         base_std=fit.beta_std,
         base_matrix=problem.structure.base_matrix,
-        consistent=consistent.exact,
+        consistent=exact,
         gravity=problem.gravity,
         base_orientation=problem.base_orientation,
         n_samples=data.k_rows,
         condition_number=fit.condition_number,
         dynamics=problem.dynamics,
     )
+
+
+def _corrected(problem: Problem, refined: Refined) -> tuple[Model, bool, float]:
+    """The physically consistent model nearest the prior that reproduces the base
+    parameters: centroids (:mod:`.consistent`), or with ``dynamics="fit"`` the links' ten
+    parameters and the armatures (:mod:`.inertial`); whether it meets them, and its
+    largest misfit in standard errors. The base parameters that trade off with a gain the
+    data leave free are not determined either: the model takes them from the prior."""
+    fit, robot = refined.fit, problem.robot
+    if problem.dynamics == "fit":
+        inertias = nearest_inertias(
+            robot,
+            problem.structure.base_matrix,
+            fit.beta,
+            fit.beta_cov,
+            box=problem.com_box,
+            free_directions=refined.free_beta,
+        )
+        model = replace(
+            robot,
+            link_centroid=inertias.centroid,
+            link_inertia=inertias.inertia,
+            joint_armature=inertias.armature,
+        )
+        return model, inertias.exact, inertias.worst
+    consistent = nearest_consistent(
+        np.asarray(robot.link_centroid),
+        problem.structure.base_matrix,
+        fit.beta,
+        fit.beta_std,
+        box=problem.com_box,
+        free_directions=refined.free_beta,
+    )
+    model = replace(robot, link_centroid=consistent.theta.reshape(-1, 4))
+    return model, consistent.exact, consistent.worst
 
 
 def _warnings(
@@ -422,8 +468,13 @@ def _warnings(
                 "flipped"
             )
     if not exact:
+        what = (
+            "positive definite pseudo-inertias, armatures >= 0"
+            if problem.dynamics == "fit"
+            else "masses >= 0"
+        )
         found.append(
-            "no physically consistent model (masses >= 0, centres within "
+            f"no physically consistent model ({what}, centres within "
             f"{problem.com_box:g} m of the prior's) reproduces the identified base parameters; "
             f"the nearest misses them by up to {worst:.3g} standard errors"
         )

@@ -43,6 +43,7 @@ class SignalFit:
 
     beta: Array
     beta_std: Array
+    beta_cov: Array  # (r, r) covariance of beta
     gain: Array
     gain_std: Array
     coulomb: Array
@@ -233,6 +234,7 @@ def fit_signals(data: Reduced, active: dict[str, BoolArray], start: dict[str, Ar
     return SignalFit(
         beta=u.beta,
         beta_std=std[0],
+        beta_cov=fit.covariance[: layout.r, : layout.r],
         gain=gain,
         gain_std=per_joint("gain", 1),
         coulomb=u.coulomb * gain,

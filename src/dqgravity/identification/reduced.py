@@ -8,7 +8,9 @@ pose ``k`` and joint ``i``
 
 (base-parameter columns, the known efforts: the known payload's where mounted and the
 motion's of the prior inertias where asked for, friction features, the offset's 1 and the
-signal), so that the residuals of joint ``i`` over all poses are
+signal; with ``calibrate(dynamics="fit")`` the columns are those of the dynamics'
+base parameters, ``Y_1(q_k, qd_k, qdd_k)``, :mod:`.dynamic`), so that the residuals of
+joint ``i`` over all poses are
 ``Phi_i theta_i`` and their Jacobian is ``Phi_i D_i`` for small matrices ``theta_i`` and
 ``D_i`` the parameters give. With ``Phi_i = Q_i R_i`` (Householder QR, ``R_i`` (p, p)),
 ``|Phi_i (theta_i + D_i x)| = |R_i (theta_i + D_i x)|`` exactly, so every least-squares
@@ -38,7 +40,15 @@ from ..reference.regressor import link_columns
 if TYPE_CHECKING:
     from ..model.model import Model
 
-__all__ = ["CHUNK_ROWS", "MAX_REDUCED_BYTES", "Reduced", "memory_named", "reduce_samples"]
+__all__ = [
+    "CHUNK_ROWS",
+    "MAX_REDUCED_BYTES",
+    "Features",
+    "Reduced",
+    "gravity_features",
+    "memory_named",
+    "reduce_samples",
+]
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
@@ -106,12 +116,16 @@ def _factor(r: Array, phi: Array) -> Array:
     return out
 
 
-def check_size(robot: Model, r: int, unknowns: int) -> int:
-    """Poses per chunk, after refusing a robot whose reduced problem exceeds the caps."""
+def check_size(robot: Model, r: int, unknowns: int, per_row: int | None = None) -> int:
+    """Poses per chunk, after refusing a robot whose reduced problem exceeds the caps.
+
+    ``per_row``: regressor columns per joint and pose (default ``4 L``, the link centroids';
+    ``10 L + n`` for the dynamics' parameters, :mod:`.dynamic`)."""
     n, links = robot.n, len(robot.link_names)
     p = r + 5
     need = 8 * n * p * (3 * p + 2 * unknowns)
-    per_pose = 8 * n * 4 * max(links, 1) * 6  # the regressor and its temporaries
+    columns = 4 * max(links, 1) if per_row is None else per_row
+    per_pose = 8 * n * columns * 6  # the regressor and its temporaries
     if need > MAX_REDUCED_BYTES or per_pose > CHUNK_BYTES:
         raise InputError(
             f"a calibration of {n} joints and {links} links needs about "
@@ -121,33 +135,56 @@ def check_size(robot: Model, r: int, unknowns: int) -> int:
     return max(1, min(CHUNK_ROWS, CHUNK_BYTES // per_pose))
 
 
-def reduce_samples(
+#: The features of a chunk of rows: ``rows -> (Y_1 (c, n, r), y_P (c, n))``, the
+#: base-parameter columns and the known payload's efforts where it is mounted.
+Features = Callable[[slice], tuple[Array, Array]]
+
+
+def gravity_features(
     robot: Model,
     q: Array,
-    signal: Array,
-    qd: Array | None,
     g0: Array,
     columns: IntArray,
     payload: Sequence[tuple[int, Array]],
     mounted: Array,
+) -> Features:
+    """The features of a robot at rest: the gravity regressor's ``columns`` (r,) at ``q``
+    (K, n) under ``g0`` (3,), and the efforts of the known loads ``payload`` (link index,
+    compact centroid (4,)) on the rows ``mounted`` (K,)."""
+    links = np.arange(len(robot.link_names), dtype=np.int64)
+
+    def features(rows: slice) -> tuple[Array, Array]:
+        y = link_columns(robot, q[rows], g0, links)  # (c, n, L, 4)
+        c, n = y.shape[:2]
+        y_payload = np.zeros((c, n))
+        for index, centroid in payload:
+            y_payload += y[:, :, index, :] @ centroid
+        y_payload *= mounted[rows, None]
+        return y.reshape(c, n, -1)[..., columns], y_payload
+
+    return features
+
+
+def reduce_samples(
+    features: Features,
+    r: int,
+    signal: Array,
+    qd: Array | None,
     w: Array | None,
     chunk: int,
     *,
     known: Array | None = None,
 ) -> Reduced:
-    """Factors of the features of ``q``, ``signal``, ``qd`` (K, n), a chunk at a time.
+    """Factors of the features of the rows of ``signal`` (K, n) and ``qd``, a chunk at a time.
 
-    ``columns`` (r,) are the independent regressor columns, ``payload`` the known loads as
-    (link index, compact centroid (4,)), ``mounted`` (K,) where they are, ``w`` (K n,)
-    the weights or ``None``. ``known`` (K, n) are other known efforts (the prior model's
-    motion efforts), added to the known payload's in the feature ``y_P``; the payload's
-    alone make ``payload_ms``, which tells whether the data fix the gains.
+    ``features`` gives each chunk's ``r`` base-parameter columns and the known payload's
+    efforts (:func:`gravity_features`, :func:`.dynamic.dynamic_features`); ``w`` (K n,)
+    are the weights or ``None``. ``known`` (K, n) are other known efforts (the prior
+    model's motion efforts), added to the known payload's in the feature ``y_P``; the
+    payload's alone make ``payload_ms``, which tells whether the data fix the gains.
     """
-    k_rows, n = q.shape
-    r = len(columns)
+    k_rows, n = signal.shape
     p = r + 5
-    n_links = len(robot.link_names)
-    links = np.arange(n_links, dtype=np.int64)
     weighted = np.zeros((n, 0, p))
     plain = np.zeros((n, 0, p))
     seen = np.zeros(n)
@@ -155,18 +192,12 @@ def reduce_samples(
     w_all = None if w is None else w.reshape(k_rows, n)
     for k0 in range(0, k_rows, chunk):
         rows = slice(k0, min(k0 + chunk, k_rows))
-        c = rows.stop - rows.start
-        y = link_columns(robot, q[rows], g0, links)  # (c, n, L, 4)
-        y_payload = np.zeros((c, n))
-        for index, centroid in payload:
-            y_payload += y[:, :, index, :] @ centroid
-        y_payload *= mounted[rows, None]
-        y1 = y.reshape(c, n, 4 * n_links)[..., columns]
-        del y
+        y1, y_payload = features(rows)
+        c = y1.shape[0]
         seen = np.maximum(seen, np.abs(y1).max(axis=(0, 2), initial=0.0))
         payload_ss += np.sum(y_payload**2, axis=0)
         if known is not None:
-            y_payload += known[rows]
+            y_payload = y_payload + known[rows]
         phi = np.empty((n, c, p))
         phi[:, :, :r] = y1.transpose(1, 0, 2)
         del y1
