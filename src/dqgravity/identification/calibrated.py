@@ -81,16 +81,19 @@ class Calibration:
         :class:`PlausibilityWarning`.
     base_parameters, base_std : array (r,)
         The identified base parameters and their standard errors; ``base_matrix`` (r, 4 L)
-        maps centroid parameters to them.
+        maps centroid parameters to them (after ``dynamics="fit"`` (r, 10 L + n): every
+        link's ten inertial parameters, :meth:`Model.inertial_parameters`, then the
+        armatures).
     consistent : bool
         The corrected model reproduces the base parameters exactly (else it is the
         consistent model nearest to them, and a warning says so).
     dynamics : str
         How the fit treated the motion's efforts (``calibrate(dynamics=...)``):
         ``"prior"`` took the prior inertias' off the signals, ``"none"`` fitted a robot at
-        rest. The corrected model keeps the prior's rotational inertias about each centre
-        of mass; :meth:`signal` and :meth:`torque` include its motion efforts when given
-        ``qdd``.
+        rest, ``"fit"`` identified the link inertias and the joint armatures too. Except
+        after ``"fit"`` the corrected model keeps the prior's rotational inertias about each
+        centre of mass and its armatures; :meth:`signal` and :meth:`torque` include its
+        motion efforts when given ``qdd``.
     """
 
     model: Model
@@ -230,10 +233,13 @@ class Calibration:
         """Write the corrected model: a copy of the robot's URDF with the new values.
 
         Only the ``<mass value>`` and the inertial ``<origin xyz>`` of the links that
-        changed are edited; every other byte stays (rotational inertia included). A model
-        that did not come from a URDF (MJCF, DH, built in code) is written as JSON:
-        ``{"model", "source", "links": {name: {"mass", "com"}}}``. Returns the names of the
-        links written.
+        changed are edited, and with ``dynamics="fit"`` their ``<inertia>`` (in the axes
+        of the inertial origin's ``rpy``); every other byte stays. The joint armatures are
+        not written: URDF has no element for them (they are in ``model.joint_armature``).
+        A model that did not come from a URDF (MJCF, DH, built in code) is written as JSON:
+        ``{"model", "source", "links": {name: {"mass", "com"}}}`` (with ``"inertia"``, the
+        six numbers about the centre of mass, after ``dynamics="fit"``). Returns the names
+        of the links written.
         """
         from ..io.load import root_element
         from ..io.urdf.writer import write_link_centroids
@@ -241,11 +247,18 @@ class Calibration:
         source = self.prior.source_file
         if source is not None and root_element(source) == "robot":
             return write_link_centroids(
-                self.model, source, path, prior=np.asarray(self.prior.link_centroid)
+                self.model,
+                source,
+                path,
+                prior=np.asarray(self.prior.link_centroid),
+                prior_inertia=np.asarray(self.prior.link_inertia),
             )
-        links = {}
+        links: dict[str, dict[str, Any]] = {}
         for change in self.link_changes():
             links[change.link] = {"mass": change.mass, "com": list(change.com)}
+            if self.dynamics == "fit":
+                index = self.model.link_index(change.link)
+                links[change.link]["inertia"] = [float(x) for x in self.model.link_inertia[index]]
         doc = {"model": self.model.name, "source": source, "links": links}
         write_file(path, (json.dumps(doc, indent=2) + "\n").encode())
         return tuple(links)

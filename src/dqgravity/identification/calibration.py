@@ -25,6 +25,12 @@ friction varied speeds.
 The corrected model is the physically consistent one nearest the prior that reproduces
 ``beta`` (:mod:`.consistent`).
 
+With ``dynamics="fit"`` ``tau`` is the inverse dynamics of the links' ten inertial
+parameters and the joints' armatures, ``Y_e(q, qd, qdd) theta_e`` (:mod:`.dynamic`), and
+``beta`` are its base parameters: the same linear problem with other columns, and the
+corrected model the physically consistent link inertias and armatures nearest the prior
+(:mod:`.inertial`).
+
 The stages of :func:`calibrate`, each a function of the values the one before returns:
 
 1. :func:`prepare`: the inputs checked and the poses reduced (:mod:`.reduced`);
@@ -197,12 +203,16 @@ def calibrate(
     qdd : array (K, n), optional
         Joint accelerations at the samples (with ``qd``; :func:`dqgravity.differentiate_log`
         makes both from a log's positions). They let the fit see a moving robot.
-    dynamics : {"prior", "none"}, optional
+    dynamics : {"prior", "none", "fit"}, optional
         What is done with the motion's efforts (inertia, Coriolis and centrifugal efforts,
         armature): ``"prior"`` (the default with ``qdd``) subtracts those of the prior
         model's inertias before the fit (a known effort, like a known payload's), so that
         the centroids are fitted to gravity alone; ``"none"`` (the default without
-        ``qdd``) fits the signals as efforts of a robot at rest.
+        ``qdd``) fits the signals as efforts of a robot at rest; ``"fit"`` identifies the
+        link inertias and each joint's armature too (the base parameters of
+        :func:`dqgravity.dynamics_regressor` and of ``qdd``, :mod:`.dynamic`), and the
+        corrected model is the physically consistent one nearest the prior (every link's
+        pseudo-inertia positive definite, armatures >= 0: :mod:`.inertial`).
     known_payload : {link: Centroid}, optional
         A load of known mass and centre of mass (in the link's frame); it fixes the scale
         of the gains.

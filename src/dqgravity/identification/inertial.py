@@ -26,7 +26,7 @@ map is a diffeomorphism of a convex problem (a quadratic in ``pi`` over that con
 it has no spurious local minimum. The centre of mass box of :mod:`.consistent` is then a
 bound on ``t``; the armatures, which are ``>= 0`` and 0 in most robot files (a logarithm
 cannot reach the prior), are bounded below by 0. SciPy's ``least_squares`` (trust region
-reflective, which keeps the bounds) solves it; the Jacobian is exact by the complex step
+reflective, which keeps the bounds, its steps by LSMR) solves it; the Jacobian is exact by the complex step
 (every operation is analytic), not by differences, as the weights span many decades.
 Rejected: a semidefinite program (exact, convex, but a solver SciPy does not have); the
 centroid step's non-negative least squares (:mod:`.consistent`, only linear constraints).
@@ -62,13 +62,19 @@ __all__ = ["PRIOR_WEIGHT", "ConsistentInertias", "nearest_inertias", "ten_parame
 PRIOR_WEIGHT = 1e-3
 #: Smallest radius of gyration [m] of a prior that is a point mass (the start of the fit).
 _POINT = 1e-3
-#: The misfit [standard errors] below which the base parameters count as reproduced.
-MET = 0.05
+#: The misfit [standard errors] up to which the base parameters count as reproduced: the
+#: data cannot tell such a model from their estimate (a noisy estimate of a weakly excited
+#: inertia may lie a little outside the physical set; its nearest physical point is as good).
+MET = 1.0
 _STEP = 1e-30  # complex step: exact derivatives, no cancellation
-# Evaluations of least_squares: the misfit is met within a few tens; what follows crawls
-# along directions only the prior weighs (a second moment nearing zero, measured: the
-# largest misfit on a simulated UR5 falls from 15 to 6e-5 standard errors between 20 and 50
-# evaluations and the prior's distance by 5 % more up to 1,000).
+# Evaluations of least_squares. Its trust-region steps are solved by LSMR (matrix-vector
+# products), not by an SVD of the Jacobian each step: measured on the UR5 of
+# example-robot-data with its real parameters' base parameters (standard errors 1e-6
+# relative), LSMR meets them to 3e-6 standard errors in 11 evaluations (0.04 s) nearer the
+# prior than the SVD's 300 (0.5 s); on the Panda log (bench_real_logs.py) both reach the
+# same predictions within 100, after which they crawl towards a second moment of zero
+# along directions only the prior weighs. An SVD also runs on BLAS threads, which a loaded
+# machine turns from milliseconds into a tenth of a second each.
 _STEPS = 100
 
 
@@ -261,6 +267,7 @@ def nearest_inertias(
             jac=problem.jacobian,
             bounds=(lo, hi),
             method="trf",
+            tr_solver="lsmr",
             x_scale="jac",
             ftol=1e-10,
             xtol=1e-10,

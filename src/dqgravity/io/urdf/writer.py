@@ -1,8 +1,10 @@
-"""Write corrected link masses and centres of mass back into a copy of a URDF file.
+"""Write corrected link masses, centres of mass and inertias back into a copy of a URDF file.
 
-Only two kinds of value change: the ``value`` of a link's ``<inertial><mass>`` and the
-``xyz`` of its ``<inertial><origin>``; every other byte (comments, formatting, attribute
-order, the inertia tensor, meshes) is copied as it is. The start tags come from expat's
+Only three kinds of value change: the ``value`` of a link's ``<inertial><mass>``, the
+``xyz`` of its ``<inertial><origin>`` and, when asked (``prior_inertia``), the six numbers
+of its ``<inertial><inertia>``, written in the axes of the inertial origin's ``rpy`` as the
+file gives them (``R^T I R``); every other byte (comments, formatting, attribute order, the
+``rpy``, meshes) is copied as it is. The start tags come from expat's
 byte offsets over the original bytes; each is read as XML's grammar reads it (attribute
 names, ``=``, quoted values: text inside another attribute's quotes is never taken for an
 attribute), and only the value of the attribute named is replaced, so nothing is
@@ -30,13 +32,18 @@ import numpy as np
 from ..._errors import ParseError, check_data_file
 from ..._files import write_file
 from ..._typing import Array
+from ...algebra.inertia import inertia_turned
+from ...algebra.quaternion import qconj, qfrom_rpy
 from ...model.validate import quoted
 from .prolog import late_declaration
 
 if TYPE_CHECKING:
     from ...model.model import Model
 
-__all__ = ["format_number", "write_link_centroids"]
+__all__ = ["INERTIA_KEYS", "format_number", "write_link_centroids"]
+
+#: The attributes of ``<inertia>``, in the order of a six-number inertia.
+INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 #: Largest URDF file rewritten [bytes]; the reader accepts the same files.
 MAX_URDF_BYTES = 1 << 30
@@ -60,6 +67,8 @@ class _Inertial:
     inertial: int
     mass: int | None = None
     origin: int | None = None
+    inertia: int | None = None
+    rpy: str | None = None  # the inertial origin's rpy attribute, as the file has it
 
 
 #: XML's white space (``S``), the only characters allowed between attributes.
@@ -164,6 +173,9 @@ def _locate(data: bytes, path: str) -> tuple[dict[str, _Inertial], str | None]:
                 inertial.mass = at
             elif tag == "origin" and inertial.origin is None:
                 inertial.origin = at
+                inertial.rpy = attrs.get("rpy")
+            elif tag == "inertia" and inertial.inertia is None:
+                inertial.inertia = at
 
     def end(tag: str) -> None:
         nonlocal depth, link, inertial
@@ -215,15 +227,75 @@ def _same_spacing(old: str, value: str) -> str:
     return "".join([*out, old[last:]])
 
 
+def _changed(new: Array, old: Array, rtol: float) -> bool:
+    biggest = max(float(np.max(np.abs(old))), 1e-300)
+    return float(np.max(np.abs(new - old))) > rtol * biggest
+
+
+def _file_axes(six: Array, rpy: str | None, path: str, link: str) -> Array:
+    """The link-axes inertia ``six`` in the axes of the inertial origin's ``rpy``."""
+    if rpy is None:
+        return six
+    try:
+        angles = [float(x) for x in rpy.split()]
+    except ValueError:
+        angles = []
+    if len(angles) != 3 or not all(math.isfinite(a) for a in angles):
+        raise ParseError(f"link {link!r}: inertial rpy={rpy!r} is not three numbers", path=path)
+    if not any(angles):
+        return six
+    return np.array(inertia_turned(six, qconj(qfrom_rpy(angles))))
+
+
+def _centroid_edits(
+    data: bytes, spot: _Inertial, codec: str, src: str, centroid: Array
+) -> list[tuple[int, int, str]]:
+    """The edits of a link's ``<mass value>`` and ``<origin xyz>`` (``spot.mass`` exists)."""
+    assert spot.mass is not None
+    m, hx, hy, hz = (float(v) for v in centroid)
+    com = (hx / m, hy / m, hz / m) if m > 0.0 else (0.0, 0.0, 0.0)
+    if not all(math.isfinite(c) for c in com):  # pragma: no cover - the model is checked
+        raise ParseError("non-finite centre of mass", path=src)
+    tag, size = _start_tag(data, spot.mass, codec, src)
+    edits = [(spot.mass, size, _set_attribute(tag, "value", format_number(m)))]
+    xyz = " ".join(format_number(c) for c in com)
+    if spot.origin is not None:
+        tag, size = _start_tag(data, spot.origin, codec, src)
+        edits.append((spot.origin, size, _set_attribute(tag, "xyz", xyz)))
+    elif any(c != 0.0 for c in com):
+        _, size = _start_tag(data, spot.inertial, codec, src)
+        edits.append((spot.inertial + size, 0, f'<origin xyz="{xyz}"/>'))
+    return edits
+
+
+def _inertia_edits(
+    data: bytes, spot: _Inertial, codec: str, src: str, six: Array, link: str
+) -> list[tuple[int, int, str]]:
+    """The edit of a link's ``<inertia>`` (added after ``<inertial>`` when it has none)."""
+    values = _file_axes(six, spot.rpy, src, link)
+    if spot.inertia is None:
+        attributes = " ".join(
+            f'{key}="{format_number(float(v))}"' for key, v in zip(INERTIA_KEYS, values, strict=True)
+        )
+        _, size = _start_tag(data, spot.inertial, codec, src)
+        return [(spot.inertial + size, 0, f"<inertia {attributes}/>")]
+    tag, size = _start_tag(data, spot.inertia, codec, src)
+    for key, v in zip(INERTIA_KEYS, values, strict=True):
+        tag = _set_attribute(tag, key, format_number(float(v)))
+    return [(spot.inertia, size, tag)]
+
+
 def write_link_centroids(
     model: Model,
     source: str | os.PathLike[str],
     destination: str | os.PathLike[str],
     *,
     prior: Array | None = None,
+    prior_inertia: Array | None = None,
     rtol: float = 1e-12,
 ) -> tuple[str, ...]:
-    """Copy the URDF ``source`` to ``destination`` with ``model``'s link masses and centres.
+    """Copy the URDF ``source`` to ``destination`` with ``model``'s link masses and centres
+    (and inertias).
 
     Parameters
     ----------
@@ -235,6 +307,10 @@ def write_link_centroids(
     prior : array (L, 4), optional
         The centroids of ``source``; only links whose centroid differs from it (relative
         tolerance ``rtol``) are edited. Default: every link with a mass is written.
+    prior_inertia : array (L, 6), optional
+        The inertias about the centres of mass of ``source`` (``Model.link_inertia``); the
+        ``<inertia>`` of every link whose ``model.link_inertia`` differs from it is written
+        (one is added to an inertial without it). Default: no inertia is written.
 
     Returns
     -------
@@ -259,34 +335,29 @@ def write_link_centroids(
     edits: list[tuple[int, int, str]] = []  # (byte offset, bytes replaced, new text)
     written: list[str] = []
     for index, name in enumerate(model.link_names):
-        m, hx, hy, hz = (float(v) for v in model.link_centroid[index])
+        centroid = np.asarray(model.link_centroid[index], dtype=float)
+        six = np.asarray(model.link_inertia[index], dtype=float)
         if prior is not None:
-            old = np.asarray(prior[index], dtype=float)
-            biggest = max(float(np.max(np.abs(old))), 1e-300)
-            if float(np.max(np.abs(model.link_centroid[index] - old))) <= rtol * biggest:
-                continue
-        elif m == 0.0:
+            moved = _changed(centroid, np.asarray(prior[index], dtype=float), rtol)
+        else:
+            moved = centroid[0] != 0.0
+        turned = prior_inertia is not None and _changed(
+            six, np.asarray(prior_inertia[index], dtype=float), rtol
+        )
+        if not (moved or turned):
             continue
         spot = where.get(name)
         if spot is None or spot.mass is None:
             raise ParseError(
-                f"link {name!r} has mass {m:.6g} kg in the corrected model, but the file gives "
-                "it no <inertial><mass> to hold it",
+                f"link {name!r} has mass {centroid[0]:.6g} kg in the corrected model, but the "
+                "file gives it no <inertial><mass> to hold it",
                 path=src,
                 element=f"<link name={name!r}>",
             )
-        com = (hx / m, hy / m, hz / m) if m > 0.0 else (0.0, 0.0, 0.0)
-        if not all(math.isfinite(c) for c in com):  # pragma: no cover - the model is checked
-            raise ParseError(f"link {name!r}: non-finite centre of mass", path=src)
-        tag, size = _start_tag(data, spot.mass, codec, src)
-        edits.append((spot.mass, size, _set_attribute(tag, "value", format_number(m))))
-        xyz = " ".join(format_number(c) for c in com)
-        if spot.origin is not None:
-            tag, size = _start_tag(data, spot.origin, codec, src)
-            edits.append((spot.origin, size, _set_attribute(tag, "xyz", xyz)))
-        elif any(c != 0.0 for c in com):
-            _, size = _start_tag(data, spot.inertial, codec, src)
-            edits.append((spot.inertial + size, 0, f'<origin xyz="{xyz}"/>'))
+        if moved:
+            edits += _centroid_edits(data, spot, codec, src, centroid)
+        if turned:
+            edits += _inertia_edits(data, spot, codec, src, six, name)
         written.append(name)
     out = bytearray(data)
     for start, size, text in sorted(edits, reverse=True):  # disjoint: from the end
