@@ -88,7 +88,7 @@ def _rms(a: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def fitted(moving: _Moving) -> tuple[dqg.Calibration, dqg.Calibration]:
-    """"fit" and "prior" on the same 1,500 noisy rows (gains=False: the signal is the effort)."""
+    """ "fit" and "prior" on the same 1,500 noisy rows (gains=False: the signal is the effort)."""
     q, qd, qdd = _trajectory(moving.prior, 60.0, 1500, seed=2)
     tau = moving.efforts(q, qd, qdd)
     tau += np.random.default_rng(3).normal(0.0, 0.01, tau.shape)
@@ -197,7 +197,11 @@ def test_fit_with_gains_and_a_known_payload(moving: _Moving) -> None:
             known_payload=load,
             payload_mounted=mounted,
         )
-    determined = [j for j, name in enumerate(cal.model.joint_names) if f"gain {name!r}" not in cal.undetermined]
+    determined = [
+        j
+        for j, name in enumerate(cal.model.joint_names)
+        if f"gain {name!r}" not in cal.undetermined
+    ]
     assert len(determined) >= cal.model.n - 1  # the first axis is along gravity
     np.testing.assert_allclose(cal.gains[determined], gains[determined], rtol=0.01)
     qt, qdt, qddt = _trajectory(moving.prior, 20.0, 400, seed=8)
@@ -227,12 +231,16 @@ def test_base_parameters_reproduce_every_effort(moving: _Moving) -> None:
     q, qd, qdd = (rng.uniform(-2.0, 2.0, (7, robot.n)) for _ in range(3))
     y = extended_regressor(robot, q, qd, qdd, DEFAULT_GRAVITY, DEFAULT_BASE_ORIENTATION)
     theta = np.concatenate([robot.inertial_parameters(), robot.joint_armature])
-    np.testing.assert_allclose(y @ theta, robot.inverse_dynamics(q, qd, qdd), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        y @ theta, robot.inverse_dynamics(q, qd, qdd), rtol=1e-10, atol=1e-10
+    )
     for other in (theta, rng.normal(size=theta.shape)):
         want = y @ other
         got = y[..., structure.columns] @ (structure.base_matrix @ other)
         np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
-    load = {"wrist_3_link": dqg.RigidBody(1.5, (0.02, -0.01, 0.05), (0.01, 0.001, 0, 0.02, 0, 0.015))}
+    load = {
+        "wrist_3_link": dqg.RigidBody(1.5, (0.02, -0.01, 0.05), (0.01, 0.001, 0, 0.02, 0, 0.015))
+    }
     with_load = robot.inverse_dynamics(q, qd, qdd, payload=load)
     np.testing.assert_allclose(
         y @ (theta + payload_parameters(robot, load)), with_load, rtol=1e-10, atol=1e-10
@@ -274,8 +282,12 @@ def test_consistent_step_meets_reachable_parameters(moving: _Moving) -> None:
     assert got.exact, got.worst
     # links fixed to the base (no effort sees them) keep the prior exactly
     base_links = [i for i, j in enumerate(prior.link_joint) if j < 0]
-    np.testing.assert_array_equal(got.centroid[base_links], np.asarray(prior.link_centroid)[base_links])
-    np.testing.assert_array_equal(got.inertia[base_links], np.asarray(prior.link_inertia)[base_links])
+    np.testing.assert_array_equal(
+        got.centroid[base_links], np.asarray(prior.link_centroid)[base_links]
+    )
+    np.testing.assert_array_equal(
+        got.inertia[base_links], np.asarray(prior.link_inertia)[base_links]
+    )
     fitted = dataclasses.replace(
         prior, link_centroid=got.centroid, link_inertia=got.inertia, joint_armature=got.armature
     )

@@ -28,8 +28,9 @@ The corrected model is the physically consistent one nearest the prior that repr
 With ``dynamics="fit"`` ``tau`` is the inverse dynamics of the links' ten inertial
 parameters and the joints' armatures, ``Y_e(q, qd, qdd) theta_e`` (:mod:`.dynamic`), and
 ``beta`` are its base parameters: the same linear problem with other columns, and the
-corrected model the physically consistent link inertias and armatures nearest the prior
-(:mod:`.inertial`).
+corrected model the physically consistent link inertias (every link's pseudo-inertia
+positive definite) and armatures (``>= 0``) nearest the prior (:mod:`.inertial`). It needs
+``qd`` and ``qdd``.
 
 The stages of :func:`calibrate`, each a function of the values the one before returns:
 
@@ -69,6 +70,8 @@ from .calibrated import Calibration, LinkChange
 from .consistent import COM_BOX, nearest_consistent
 from .drives import WEAK_GAIN as WEAK_GAIN
 from .drives import Refined, SignalFit, refine
+from .dynamic import dynamic_features, dynamic_structure, parameters_per_row, payload_parameters
+from .inertial import nearest_inertias
 from .leastsq import (
     IdentificationError,
     _check_like,
@@ -85,8 +88,6 @@ from .reduced import (
     memory_named,
     reduce_samples,
 )
-from .dynamic import dynamic_features, dynamic_structure, parameters_per_row, payload_parameters
-from .inertial import nearest_inertias
 from .robot import _structure
 
 if TYPE_CHECKING:
@@ -209,10 +210,7 @@ def calibrate(
         model's inertias before the fit (a known effort, like a known payload's), so that
         the centroids are fitted to gravity alone; ``"none"`` (the default without
         ``qdd``) fits the signals as efforts of a robot at rest; ``"fit"`` identifies the
-        link inertias and each joint's armature too (the base parameters of
-        :func:`dqgravity.dynamics_regressor` and of ``qdd``, :mod:`.dynamic`), and the
-        corrected model is the physically consistent one nearest the prior (every link's
-        pseudo-inertia positive definite, armatures >= 0: :mod:`.inertial`).
+        link inertias and armatures too, physically consistent (module docstring).
     known_payload : {link: Centroid}, optional
         A load of known mass and centre of mass (in the link's frame); it fixes the scale
         of the gains.

@@ -26,8 +26,9 @@ map is a diffeomorphism of a convex problem (a quadratic in ``pi`` over that con
 it has no spurious local minimum. The centre of mass box of :mod:`.consistent` is then a
 bound on ``t``; the armatures, which are ``>= 0`` and 0 in most robot files (a logarithm
 cannot reach the prior), are bounded below by 0. SciPy's ``least_squares`` (trust region
-reflective, which keeps the bounds, its steps by LSMR) solves it; the Jacobian is exact by the complex step
-(every operation is analytic), not by differences, as the weights span many decades.
+reflective, which keeps the bounds; its steps by LSMR) solves it; the Jacobian is exact
+by the complex step (every operation is analytic), not by differences, as the weights span
+many decades.
 Rejected: a semidefinite program (exact, convex, but a solver SciPy does not have); the
 centroid step's non-negative least squares (:mod:`.consistent`, only linear constraints).
 

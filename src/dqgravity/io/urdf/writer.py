@@ -275,7 +275,8 @@ def _inertia_edits(
     values = _file_axes(six, spot.rpy, src, link)
     if spot.inertia is None:
         attributes = " ".join(
-            f'{key}="{format_number(float(v))}"' for key, v in zip(INERTIA_KEYS, values, strict=True)
+            f'{key}="{format_number(float(v))}"'
+            for key, v in zip(INERTIA_KEYS, values, strict=True)
         )
         _, size = _start_tag(data, spot.inertial, codec, src)
         return [(spot.inertial + size, 0, f"<inertia {attributes}/>")]
