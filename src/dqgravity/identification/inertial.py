@@ -59,8 +59,13 @@ if TYPE_CHECKING:
 __all__ = ["PRIOR_WEIGHT", "ConsistentInertias", "nearest_inertias", "ten_parameters"]
 
 #: Weight of the distance to the prior (relative units) against one standard error of the
-#: base parameters: small, so that it decides only what the data leave free.
-PRIOR_WEIGHT = 1e-3
+#: base parameters: small, so that it decides only what the data leave free. It matters
+#: when no physical model meets the estimate (a model error the noise does not explain):
+#: on the Panda log (bench_real_logs.py, 21 standard errors off) the held-out errors are
+#: the same to 0.002 N m for weights 1e-3 to 1, while the links the estimate pulls hardest
+#: stay nearer the prior the larger it is (panda_link1: 0.37 kg at 1e-3, 1.2 kg at 0.1,
+#: 4.97 kg in the file).
+PRIOR_WEIGHT = 0.1
 #: Smallest radius of gyration [m] of a prior that is a point mass (the start of the fit).
 _POINT = 1e-3
 #: The misfit [standard errors] up to which the base parameters count as reproduced: the
