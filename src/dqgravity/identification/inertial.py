@@ -21,9 +21,10 @@ inertia", RA-L 2022)::
 so ``m = e^(2 alpha)``, the centre of mass is ``c = t`` itself and the second moment about
 it is ``Sigma_c = m L L^T`` (``L`` the upper-left 3 x 3 block over ``e^alpha``). Every ``x``
 is a physical body and every physical body one ``x``: a smooth bijection onto the open cone
-of positive definite ``J``, so the fit needs no inequality but simple bounds, and since the
-map is a diffeomorphism of a convex problem (a quadratic in ``pi`` over that convex cone)
-it has no spurious local minimum. The centre of mass box of :mod:`.consistent` is then a
+of positive definite ``J``, so the fit needs no inequality but simple bounds; and as the
+map is a diffeomorphism onto that convex cone, the misfit (a quadratic in ``pi``) has no
+spurious local minimum in ``x`` (the prior's small term, in the coordinates below, is not
+quadratic in ``pi``). The centre of mass box of :mod:`.consistent` is then a
 bound on ``t``; the armatures, which are ``>= 0`` and 0 in most robot files (a logarithm
 cannot reach the prior), are bounded below by 0. SciPy's ``least_squares`` (trust region
 reflective, which keeps the bounds; its steps by LSMR) solves it; the Jacobian is exact
