@@ -313,7 +313,9 @@ def test_batches_broadcast_and_equal_one_configuration_at_a_time() -> None:
     assert_close(np.einsum("...ij,...j->...i", m, qdd) + nle, tau, 1e-11)
 
 
-def test_the_front_door_is_the_reference_and_the_method() -> None:
+def test_the_front_door_is_the_method_and_agrees_with_the_reference() -> None:
+    """The public call is the method, documented by the reference; NumPy inputs run the C
+    core (or the reference without it), equal to the reference to round-off."""
     robot = dqg.load("ur5")
     q = np.full(6, 0.3)
     for name in ("inverse_dynamics", "nonlinear_effects", "mass_matrix", "dynamics_regressor"):
@@ -322,7 +324,7 @@ def test_the_front_door_is_the_reference_and_the_method() -> None:
         assert getattr(calls, name).__doc__ == getattr(ref, name).__doc__
         assert name in dqg.__all__
     args = (q, q, q)
-    assert_close(robot.inverse_dynamics(*args), ref.inverse_dynamics(robot, *args), 0.0)
+    assert_close(robot.inverse_dynamics(*args), ref.inverse_dynamics(robot, *args), 1e-13)
     assert calls.route_dynamics(q, [0.0] * 6, 0.0, None) == calls.NUMPY
 
 
