@@ -43,7 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         positions, filtered without phase lag at --cutoff) and payload (1 on the rows
         recorded with the known payload mounted, 0 on the others). The known payload fixes
         the gains' scale. With accelerations, --dynamics prior (the default then) takes the
-        prior model's motion efforts off the signals before the fit. Exit status 1 when a
+        prior model's motion efforts off the signals before the fit, and --dynamics fit
+        identifies the link inertias and armatures as well. Exit status 1 when a
         plausibility check warns.""",
     )
     p.add_argument("data", metavar="DATA", help="CSV file of poses, signals and velocities")
@@ -58,7 +59,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         choices=DYNAMICS_MODES,
         default=None,
         help="the motion's efforts: 'prior' takes the prior inertias' off before the fit "
-        "(the default with accelerations or a t column), 'none' fits a robot at rest",
+        "(the default with accelerations or a t column), 'fit' fits the link inertias and "
+        "armatures too (physically consistent, nearest the prior), 'none' fits a robot at "
+        "rest",
     )
     p.add_argument(
         "--cutoff",
