@@ -141,6 +141,25 @@ DQG_INLINE rot rot_load(const double *p)
     return q;
 }
 
+/* rot_store and rot_load with a stride S between the numbers */
+DQG_INLINE void rot_stores(double *p, ptrdiff_t S, rot q)
+{
+    p[0] = q.w;
+    p[S] = q.x;
+    p[2 * S] = q.y;
+    p[3 * S] = q.z;
+}
+
+DQG_INLINE rot rot_loads(const double *p, ptrdiff_t S)
+{
+    rot q;
+    q.w = p[0];
+    q.x = p[S];
+    q.y = p[2 * S];
+    q.z = p[3 * S];
+    return q;
+}
+
 /* r x r^* = x + w e + v x e with e = 2 v x x (v the vector part of r). */
 DQG_INLINE v3 rot_up(rot q, v3 a)
 {
@@ -201,6 +220,23 @@ DQG_INLINE rot rot_load(const double *p)
 {
     rot R;
     memcpy(R.m, p, sizeof R.m);
+    return R;
+}
+
+/* rot_store and rot_load with a stride S between the numbers */
+DQG_INLINE void rot_stores(double *p, ptrdiff_t S, rot R)
+{
+    int k;
+    for (k = 0; k < ROT_SIZE; ++k)
+        p[k * S] = R.m[k];
+}
+
+DQG_INLINE rot rot_loads(const double *p, ptrdiff_t S)
+{
+    rot R;
+    int k;
+    for (k = 0; k < ROT_SIZE; ++k)
+        R.m[k] = p[k * S];
     return R;
 }
 
@@ -329,29 +365,75 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
 /* Recursive Newton-Euler                                                                */
 /* ------------------------------------------------------------------------------------ */
 
-/* Root to leaves, joint i: B_i, the twist (w, v) and its derivative (aw, av) in O_i from
- * the parent's scratch p (NULL: the base, at rest with derivative (0, -g0)), into the
- * joint's scratch w; with wrench, also the body's wrench F_i = I_i a_i + v_i x* I_i v_i. */
-DQG_INLINE void joint_down(int turns, int slides, const double *row, double qi, double qdi,
-                           double qddi, const double *p, v3 g0, double *w, int wrench)
+/*
+ * A joint's scratch is read and written through a pointer w and a stride S between its
+ * columns, as the gravity passes' steps do (steps.h): S = 1 for one configuration, S =
+ * DQG_LANES for lane b of DQG_LANES configurations side by side (w pointing at lane b of
+ * the joint's block). Inlined with a constant S, each step compiles to what a copy written
+ * for that layout would, and the loops over the lanes vectorise across them. The base has
+ * a block of its own after the joints' (row n): at rest, with derivative (0, -g0), so that
+ * a root joint reads its parent as any other joint does. Single and interleaved
+ * configurations run the same operations in the same order: their results agree bit for
+ * bit.
+ */
+
+DQG_INLINE v3 lds(const double *p, ptrdiff_t S)
+{
+    v3 a;
+    a.x = p[0];
+    a.y = p[S];
+    a.z = p[2 * S];
+    return a;
+}
+
+DQG_INLINE void sts(double *p, ptrdiff_t S, v3 a)
+{
+    p[0] = a.x;
+    p[S] = a.y;
+    p[2 * S] = a.z;
+}
+
+/* sin, cos of x = turn q_i / 2 as dqg_sincos_block computes them for the lanes: the
+ * polynomials within DQG_SINCOS_RANGE, the C library's beyond (and for NaN, infinity). */
+DQG_INLINE void half_turn(double x, double *s, double *c)
+{
+    if (fabs(x) < DQG_SINCOS_RANGE) {
+        sincos_reduced(x, s, c);
+    } else {
+        *s = sin(x);
+        *c = cos(x);
+    }
+}
+
+/* The base's block of a scratch of stride S: at rest, derivative (0, -g0). */
+DQG_INLINE void base_block(double *w, ptrdiff_t S, v3 g0)
+{
+    const v3 zero = {0.0, 0.0, 0.0};
+    sts(w + D_W * S, S, zero);
+    sts(w + D_V * S, S, zero);
+    sts(w + D_AW * S, S, zero);
+    sts(w + D_AV * S, S, scale(-1.0, g0));
+}
+
+/* Root to leaves, joint i at q_i, qd_i, qdd_i with c, s = cos, sin(turn q_i / 2): B_i,
+ * the twist (w, v) and its derivative (aw, av) in O_i from the parent's block p, and the
+ * body's wrench F_i = I_i a_i + v_i x* I_i v_i, into the joint's block w (stride S). */
+DQG_INLINE void rnea_down(int turns, int slides, const double *row, double qi, double qdi,
+                          double qddi, double c, double s, const double *p, double *w,
+                          ptrdiff_t S)
 {
     const v3 u = ld3(row + DQG_DYN_U);
     const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
-    const v3 zero = {0.0, 0.0, 0.0};
-    rot R;
-    v3 t, wp, vp, awp, avp, wi, vi, awi, avi, sw, sv;
-    joint_placement(row, qi, &R, &t);
-    rot_store(w + D_ROT, R);
-    st3(w + D_T, t);
-    if (p == NULL) {
-        wp = vp = awp = zero;
-        avp = scale(-1.0, g0);
-    } else {
-        wp = ld3(p + D_W);
-        vp = ld3(p + D_V);
-        awp = ld3(p + D_AW);
-        avp = ld3(p + D_AV);
-    }
+    const struct dqg_motion mo =
+        dqg_motion_at(slides, turns ? c : 1.0, turns ? s : 0.0, slide, qi);
+    const rot R = rot_of(
+        dqg_rotation_at(dqg_load4(row + DQG_DYN_RN, 1), dqg_load4(row + DQG_DYN_RNU, 1), mo));
+    const v3 t = dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo);
+    const v3 wp = lds(p + D_W * S, S), vp = lds(p + D_V * S, S);
+    const v3 awp = lds(p + D_AW * S, S), avp = lds(p + D_AV * S, S);
+    v3 wi, vi, awi, avi, sw, sv;
+    rot_stores(w + D_ROT * S, S, R);
+    sts(w + D_T * S, S, t);
     /* the parent's twist and derivative, moved into O_i by B_i */
     wi = rot_down(R, wp);
     vi = rot_down(R, add(vp, cross(wp, t)));
@@ -371,37 +453,68 @@ DQG_INLINE void joint_down(int turns, int slides, const double *row, double qi, 
         wi = add(wi, sw);
     if (slides)
         vi = add(vi, sv);
-    st3(w + D_W, wi);
-    st3(w + D_V, vi);
-    st3(w + D_AW, awi);
-    st3(w + D_AV, avi);
-    if (wrench) {
+    sts(w + D_W * S, S, wi);
+    sts(w + D_V * S, S, vi);
+    sts(w + D_AW * S, S, awi);
+    sts(w + D_AV * S, S, avi);
+    {
         /* I (w, v) = (I_o w + h x v, m v - h x w) for the body's (m, h, I_o) */
         const double m = row[DQG_DYN_BODY];
         const v3 h = ld3(row + DQG_DYN_BODY + 1);
         const double *in = row + DQG_DYN_INERTIA;
         const v3 lw = add(inertia_times(in, wi), cross(h, vi));
         const v3 lv = sub(scale(m, vi), cross(h, wi));
-        const v3 n = add(add(inertia_times(in, awi), cross(h, avi)),
-                         add(cross(wi, lw), cross(vi, lv)));
-        const v3 f = add(sub(scale(m, avi), cross(h, awi)), cross(wi, lv));
-        st3(w + D_N, n);
-        st3(w + D_F, f);
+        sts(w + D_N * S, S,
+            add(add(inertia_times(in, awi), cross(h, avi)), add(cross(wi, lw), cross(vi, lv))));
+        sts(w + D_F * S, S, add(sub(scale(m, avi), cross(h, awi)), cross(wi, lv)));
     }
 }
 
-/* Root to leaves over every joint (joint_down). */
-DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
-                         const double *qd, const double *qdd, double *work, int wrench)
+/* Leaves to root, joint i: its effort S_i . F_i + armature_i qdd_i from its finished
+ * wrench in the block w (stride S). */
+DQG_INLINE double rnea_effort(int turns, int slides, const double *row, double qddi,
+                              const double *w, ptrdiff_t S)
 {
+    return effort_by(turns, slides, row, lds(w + D_N * S, S), lds(w + D_F * S, S)) +
+           row[DQG_DYN_ARMATURE] * qddi;
+}
+
+/* Leaves to root, joint i: F_parent += B_i F_i, from the block w into the parent's p. */
+DQG_INLINE void rnea_up(const double *w, double *p, ptrdiff_t S)
+{
+    v3 nv = lds(w + D_N * S, S), fv = lds(w + D_F * S, S);
+    wrench_up(rot_loads(w + D_ROT * S, S), lds(w + D_T * S, S), &nv, &fv);
+    sts(p + D_N * S, S, add(lds(p + D_N * S, S), nv));
+    sts(p + D_F * S, S, add(lds(p + D_F * S, S), fv));
+}
+
+/* Root to leaves over every joint of one configuration (rnea_down); the base's block is
+ * row n of work. */
+static void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
+                     const double *qd, const double *qdd, double *work)
+{
+    double *const base = work + n * DQG_DYN_WORK_ROW;
     ptrdiff_t i;
+    base_block(base, 1, g0);
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        BY_WEIGHTS(row, joint_down, row, q[i], qd[i], qdd[i],
-                   p < 0 ? NULL : work + p * DQG_DYN_WORK_ROW, g0, work + i * DQG_DYN_WORK_ROW,
-                   wrench);
+        double s, c;
+        half_turn(0.5 * (row[DQG_DYN_TURN] * q[i]), &s, &c);
+        BY_WEIGHTS(row, rnea_down, row, q[i], qd[i], qdd[i], c, s,
+                   p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
     }
+}
+
+/* How many of count values are NaN or infinite, in a loop that vectorises: x * 0 is 0 for
+ * a finite x and NaN otherwise; the exact count only when some is. */
+static ptrdiff_t count_bad_out(const double *x, ptrdiff_t count)
+{
+    double sum = 0.0;
+    ptrdiff_t i;
+    for (i = 0; i < count; ++i)
+        sum += x[i] * 0.0;
+    return sum == 0.0 ? 0 : count_bad(x, count);
 }
 
 ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
@@ -409,23 +522,133 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
 {
     const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
     ptrdiff_t i;
-    all_down(plan, n, ld3(g0), q, qd, qdd, work, 1);
+    all_down(plan, n, ld3(g0), q, qd, qdd, work);
     /* Leaves to root: F_i is complete once every child (index > i) is in; its effort,
      * then F_parent += B_i F_i. qdd_i is read before out_i is written (out may be qdd). */
     for (i = n - 1; i >= 0; --i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        v3 nv = ld3(w + D_N), fv = ld3(w + D_F);
-        out[i] = BY_WEIGHTS(row, effort_by, row, nv, fv) + row[DQG_DYN_ARMATURE] * qdd[i];
-        if (p >= 0) {
-            double *pw = work + p * DQG_DYN_WORK_ROW;
-            wrench_up(rot_load(w + D_ROT), ld3(w + D_T), &nv, &fv);
-            st3(pw + D_N, add(ld3(pw + D_N), nv));
-            st3(pw + D_F, add(ld3(pw + D_F), fv));
+        out[i] = BY_WEIGHTS(row, rnea_effort, row, qdd[i], w, 1);
+        if (p >= 0)
+            rnea_up(w, work + p * DQG_DYN_WORK_ROW, 1);
+    }
+    return bad + count_bad_out(out, n);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Recursive Newton-Euler, DQG_LANES configurations side by side                         */
+/* ------------------------------------------------------------------------------------ */
+
+/* Several versions of the lanes' Newton-Euler, chosen when the module loads (as
+ * passes.c's lanes: an ifunc resolver with GCC or Clang on x86-64 glibc Linux). */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__) && defined(__GNUC__)
+#if defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define DYN_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+#endif
+#endif
+#ifndef DYN_TARGETS
+#define DYN_TARGETS
+#endif
+
+#define LN DQG_LANES
+
+size_t dqg_rnea_lanes_work_size(ptrdiff_t n)
+{
+    return ((size_t)(n + 1) * DQG_DYN_WORK_ROW + 4 * (size_t)n + 2) * LN;
+}
+
+/* The steps for one joint in every lane: loops over the lanes inside functions whose
+ * pointers are restrict, so that the compiler knows the lanes independent. */
+DQG_INLINE void lanes_down(int turns, int slides, const double *restrict row,
+                           const double *restrict qv, const double *restrict qdv,
+                           const double *restrict qddv, const double *restrict cv,
+                           const double *restrict sv, const double *restrict p,
+                           double *restrict w)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        rnea_down(turns, slides, row, qv[b], qdv[b], qddv[b], cv[b], sv[b], p + b, w + b, LN);
+}
+
+DQG_INLINE void lanes_effort(int turns, int slides, const double *restrict row,
+                             const double *restrict qddv, const double *restrict w,
+                             double *restrict ev)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        ev[b] = rnea_effort(turns, slides, row, qddv[b], w + b, LN);
+}
+
+DQG_INLINE void lanes_up(const double *restrict w, double *restrict p)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        rnea_up(w + b, p + b, LN);
+}
+
+/* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count. */
+DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *restrict xt)
+{
+    ptrdiff_t bad = 0, i;
+    int b;
+    for (b = 0; b < LN; ++b) {
+        for (i = 0; i < n; ++i) {
+            const double v = x[b * n + i];
+            bad += !isfinite(v);
+            xt[i * LN + b] = v;
         }
     }
     return bad;
+}
+
+/* q, qd, qdd, out (LN, n), out possibly any of the inputs (they are copied in first). */
+DYN_TARGETS
+static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const double *restrict g0,
+                            const double *q, const double *qd, const double *qdd, double *out,
+                            double *restrict work)
+{
+    double *const base = work + n * DQG_DYN_WORK_ROW * LN;
+    double *const qt = base + DQG_DYN_WORK_ROW * LN;
+    double *const qdt = qt + n * LN;
+    double *const qddt = qdt + n * LN;
+    double *const et = qddt + n * LN;
+    double *const cv = et + n * LN;
+    double *const sv = cv + LN;
+    ptrdiff_t bad = lanes_in(q, n, qt) + lanes_in(qd, n, qdt) + lanes_in(qdd, n, qddt);
+    ptrdiff_t i;
+    int b;
+    for (b = 0; b < LN; ++b)
+        base_block(base + b, LN, ld3(g0));
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        if (row[DQG_DYN_TURN] != 0.0)
+            dqg_sincos_block(qt + i * LN, row + DQG_DYN_TURN, 0, LN, 0.5, cv, sv);
+        BY_WEIGHTS(row, lanes_down, row, qt + i * LN, qdt + i * LN, qddt + i * LN, cv, sv,
+                   p < 0 ? base : work + p * DQG_DYN_WORK_ROW * LN,
+                   work + i * DQG_DYN_WORK_ROW * LN);
+    }
+    for (i = n - 1; i >= 0; --i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        const double *w = work + i * DQG_DYN_WORK_ROW * LN;
+        BY_WEIGHTS(row, lanes_effort, row, qddt + i * LN, w, et + i * LN);
+        if (p >= 0)
+            lanes_up(w, work + p * DQG_DYN_WORK_ROW * LN);
+    }
+    for (b = 0; b < LN; ++b)
+        for (i = 0; i < n; ++i)
+            out[b * n + i] = et[i * LN + b];
+    return bad + count_bad_out(et, n * LN);
+}
+
+ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                         const double *qd, const double *qdd, double *out, double *work)
+{
+    return rnea_lanes(plan, n, g0, q, qd, qdd, out, work);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -523,7 +746,7 @@ ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out
             j = p;
         }
     }
-    return bad;
+    return bad + count_bad_out(out, n * n);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -570,7 +793,7 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
     const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
     const ptrdiff_t cols = 10 * n_links;
     ptrdiff_t k;
-    all_down(plan, n, ld3(g0), q, qd, qdd, work, 0);
+    all_down(plan, n, ld3(g0), q, qd, qdd, work);
     memset(out, 0, (size_t)n * (size_t)cols * sizeof(double));
     for (k = 0; k < n_links; ++k) {
         const double *link = links + k * DQG_LINK_COLUMNS;
@@ -604,7 +827,7 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
             }
         }
     }
-    return bad;
+    return bad + count_bad_out(out, n * cols);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -623,6 +846,28 @@ struct dyn_job {
     ptrdiff_t out_size; /* doubles of out a row */
 };
 
+/* Newton-Euler's rows start .. stop - 1: DQG_LANES at a time in scratch from the heap,
+ * the rest one by one (the same results). */
+static ptrdiff_t rnea_block(const struct dyn_job *job, ptrdiff_t start, ptrdiff_t stop,
+                            double *work)
+{
+    const ptrdiff_t n = job->n;
+    ptrdiff_t bad = 0, r = start;
+    if (n <= DQG_DYN_LANES_MAX_JOINTS && stop - start >= DQG_LANES) {
+        double *lanes = (double *)malloc(dqg_rnea_lanes_work_size(n) * sizeof(double));
+        if (lanes == NULL)
+            return DQG_NO_MEMORY;
+        for (; r + DQG_LANES <= stop; r += DQG_LANES)
+            bad += dqg_rnea_lanes(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
+                                  job->qdd + r * n, job->out + r * n, lanes);
+        free(lanes);
+    }
+    for (; r < stop; ++r)
+        bad += dqg_rnea(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
+                        job->qdd + r * n, job->out + r * n, work);
+    return bad;
+}
+
 static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
 {
     const struct dyn_job *job = (const struct dyn_job *)arg;
@@ -637,13 +882,12 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
             return DQG_NO_MEMORY;
         work = heap;
     }
-    for (r = start; r < stop; ++r) {
+    if (job->kind == DQG_DYN_RNEA)
+        bad = rnea_block(job, start, stop, work);
+    for (r = start; r < stop && job->kind != DQG_DYN_RNEA; ++r) {
         const double *q = job->q + r * n;
         double *out = job->out + r * job->out_size;
-        if (job->kind == DQG_DYN_RNEA)
-            bad += dqg_rnea(job->plan, n, job->g0, q, job->qd + r * n, job->qdd + r * n, out,
-                            work);
-        else if (job->kind == DQG_DYN_CRBA)
+        if (job->kind == DQG_DYN_CRBA)
             bad += dqg_crba(job->plan, n, q, out, work);
         else
             bad += dqg_regressor(job->plan, n, job->links, job->n_links, job->g0, q,

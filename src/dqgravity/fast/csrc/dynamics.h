@@ -50,9 +50,15 @@
 #define DQG_LINK_T 4
 #define DQG_LINK_JOINT 7
 
-/* Doubles of scratch a configuration needs: DQG_DYN_WORK_ROW a joint. */
+/* Doubles of scratch a configuration needs: DQG_DYN_WORK_ROW a joint and as many for the
+ * base. */
 #define DQG_DYN_WORK_ROW 30
-#define DQG_DYN_WORK_SIZE(n) ((size_t)(n) * DQG_DYN_WORK_ROW)
+#define DQG_DYN_WORK_SIZE(n) ((size_t)(n) * DQG_DYN_WORK_ROW + DQG_DYN_WORK_ROW)
+
+/* Up to this many joints, batches of Newton-Euler run DQG_LANES configurations side by
+ * side (dqg_rnea_lanes); above, their scratch outgrows the caches, and rows run one by
+ * one. */
+#define DQG_DYN_LANES_MAX_JOINTS 128
 
 /* Joints up to which the single-configuration calls keep their scratch on the stack. */
 #define DQG_DYN_STACK_JOINTS 64
@@ -69,20 +75,31 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
 /* Efforts tau (n,) of q, qd, qdd (n,) each, gravity g0 (3,) in the base frame:
  * tau_i = S_i . F_i + armature_i qdd_i (recursive Newton-Euler). out may be any of the
  * inputs. work holds DQG_DYN_WORK_SIZE(n) doubles. Returns how many inputs are NaN or
- * infinite (out is then meaningless). */
+ * infinite plus how many efforts are (an overflow, as of qd = 1e200): out is meaningless
+ * unless it is 0. */
 ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
                    const double *qd, const double *qdd, double *out, double *work);
 
+/* Doubles of scratch dqg_rnea_lanes needs for n joints. */
+size_t dqg_rnea_lanes_work_size(ptrdiff_t n);
+
+/* dqg_rnea for DQG_LANES consecutive configurations q, qd, qdd (DQG_LANES, n) side by side,
+ * into out (DQG_LANES, n), which may be any of the inputs; the same results as dqg_rnea
+ * row by row, bit for bit. work holds dqg_rnea_lanes_work_size(n) doubles. Returns the
+ * NaN/inf count of the inputs and the efforts. */
+ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                         const double *qd, const double *qdd, double *out, double *work);
+
 /* The joint-space mass matrix (n, n) at q (composite rigid bodies), both triangles,
  * armature on the diagonal. work holds DQG_DYN_WORK_SIZE(n) doubles. Returns the NaN/inf
- * count of q. */
+ * count of q and of the matrix (an overflow). */
 ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out,
                    double *work);
 
 /* The dynamics regressor (n, 10 L) at q, qd, qdd: column 10 k + c the efforts of a unit of
  * link k's parameter c, (m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) in the link
  * frame, inertia about its origin (no armature). work holds DQG_DYN_WORK_SIZE(n) doubles.
- * Returns the NaN/inf count of the inputs. */
+ * Returns the NaN/inf count of the inputs and of the regressor (an overflow). */
 ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, ptrdiff_t n_links,
                         const double *g0, const double *q, const double *qd,
                         const double *qdd, double *out, double *work);
@@ -92,7 +109,7 @@ enum dqg_dyn_kind { DQG_DYN_RNEA, DQG_DYN_CRBA, DQG_DYN_REGRESSOR };
 
 /* A batch of rows configurations: q, qd, qdd (rows, n) (qd, qdd unused for the mass
  * matrix), out (rows, per-row size), split over up to threads threads for enough work.
- * Returns the NaN/inf count of the inputs, or DQG_NO_MEMORY (batch.h). */
+ * Returns the NaN/inf count of the inputs and outputs, or DQG_NO_MEMORY (batch.h). */
 ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
                             const double *links, ptrdiff_t n_links, const double *g0,
                             const double *q, const double *qd, const double *qdd, double *out,
