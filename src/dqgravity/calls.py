@@ -222,6 +222,11 @@ _routed_inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
 _routed_mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
 nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
 _ndarray = np.ndarray
+# the hot paths' calls of the core, looked up once (a plan exists only with the core)
+_core_rnea = _fast_dynamics.core_rnea
+_core_crba = _fast_dynamics.core_crba
+_DYNAMICS_PLAN = _fast_dynamics.KEPT_PLAN
+_THREADS = _fast_dynamics.THREADS
 
 
 @wraps(_dynamics.inverse_dynamics)
@@ -235,18 +240,16 @@ def inverse_dynamics(
     base_orientation: ArrayLike | None = None,
     payload: PayloadLike = None,
 ) -> Array:
-    if (
-        type(q) is _ndarray
-        and type(qd) is _ndarray
-        and type(qdd) is _ndarray
-        and gravity is None
-        and base_orientation is None
-        and payload is None
-        and core is not None
-    ):
-        # the common call: NumPy arrays and the model's own pose, straight to the core
-        result: Array = _fast_dynamics.inverse_dynamics(model, q, qd, qdd)
-        return result
+    if gravity is None and base_orientation is None and payload is None:
+        # the common call, the model's own pose, straight to the core once the model's plan
+        # is made: the core takes NumPy arrays of one shape, finite, within the limits and
+        # with finite efforts, and returns None for anything else (the careful path then
+        # checks, raises, warns or converts)
+        plan = model.__dict__.get(_DYNAMICS_PLAN)
+        if plan is not None:
+            result: Array | None = _core_rnea(plan, q, qd, qdd, _THREADS)
+            if result is not None:
+                return result
     return _routed_inverse_dynamics(
         model, q, qd, qdd, gravity=gravity, base_orientation=base_orientation, payload=payload
     )
@@ -254,9 +257,12 @@ def inverse_dynamics(
 
 @wraps(_dynamics.mass_matrix)
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
-    if type(q) is _ndarray and payload is None and core is not None:
-        result: Array = _fast_dynamics.mass_matrix(model, q)  # the common call, as above
-        return result
+    if payload is None:  # the common call, as above
+        plan = model.__dict__.get(_DYNAMICS_PLAN)
+        if plan is not None:
+            result: Array | None = _core_crba(plan, q, _THREADS)
+            if result is not None:
+                return result
     return _routed_mass_matrix(model, q, payload=payload)
 
 

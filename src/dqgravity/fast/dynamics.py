@@ -64,7 +64,11 @@ __all__ = [
 #: PLAN_LAYOUT`) in the order the dynamics read them; ``body`` is ``C_i = (m, h = m c)``
 #: in ``O_i`` and ``inertia`` the body's rotational inertia about the origin of ``O_i``
 #: (``Model.body_inertia``), both with any payload. Row ``n`` holds gravity in the base
-#: frame ``g_0`` in columns 0:3. Column 31 is padding (rows of 256 bytes).
+#: frame ``g_0`` in columns 0:3. ``axis_kind`` and ``neutral_turns`` let the core leave out
+#: the products by the zeros of an axis along x, y or z and of a neutral rotation that is
+#: the identity (most joints of most URDFs); an axis along ``-e_k`` is stored as ``e_k``
+#: with its turn and slide weights negated, the same motion subspace ``S_i = (turn u, slide
+#: u)`` and the same ``B_i``. Columns 42:48 are padding (rows of 384 bytes).
 DYNAMICS_LAYOUT: MappingProxyType[str, slice] = MappingProxyType(
     {
         "rn": slice(0, 4),  # r_N, the rotation of N_i
@@ -78,11 +82,14 @@ DYNAMICS_LAYOUT: MappingProxyType[str, slice] = MappingProxyType(
         "body": slice(20, 24),  # C_i = (m, m c) in O_i
         "inertia": slice(24, 30),  # (ixx, ixy, ixz, iyy, iyz, izz) about O_i's origin
         "armature": slice(30, 31),  # [kg m^2 or kg]
+        "rn_matrix": slice(31, 40),  # R(r_N), row major
+        "axis_kind": slice(40, 41),  # 0, 1, 2: u is e_x, e_y, e_z; 3: another direction
+        "neutral_turns": slice(41, 42),  # 0: R(r_N) is the identity; 1: it turns
     }
 )
 
 #: Columns of a dynamics plan row (:data:`DYNAMICS_LAYOUT`).
-DYNAMICS_COLUMNS = 32
+DYNAMICS_COLUMNS = 48
 
 #: The columns of a link row (for the regressor): the link's placement ``joint_from_link``
 #: as its rotation and translation, and the joint that moves it (-1: the base).
@@ -110,6 +117,19 @@ _rnea = None if core is None else core.rnea
 _crba = None if core is None else core.crba
 
 
+def _no_core(*args: Any) -> None:
+    """What the hot paths call without the core (no plan is then ever kept): nothing."""
+    return None
+
+
+#: The hot paths' calls, for the front door (:mod:`dqgravity.calls`): ``core_rnea(plan, q,
+#: qd, qdd, threads)`` and ``core_crba(plan, q, threads)`` with the plan kept on a model
+#: under :data:`KEPT_PLAN`; None for any call they do not take.
+core_rnea: Any = _no_core if core is None else core.rnea
+core_crba: Any = _no_core if core is None else core.crba
+KEPT_PLAN = _KEPT
+
+
 def make_dynamics_plan(
     model: Model, payload: PayloadLike = None, g0: ArrayLike | None = None
 ) -> DynamicsPlanArrays:
@@ -122,9 +142,8 @@ def make_dynamics_plan(
     """
     n = model.n
     neutral = model.joint_neutral
-    axis = model.joint_axis
     r = neutral[:, :4]
-    turn, slide = joint_rates(model.joint_type, model.joint_pitch)
+    axis, turn, slide, kind = _aligned(model)
     body = np.array(model.body_centroid)
     inertia = np.array(model.body_inertia)
     if payload is not None:
@@ -144,12 +163,33 @@ def make_dynamics_plan(
     plan[:n, col["body"]] = body
     plan[:n, col["inertia"]] = inertia
     plan[:n, col["armature"]] = model.joint_armature[:, None]
+    # R(r_N) row major: its column k is r_N e_k r_N^*
+    plan[:n, col["rn_matrix"]] = np.stack(
+        [qrotate(r, np.broadcast_to(e, (n, 3))) for e in np.eye(3)], axis=-1
+    ).reshape(n, 9)
+    plan[:n, col["axis_kind"]] = kind[:, None]
+    plan[:n, col["neutral_turns"]] = ~(np.all(r[:, 1:] == 0.0, axis=1) & (np.abs(r[:, 0]) == 1.0))[
+        :, None
+    ]
     plan[n, 0:3] = np.asarray(model.default_gravity, dtype=float) if g0 is None else g0
     links = np.zeros((len(model.link_names), LINK_COLUMNS))
     links[:, LINK_LAYOUT["r"]] = model.link_placement[:, :4]
     links[:, LINK_LAYOUT["t"]] = dqtranslation(model.link_placement)
     links[:, LINK_LAYOUT["joint"]] = model.link_joint[:, None]
     return plan, links
+
+
+def _aligned(model: Model) -> tuple[Array, Array, Array, Array]:
+    """The joints' axes, turn and slide weights as the plan holds them, and their axis kinds:
+    an axis ``+-e_k`` becomes ``e_k`` (kind ``k``) with both weights times its sign, any
+    other axis stays as it is (kind 3)."""
+    axis = np.array(model.joint_axis, dtype=float).reshape(model.n, 3)
+    turn, slide = (np.array(w, dtype=float) for w in joint_rates(model.joint_type, model.joint_pitch))
+    ones = np.abs(axis) == 1.0
+    aligned = (ones.sum(axis=1) == 1) & ((axis == 0.0).sum(axis=1) == 2)
+    kind = np.where(aligned, np.argmax(ones, axis=1), 3).astype(float)
+    sign = np.where(aligned, np.sum(axis, axis=1), 1.0)
+    return axis * sign[:, None], turn * sign, slide * sign, kind
 
 
 def _limits(model: Model) -> Array | None:
@@ -376,5 +416,19 @@ def _call(kind: int, plan: Any, g0: Array, q: Array, qd: Array, qdd: Array, out:
     """The core's dynamics on checked arguments (whose NaN were refused already)."""
     assert core is not None  # a plan exists only with the core
     bad = core.dynamics(kind, plan, g0, q, qd, qdd, out, THREADS)
-    if bad:  # not reached: the arguments were checked finite
-        raise InputError(f"{bad} values of q, qd, qdd are not finite")
+    if bad:  # the arguments were checked finite: the results overflowed
+        raise InputError(_overflow(kind, q, qd, qdd))
+
+
+def _overflow(kind: int, q: Array, qd: Array, qdd: Array) -> str:
+    """The message of results that overflowed from finite arguments, with their magnitudes."""
+    what = {_RNEA: "efforts", _CRBA: "mass matrices", _REGRESSOR: "regressors"}[kind]
+    args = {"q": q} if kind == _CRBA else {"q": q, "qd": qd, "qdd": qdd}
+    sizes = ", ".join(
+        f"max |{name}| = {float(np.max(np.abs(a))) if a.size else 0.0:.6g}"
+        for name, a in args.items()
+    )
+    return (
+        f"the {what} are not finite (they overflow) for finite arguments with {sizes}; "
+        "the arguments are too large for float64"
+    )

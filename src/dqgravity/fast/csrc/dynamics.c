@@ -337,6 +337,38 @@ static ptrdiff_t count_bad(const double *x, ptrdiff_t count)
     return bad;
 }
 
+/* Whether a row's axis kind is 3, or k in {0, 1, 2} with u = e_k exactly. */
+static int axis_kind_fits(const double *row)
+{
+    const double kind = row[DQG_DYN_KIND];
+    int k;
+    if (kind == 3.0)
+        return 1;
+    if (!(kind == 0.0 || kind == 1.0 || kind == 2.0))
+        return 0;
+    for (k = 0; k < 3; ++k)
+        if (row[DQG_DYN_U + k] != (k == (int)kind ? 1.0 : 0.0))
+            return 0;
+    return 1;
+}
+
+/* Whether a row's neutral rotation is marked as turning (1), or not (0) and is the
+ * identity: r_N = (+-1, 0, 0, 0) and R(r_N) = E exactly. */
+static int neutral_fits(const double *row)
+{
+    const double *rn = row + DQG_DYN_RN, *m = row + DQG_DYN_RNM;
+    int k;
+    if (row[DQG_DYN_NTURNS] == 1.0)
+        return 1;
+    if (row[DQG_DYN_NTURNS] != 0.0 || fabs(rn[0]) != 1.0 || rn[1] != 0.0 || rn[2] != 0.0 ||
+        rn[3] != 0.0)
+        return 0;
+    for (k = 0; k < 9; ++k)
+        if (m[k] != (k % 4 == 0 ? 1.0 : 0.0))
+            return 0;
+    return 1;
+}
+
 ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *links,
                              ptrdiff_t n_links)
 {
@@ -349,6 +381,8 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
         if (!(root || inner))
             return i;
         if (!(isfinite(row[DQG_DYN_TURN]) && isfinite(row[DQG_DYN_SLIDE])))
+            return i;
+        if (!(axis_kind_fits(row) && neutral_fits(row)))
             return i;
     }
     if (n > INT32_MAX)
@@ -415,44 +449,150 @@ DQG_INLINE void base_block(double *w, ptrdiff_t S, v3 g0)
     sts(w + D_AV * S, S, scale(-1.0, g0));
 }
 
-/* Root to leaves, joint i at q_i, qd_i, qdd_i with c, s = cos, sin(turn q_i / 2): B_i,
- * the twist (w, v) and its derivative (aw, av) in O_i from the parent's block p, and the
- * body's wrench F_i = I_i a_i + v_i x* I_i v_i, into the joint's block w (stride S). */
-DQG_INLINE void rnea_down(int turns, int slides, const double *row, double qi, double qdi,
-                          double qddi, double c, double s, const double *p, double *w,
-                          ptrdiff_t S)
+/*
+ * B_i's rotation R_i = R(r_N) R_J(turn q_i) applied to the six vectors a joint moves. For
+ * an axis along e_k (axis kind k < 3, the plan's sign folded into the weights) R_J turns
+ * only components i, j = k + 1, k + 2 (mod 3), by c, s = cos, sin(turn q_i), got from the
+ * half angle's as c_h^2 - s_h^2, 2 s_h c_h: 6 operations a vector instead of 15, none for
+ * a joint that does not turn; R(r_N) (the plan's 3x3 matrix) is left out where it is the
+ * identity (e = 0, most joints of most URDFs). Kind 3, any other axis, expands R_i from
+ * r_i = c_h r_N + s_h (r_N u) (eq. 35-36) as before. The scratch's rotation columns hold
+ * (c, s) for kinds 0-2, R_i for kind 3. The products by the zeros of u are left out of
+ * the joint's own terms too.
+ */
+
+DQG_INLINE double comp(v3 a, int k)
 {
-    const v3 u = ld3(row + DQG_DYN_U);
+    return k == 0 ? a.x : k == 1 ? a.y : a.z;
+}
+
+DQG_INLINE v3 with_comp(v3 a, int k, double x)
+{
+    if (k == 0)
+        a.x = x;
+    else if (k == 1)
+        a.y = x;
+    else
+        a.z = x;
+    return a;
+}
+
+/* R_J a (up) or R_J^T a (down, sign -1) for the axis e_k. */
+DQG_INLINE v3 axis_turn(int k, double c, double s, v3 a)
+{
+    const int i = (k + 1) % 3, j = (k + 2) % 3;
+    const double ai = comp(a, i), aj = comp(a, j);
+    return with_comp(with_comp(a, i, c * ai - s * aj), j, s * ai + c * aj);
+}
+
+/* M a and M^T a for a 3x3 matrix m, row major. */
+DQG_INLINE v3 mat_times(const double *m, v3 a)
+{
+    v3 b;
+    b.x = m[0] * a.x + m[1] * a.y + m[2] * a.z;
+    b.y = m[3] * a.x + m[4] * a.y + m[5] * a.z;
+    b.z = m[6] * a.x + m[7] * a.y + m[8] * a.z;
+    return b;
+}
+
+DQG_INLINE v3 mat_t_times(const double *m, v3 a)
+{
+    v3 b;
+    b.x = m[0] * a.x + m[3] * a.y + m[6] * a.z;
+    b.y = m[1] * a.x + m[4] * a.y + m[7] * a.z;
+    b.z = m[2] * a.x + m[5] * a.y + m[8] * a.z;
+    return b;
+}
+
+/* A joint's rotation as the steps use it: R_i for kind 3, else c, s of the full angle. */
+typedef struct {
+    rot R;
+    double c, s;
+} jrot;
+
+/* R_i^T a: from the parent into O_i. */
+DQG_INLINE v3 jrot_down(int turns, int k, int e, const double *row, const jrot *J, v3 a)
+{
+    if (k == 3)
+        return rot_down(J->R, a);
+    if (e)
+        a = mat_t_times(row + DQG_DYN_RNM, a);
+    return turns ? axis_turn(k, J->c, -J->s, a) : a;
+}
+
+/* R_i a: from O_i into the parent. */
+DQG_INLINE v3 jrot_up(int turns, int k, int e, const double *row, const jrot *J, v3 a)
+{
+    if (k == 3)
+        return rot_up(J->R, a);
+    if (turns)
+        a = axis_turn(k, J->c, J->s, a);
+    return e ? mat_times(row + DQG_DYN_RNM, a) : a;
+}
+
+/* acc + x u, and acc + w x (x u), for u = e_k (k < 3) or the row's u. */
+DQG_INLINE v3 add_along(int k, const double *row, v3 acc, double x)
+{
+    if (k == 3)
+        return add(acc, scale(x, ld3(row + DQG_DYN_U)));
+    return with_comp(acc, k, comp(acc, k) + x);
+}
+
+DQG_INLINE v3 add_cross_along(int k, const double *row, v3 acc, v3 w, double x)
+{
+    if (k == 3)
+        return add(acc, cross(w, scale(x, ld3(row + DQG_DYN_U))));
+    {
+        /* w x e_k = w_j e_i - w_i e_j for (i, j, k) cyclic */
+        const int i = (k + 1) % 3, j = (k + 2) % 3;
+        acc = with_comp(acc, i, comp(acc, i) + x * comp(w, j));
+        return with_comp(acc, j, comp(acc, j) - x * comp(w, i));
+    }
+}
+
+/* Root to leaves, joint i (weights flags turns, slides; axis kind k; e whether r_N turns)
+ * at q_i, qd_i, qdd_i with c, s = cos, sin(turn q_i / 2): B_i, the twist (w, v) and its
+ * derivative (aw, av) in O_i from the parent's block p, and the body's wrench
+ * F_i = I_i a_i + v_i x* I_i v_i, into the joint's block w (stride S). */
+DQG_INLINE void rnea_down(int turns, int slides, int k, int e, const double *row, double qi,
+                          double qdi, double qddi, double c, double s, const double *p,
+                          double *w, ptrdiff_t S)
+{
     const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
-    const struct dqg_motion mo =
-        dqg_motion_at(slides, turns ? c : 1.0, turns ? s : 0.0, slide, qi);
-    const rot R = rot_of(
-        dqg_rotation_at(dqg_load4(row + DQG_DYN_RN, 1), dqg_load4(row + DQG_DYN_RNU, 1), mo));
+    const double ch = turns ? c : 1.0, sh = turns ? s : 0.0;
+    const struct dqg_motion mo = dqg_motion_at(slides, ch, sh, slide, qi);
     const v3 t = dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo);
     const v3 wp = lds(p + D_W * S, S), vp = lds(p + D_V * S, S);
     const v3 awp = lds(p + D_AW * S, S), avp = lds(p + D_AV * S, S);
-    v3 wi, vi, awi, avi, sw, sv;
-    rot_stores(w + D_ROT * S, S, R);
+    jrot J;
+    v3 wi, vi, awi, avi;
+    if (k == 3) {
+        J.R = rot_of(dqg_rotation_at(dqg_load4(row + DQG_DYN_RN, 1),
+                                     dqg_load4(row + DQG_DYN_RNU, 1), mo));
+        rot_stores(w + D_ROT * S, S, J.R);
+    } else {
+        J.c = ch * ch - sh * sh;
+        J.s = 2.0 * (sh * ch);
+        w[D_ROT * S] = J.c;
+        w[(D_ROT + 1) * S] = J.s;
+    }
     sts(w + D_T * S, S, t);
     /* the parent's twist and derivative, moved into O_i by B_i */
-    wi = rot_down(R, wp);
-    vi = rot_down(R, add(vp, cross(wp, t)));
-    awi = rot_down(R, awp);
-    avi = rot_down(R, add(avp, cross(awp, t)));
+    wi = jrot_down(turns, k, e, row, &J, wp);
+    vi = jrot_down(turns, k, e, row, &J, add(vp, cross(wp, t)));
+    awi = jrot_down(turns, k, e, row, &J, awp);
+    avi = jrot_down(turns, k, e, row, &J, add(avp, cross(awp, t)));
     /* plus the joint's: S qdd + (w, v) x S qd, and S qd */
     if (turns) {
-        sw = scale(turn * qdi, u);
-        awi = add(awi, add(cross(wi, sw), scale(turn * qddi, u)));
-        avi = add(avi, cross(vi, sw));
+        awi = add_along(k, row, add_cross_along(k, row, awi, wi, turn * qdi), turn * qddi);
+        avi = add_cross_along(k, row, avi, vi, turn * qdi);
     }
-    if (slides) {
-        sv = scale(slide * qdi, u);
-        avi = add(avi, add(cross(wi, sv), scale(slide * qddi, u)));
-    }
-    if (turns)
-        wi = add(wi, sw);
     if (slides)
-        vi = add(vi, sv);
+        avi = add_along(k, row, add_cross_along(k, row, avi, wi, slide * qdi), slide * qddi);
+    if (turns)
+        wi = add_along(k, row, wi, turn * qdi);
+    if (slides)
+        vi = add_along(k, row, vi, slide * qdi);
     sts(w + D_W * S, S, wi);
     sts(w + D_V * S, S, vi);
     sts(w + D_AW * S, S, awi);
@@ -472,21 +612,51 @@ DQG_INLINE void rnea_down(int turns, int slides, const double *row, double qi, d
 
 /* Leaves to root, joint i: its effort S_i . F_i + armature_i qdd_i from its finished
  * wrench in the block w (stride S). */
-DQG_INLINE double rnea_effort(int turns, int slides, const double *row, double qddi,
-                              const double *w, ptrdiff_t S)
+DQG_INLINE double rnea_effort(int turns, int slides, int k, int e, const double *row,
+                              double qddi, const double *w, ptrdiff_t S)
 {
-    return effort_by(turns, slides, row, lds(w + D_N * S, S), lds(w + D_F * S, S)) +
-           row[DQG_DYN_ARMATURE] * qddi;
+    const v3 nv = lds(w + D_N * S, S), fv = lds(w + D_F * S, S);
+    (void)e;
+    if (k == 3)
+        return effort_by(turns, slides, row, nv, fv) + row[DQG_DYN_ARMATURE] * qddi;
+    {
+        const double torque = turns ? row[DQG_DYN_TURN] * comp(nv, k) : 0.0;
+        const double effort = slides ? torque + row[DQG_DYN_SLIDE] * comp(fv, k) : torque;
+        return effort + row[DQG_DYN_ARMATURE] * qddi;
+    }
 }
 
-/* Leaves to root, joint i: F_parent += B_i F_i, from the block w into the parent's p. */
-DQG_INLINE void rnea_up(const double *w, double *p, ptrdiff_t S)
+/* Leaves to root, joint i: F_parent += B_i F_i, from the block w into the parent's p:
+ * f' = R_i f, n' = R_i n + t_i x f'. */
+DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, const double *w,
+                        double *p, ptrdiff_t S)
 {
-    v3 nv = lds(w + D_N * S, S), fv = lds(w + D_F * S, S);
-    wrench_up(rot_loads(w + D_ROT * S, S), lds(w + D_T * S, S), &nv, &fv);
+    const v3 t = lds(w + D_T * S, S);
+    jrot J;
+    v3 nv, fv;
+    (void)slides;
+    if (k == 3) {
+        J.R = rot_loads(w + D_ROT * S, S);
+    } else {
+        J.c = w[D_ROT * S];
+        J.s = w[(D_ROT + 1) * S];
+    }
+    fv = jrot_up(turns, k, e, row, &J, lds(w + D_F * S, S));
+    nv = add(jrot_up(turns, k, e, row, &J, lds(w + D_N * S, S)), cross(t, fv));
     sts(p + D_N * S, S, add(lds(p + D_N * S, S), nv));
     sts(p + D_F * S, S, add(lds(p + D_F * S, S), fv));
 }
+
+/* f(turns, slides, k, e, ...) with the row's weights flags (BY_WEIGHTS), its axis kind k
+ * and whether its neutral rotation turns (e), all as constants: 24 versions of each step. */
+#define BY_TURNS_OF(row, f, k, ...)                                                         \
+    ((row)[DQG_DYN_NTURNS] != 0.0 ? BY_WEIGHTS(row, f, k, 1, __VA_ARGS__)                  \
+                                  : BY_WEIGHTS(row, f, k, 0, __VA_ARGS__))
+#define BY_JOINT(row, f, ...)                                                               \
+    ((row)[DQG_DYN_KIND] == 0.0   ? BY_TURNS_OF(row, f, 0, __VA_ARGS__)                     \
+     : (row)[DQG_DYN_KIND] == 1.0 ? BY_TURNS_OF(row, f, 1, __VA_ARGS__)                     \
+     : (row)[DQG_DYN_KIND] == 2.0 ? BY_TURNS_OF(row, f, 2, __VA_ARGS__)                     \
+                                  : BY_TURNS_OF(row, f, 3, __VA_ARGS__))
 
 /* Root to leaves over every joint of one configuration (rnea_down); the base's block is
  * row n of work. */
@@ -501,8 +671,8 @@ static void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
         double s, c;
         half_turn(0.5 * (row[DQG_DYN_TURN] * q[i]), &s, &c);
-        BY_WEIGHTS(row, rnea_down, row, q[i], qd[i], qdd[i], c, s,
-                   p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
+        BY_JOINT(row, rnea_down, row, q[i], qd[i], qdd[i], c, s,
+                 p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
     }
 }
 
@@ -529,9 +699,9 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        out[i] = BY_WEIGHTS(row, rnea_effort, row, qdd[i], w, 1);
+        out[i] = BY_JOINT(row, rnea_effort, row, qdd[i], w, 1);
         if (p >= 0)
-            rnea_up(w, work + p * DQG_DYN_WORK_ROW, 1);
+            BY_JOINT(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
     }
     return bad + count_bad_out(out, n);
 }
@@ -562,7 +732,7 @@ size_t dqg_rnea_lanes_work_size(ptrdiff_t n)
 
 /* The steps for one joint in every lane: loops over the lanes inside functions whose
  * pointers are restrict, so that the compiler knows the lanes independent. */
-DQG_INLINE void lanes_down(int turns, int slides, const double *restrict row,
+DQG_INLINE void lanes_down(int turns, int slides, int k, int e, const double *restrict row,
                            const double *restrict qv, const double *restrict qdv,
                            const double *restrict qddv, const double *restrict cv,
                            const double *restrict sv, const double *restrict p,
@@ -570,23 +740,25 @@ DQG_INLINE void lanes_down(int turns, int slides, const double *restrict row,
 {
     int b;
     for (b = 0; b < LN; ++b)
-        rnea_down(turns, slides, row, qv[b], qdv[b], qddv[b], cv[b], sv[b], p + b, w + b, LN);
+        rnea_down(turns, slides, k, e, row, qv[b], qdv[b], qddv[b], cv[b], sv[b], p + b, w + b,
+                  LN);
 }
 
-DQG_INLINE void lanes_effort(int turns, int slides, const double *restrict row,
+DQG_INLINE void lanes_effort(int turns, int slides, int k, int e, const double *restrict row,
                              const double *restrict qddv, const double *restrict w,
                              double *restrict ev)
 {
     int b;
     for (b = 0; b < LN; ++b)
-        ev[b] = rnea_effort(turns, slides, row, qddv[b], w + b, LN);
+        ev[b] = rnea_effort(turns, slides, k, e, row, qddv[b], w + b, LN);
 }
 
-DQG_INLINE void lanes_up(const double *restrict w, double *restrict p)
+DQG_INLINE void lanes_up(int turns, int slides, int k, int e, const double *restrict row,
+                         const double *restrict w, double *restrict p)
 {
     int b;
     for (b = 0; b < LN; ++b)
-        rnea_up(w + b, p + b, LN);
+        rnea_up(turns, slides, k, e, row, w + b, p + b, LN);
 }
 
 /* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count. */
@@ -627,17 +799,17 @@ static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const doub
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
         if (row[DQG_DYN_TURN] != 0.0)
             dqg_sincos_block(qt + i * LN, row + DQG_DYN_TURN, 0, LN, 0.5, cv, sv);
-        BY_WEIGHTS(row, lanes_down, row, qt + i * LN, qdt + i * LN, qddt + i * LN, cv, sv,
-                   p < 0 ? base : work + p * DQG_DYN_WORK_ROW * LN,
-                   work + i * DQG_DYN_WORK_ROW * LN);
+        BY_JOINT(row, lanes_down, row, qt + i * LN, qdt + i * LN, qddt + i * LN, cv, sv,
+                 p < 0 ? base : work + p * DQG_DYN_WORK_ROW * LN,
+                 work + i * DQG_DYN_WORK_ROW * LN);
     }
     for (i = n - 1; i >= 0; --i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
         const double *w = work + i * DQG_DYN_WORK_ROW * LN;
-        BY_WEIGHTS(row, lanes_effort, row, qddt + i * LN, w, et + i * LN);
+        BY_JOINT(row, lanes_effort, row, qddt + i * LN, w, et + i * LN);
         if (p >= 0)
-            lanes_up(w, work + p * DQG_DYN_WORK_ROW * LN);
+            BY_JOINT(row, lanes_up, row, w, work + p * DQG_DYN_WORK_ROW * LN);
     }
     for (b = 0; b < LN; ++b)
         for (i = 0; i < n; ++i)
@@ -794,6 +966,13 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
     const ptrdiff_t cols = 10 * n_links;
     ptrdiff_t k;
     all_down(plan, n, ld3(g0), q, qd, qdd, work);
+    for (k = 0; k < n; ++k) { /* B_i as the steps below read it: R_i, t_i */
+        rot R;
+        v3 t;
+        joint_placement(plan + k * DQG_DYN_COLUMNS, q[k], &R, &t);
+        rot_store(work + k * DQG_DYN_WORK_ROW + D_ROT, R);
+        st3(work + k * DQG_DYN_WORK_ROW + D_T, t);
+    }
     memset(out, 0, (size_t)n * (size_t)cols * sizeof(double));
     for (k = 0; k < n_links; ++k) {
         const double *link = links + k * DQG_LINK_COLUMNS;

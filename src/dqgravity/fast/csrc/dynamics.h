@@ -29,7 +29,7 @@
 #include <stddef.h>
 
 /* Columns of a dynamics plan row (offset, width). */
-#define DQG_DYN_COLUMNS 32
+#define DQG_DYN_COLUMNS 48
 #define DQG_DYN_RN 0        /* r_N (4), rotation of N_i */
 #define DQG_DYN_RNU 4       /* r_N u (4) */
 #define DQG_DYN_TN 8        /* t_N (3), translation of N_i */
@@ -41,7 +41,10 @@
 #define DQG_DYN_BODY 20     /* C_i (4): (m, h = m c) of body i in O_i, payload included */
 #define DQG_DYN_INERTIA 24  /* I_i (6): (ixx, ixy, ixz, iyy, iyz, izz) about O_i's origin */
 #define DQG_DYN_ARMATURE 30 /* armature (1) [kg m^2 or kg] */
-/* column 31 is padding (rows of 256 bytes) */
+#define DQG_DYN_RNM 31      /* R(r_N) (9), row major */
+#define DQG_DYN_KIND 40     /* axis kind (1): 0, 1, 2 for u = e_x, e_y, e_z; 3 another u */
+#define DQG_DYN_NTURNS 41   /* 0 if R(r_N) is the identity, else 1 */
+/* columns 42:48 are padding (rows of 384 bytes) */
 
 /* Columns of a link row: the link's placement joint_from_link as its rotation (4) and
  * translation (3), then the joint that moves it (-1: the base). */
@@ -66,8 +69,9 @@
 /* Batches of at least this many joint evaluations are worth several threads. */
 #define DQG_DYN_PARALLEL_MIN_WORK 2000
 
-/* -1 if every row has an integer parent in [-1, i) and finite weights, else the first
- * bad row; and for the links (NULL: none), L + 1 + the first link whose joint is not an
+/* -1 if every row has an integer parent in [-1, i), finite weights, an axis kind in
+ * {0, 1, 2, 3} whose u is e_k for k < 3, and a neutral rotation r_N of (+-1, 0, 0, 0)
+ * where it is marked as not turning; else the first bad row; and for the links (NULL: none), L + 1 + the first link whose joint is not an
  * integer in [-1, n). */
 ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *links,
                              ptrdiff_t n_links);

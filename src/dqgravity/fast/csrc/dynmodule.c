@@ -134,8 +134,9 @@ static PyObject *dynplan_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
                          bad - n_links - 1);
         else
             PyErr_Format(PyExc_ValueError,
-                         "plan row %zd: the parent must be -1 or an earlier row and the turn "
-                         "and slide weights finite",
+                         "plan row %zd: the parent must be -1 or an earlier row, the turn "
+                         "and slide weights finite, the axis kind 0, 1, 2 (u = e_k) or 3, "
+                         "and r_N (+-1, 0, 0, 0) where it is marked as not turning",
                          bad);
         goto fail;
     }
@@ -476,6 +477,8 @@ static const struct column dyn_layout[] = {
     {"slide", DQG_DYN_SLIDE, 1},     {"parent", DQG_DYN_PARENT, 1},
     {"body", DQG_DYN_BODY, 4},       {"inertia", DQG_DYN_INERTIA, 6},
     {"armature", DQG_DYN_ARMATURE, 1},
+    {"rn_matrix", DQG_DYN_RNM, 9},   {"axis_kind", DQG_DYN_KIND, 1},
+    {"neutral_turns", DQG_DYN_NTURNS, 1},
 };
 
 /* A link row's columns, for LINK_LAYOUT. */
