@@ -222,10 +222,11 @@ _routed_inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
 _routed_mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
 nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
 _ndarray = np.ndarray
-# the hot paths' calls of the core, looked up once (a plan exists only with the core)
+# the hot paths' calls of the core, looked up once; the model's dynamics plan is kept in
+# its instance dictionary as ``dynamics_plan`` (fast.dynamics.dynamics_plan), read there as
+# an attribute (a plan exists only with the core)
 _core_rnea = _fast_dynamics.core_rnea
 _core_crba = _fast_dynamics.core_crba
-_DYNAMICS_PLAN = _fast_dynamics.KEPT_PLAN
 _THREADS = _fast_dynamics.THREADS
 
 
@@ -245,11 +246,12 @@ def inverse_dynamics(
         # is made: the core takes NumPy arrays of one shape, finite, within the limits and
         # with finite efforts, and returns None for anything else (the careful path then
         # checks, raises, warns or converts)
-        plan = model.__dict__.get(_DYNAMICS_PLAN)
-        if plan is not None:
-            result: Array | None = _core_rnea(plan, q, qd, qdd, _THREADS)
-            if result is not None:
-                return result
+        try:
+            result: Array | None = _core_rnea(model.dynamics_plan, q, qd, qdd, _THREADS)
+        except AttributeError:  # no plan kept yet (the careful path makes it)
+            result = None
+        if result is not None:
+            return result
     return _routed_inverse_dynamics(
         model, q, qd, qdd, gravity=gravity, base_orientation=base_orientation, payload=payload
     )
@@ -258,11 +260,12 @@ def inverse_dynamics(
 @wraps(_dynamics.mass_matrix)
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
     if payload is None:  # the common call, as above
-        plan = model.__dict__.get(_DYNAMICS_PLAN)
-        if plan is not None:
-            result: Array | None = _core_crba(plan, q, _THREADS)
-            if result is not None:
-                return result
+        try:
+            result: Array | None = _core_crba(model.dynamics_plan, q, _THREADS)
+        except AttributeError:
+            result = None
+        if result is not None:
+            return result
     return _routed_mass_matrix(model, q, payload=payload)
 
 

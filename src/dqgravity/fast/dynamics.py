@@ -124,10 +124,10 @@ def _no_core(*args: Any) -> None:
 
 #: The hot paths' calls, for the front door (:mod:`dqgravity.calls`): ``core_rnea(plan, q,
 #: qd, qdd, threads)`` and ``core_crba(plan, q, threads)`` with the plan kept on a model
-#: under :data:`KEPT_PLAN`; None for any call they do not take.
+#: (its attribute ``dynamics_plan``, in its instance dictionary); None for any call they do
+#: not take.
 core_rnea: Any = _no_core if core is None else core.rnea
 core_crba: Any = _no_core if core is None else core.crba
-KEPT_PLAN = _KEPT
 
 
 def make_dynamics_plan(

@@ -427,18 +427,6 @@ DQG_INLINE void sts(double *p, ptrdiff_t S, v3 a)
     p[2 * S] = a.z;
 }
 
-/* sin, cos of x = turn q_i / 2 as dqg_sincos_block computes them for the lanes: the
- * polynomials within DQG_SINCOS_RANGE, the C library's beyond (and for NaN, infinity). */
-DQG_INLINE void half_turn(double x, double *s, double *c)
-{
-    if (fabs(x) < DQG_SINCOS_RANGE) {
-        sincos_reduced(x, s, c);
-    } else {
-        *s = sin(x);
-        *c = cos(x);
-    }
-}
-
 /* The base's block of a scratch of stride S: at rest, derivative (0, -g0). */
 DQG_INLINE void base_block(double *w, ptrdiff_t S, v3 g0)
 {
@@ -561,7 +549,8 @@ DQG_INLINE void rnea_down(int turns, int slides, int k, int e, const double *row
     const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
     const double ch = turns ? c : 1.0, sh = turns ? s : 0.0;
     const struct dqg_motion mo = dqg_motion_at(slides, ch, sh, slide, qi);
-    const v3 t = dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo);
+    const v3 t = slides ? dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo)
+                        : ld3(row + DQG_DYN_TN); /* t_N + 0 R(r_N) u */
     const v3 wp = lds(p + D_W * S, S), vp = lds(p + D_V * S, S);
     const v3 awp = lds(p + D_AW * S, S), avp = lds(p + D_AV * S, S);
     jrot J;
@@ -648,7 +637,11 @@ DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, 
 }
 
 /* f(turns, slides, k, e, ...) with the row's weights flags (BY_WEIGHTS), its axis kind k
- * and whether its neutral rotation turns (e), all as constants: 24 versions of each step. */
+ * and whether its neutral rotation turns (e), all as constants: 24 versions of each step,
+ * for the lanes. One configuration takes fewer (BY_AXIS: e = 1 always, R(r_N) applied
+ * even where it is the identity, which changes no value: 1 x + 0 y + 0 z is x): measured,
+ * its 24 versions' code cost more in the processor's caches between calls from Python
+ * than the identity's products they leave out. */
 #define BY_TURNS_OF(row, f, k, ...)                                                         \
     ((row)[DQG_DYN_NTURNS] != 0.0 ? BY_WEIGHTS(row, f, k, 1, __VA_ARGS__)                  \
                                   : BY_WEIGHTS(row, f, k, 0, __VA_ARGS__))
@@ -657,28 +650,40 @@ DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, 
      : (row)[DQG_DYN_KIND] == 1.0 ? BY_TURNS_OF(row, f, 1, __VA_ARGS__)                     \
      : (row)[DQG_DYN_KIND] == 2.0 ? BY_TURNS_OF(row, f, 2, __VA_ARGS__)                     \
                                   : BY_TURNS_OF(row, f, 3, __VA_ARGS__))
+#define BY_AXIS(row, f, ...)                                                                \
+    ((row)[DQG_DYN_KIND] == 0.0   ? BY_WEIGHTS(row, f, 0, 1, __VA_ARGS__)                   \
+     : (row)[DQG_DYN_KIND] == 1.0 ? BY_WEIGHTS(row, f, 1, 1, __VA_ARGS__)                   \
+     : (row)[DQG_DYN_KIND] == 2.0 ? BY_WEIGHTS(row, f, 2, 1, __VA_ARGS__)                   \
+                                  : BY_WEIGHTS(row, f, 3, 1, __VA_ARGS__))
 
 /* Root to leaves over every joint of one configuration (rnea_down); the base's block is
- * row n of work. */
+ * row n of work, cos and sin of turn q_i / 2 the 2 DYN_SINCOS_BLOCK doubles after it,
+ * computed a block of joints at a time ahead of their steps (independent of one another,
+ * the polynomials of several joints overlap), as the lanes compute them. */
 static void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
                      const double *qd, const double *qdd, double *work)
 {
     double *const base = work + n * DQG_DYN_WORK_ROW;
-    ptrdiff_t i;
+    double *const cv = base + DQG_DYN_WORK_ROW;
+    double *const sv = cv + DYN_SINCOS_BLOCK;
+    ptrdiff_t start, i;
     base_block(base, 1, g0);
-    for (i = 0; i < n; ++i) {
-        const double *row = plan + i * DQG_DYN_COLUMNS;
-        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        double s, c;
-        half_turn(0.5 * (row[DQG_DYN_TURN] * q[i]), &s, &c);
-        BY_JOINT(row, rnea_down, row, q[i], qd[i], qdd[i], c, s,
-                 p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
+    for (start = 0; start < n; start += DYN_SINCOS_BLOCK) {
+        const ptrdiff_t count = n - start < DYN_SINCOS_BLOCK ? n - start : DYN_SINCOS_BLOCK;
+        dqg_sincos_block(q + start, plan + start * DQG_DYN_COLUMNS + DQG_DYN_TURN,
+                         DQG_DYN_COLUMNS, count, 0.5, cv, sv);
+        for (i = start; i < start + count; ++i) {
+            const double *row = plan + i * DQG_DYN_COLUMNS;
+            const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+            BY_AXIS(row, rnea_down, row, q[i], qd[i], qdd[i], cv[i - start], sv[i - start],
+                    p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
+        }
     }
 }
 
 /* How many of count values are NaN or infinite, in a loop that vectorises: x * 0 is 0 for
  * a finite x and NaN otherwise; the exact count only when some is. */
-static ptrdiff_t count_bad_out(const double *x, ptrdiff_t count)
+static ptrdiff_t count_bad_fast(const double *x, ptrdiff_t count)
 {
     double sum = 0.0;
     ptrdiff_t i;
@@ -690,7 +695,7 @@ static ptrdiff_t count_bad_out(const double *x, ptrdiff_t count)
 ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
                    const double *qd, const double *qdd, double *out, double *work)
 {
-    const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
+    const ptrdiff_t bad = count_bad_fast(q, n) + count_bad_fast(qd, n) + count_bad_fast(qdd, n);
     ptrdiff_t i;
     all_down(plan, n, ld3(g0), q, qd, qdd, work);
     /* Leaves to root: F_i is complete once every child (index > i) is in; its effort,
@@ -699,11 +704,11 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        out[i] = BY_JOINT(row, rnea_effort, row, qdd[i], w, 1);
+        out[i] = BY_AXIS(row, rnea_effort, row, qdd[i], w, 1);
         if (p >= 0)
-            BY_JOINT(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
+            BY_AXIS(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
     }
-    return bad + count_bad_out(out, n);
+    return bad + count_bad_fast(out, n);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -814,7 +819,7 @@ static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const doub
     for (b = 0; b < LN; ++b)
         for (i = 0; i < n; ++i)
             out[b * n + i] = et[i * LN + b];
-    return bad + count_bad_out(et, n * LN);
+    return bad + count_bad_fast(et, n * LN);
 }
 
 ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
@@ -918,7 +923,7 @@ ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out
             j = p;
         }
     }
-    return bad + count_bad_out(out, n * n);
+    return bad + count_bad_fast(out, n * n);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -1006,7 +1011,7 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
             }
         }
     }
-    return bad + count_bad_out(out, n * cols);
+    return bad + count_bad_fast(out, n * cols);
 }
 
 /* ------------------------------------------------------------------------------------ */

@@ -53,10 +53,12 @@
 #define DQG_LINK_T 4
 #define DQG_LINK_JOINT 7
 
-/* Doubles of scratch a configuration needs: DQG_DYN_WORK_ROW a joint and as many for the
- * base. */
+/* Doubles of scratch a configuration needs: DQG_DYN_WORK_ROW a joint, as many for the
+ * base, and cos and sin of up to DYN_SINCOS_BLOCK joints. */
 #define DQG_DYN_WORK_ROW 30
-#define DQG_DYN_WORK_SIZE(n) ((size_t)(n) * DQG_DYN_WORK_ROW + DQG_DYN_WORK_ROW)
+#define DYN_SINCOS_BLOCK 64
+#define DQG_DYN_WORK_SIZE(n) \
+    ((size_t)(n) * DQG_DYN_WORK_ROW + DQG_DYN_WORK_ROW + 2 * DYN_SINCOS_BLOCK)
 
 /* Up to this many joints, batches of Newton-Euler run DQG_LANES configurations side by
  * side (dqg_rnea_lanes); above, their scratch outgrows the caches, and rows run one by
