@@ -656,12 +656,27 @@ DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, 
      : (row)[DQG_DYN_KIND] == 2.0 ? BY_WEIGHTS(row, f, 2, 1, __VA_ARGS__)                   \
                                   : BY_WEIGHTS(row, f, 3, 1, __VA_ARGS__))
 
+/* Several versions of Newton-Euler, one configuration and the lanes, chosen when the module
+ * loads (as passes.c's lanes: an ifunc resolver with GCC or Clang on x86-64 glibc Linux):
+ * the AVX versions' three-operand instructions leave out the copies between registers
+ * that SSE2's two take, with the same operations and results. */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__) && defined(__GNUC__)
+#if defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define DYN_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+#endif
+#endif
+#ifndef DYN_TARGETS
+#define DYN_TARGETS
+#endif
+
 /* Root to leaves over every joint of one configuration (rnea_down); the base's block is
  * row n of work, cos and sin of turn q_i / 2 the 2 DYN_SINCOS_BLOCK doubles after it,
  * computed a block of joints at a time ahead of their steps (independent of one another,
  * the polynomials of several joints overlap), as the lanes compute them. */
-static void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
-                     const double *qd, const double *qdd, double *work)
+DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
+                         const double *qd, const double *qdd, double *work)
 {
     double *const base = work + n * DQG_DYN_WORK_ROW;
     double *const cv = base + DQG_DYN_WORK_ROW;
@@ -692,8 +707,9 @@ static ptrdiff_t count_bad_fast(const double *x, ptrdiff_t count)
     return sum == 0.0 ? 0 : count_bad(x, count);
 }
 
-ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                   const double *qd, const double *qdd, double *out, double *work)
+DYN_TARGETS
+static ptrdiff_t rnea_one(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                          const double *qd, const double *qdd, double *out, double *work)
 {
     const ptrdiff_t bad = count_bad_fast(q, n) + count_bad_fast(qd, n) + count_bad_fast(qdd, n);
     ptrdiff_t i;
@@ -711,22 +727,15 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
     return bad + count_bad_fast(out, n);
 }
 
+ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                   const double *qd, const double *qdd, double *out, double *work)
+{
+    return rnea_one(plan, n, g0, q, qd, qdd, out, work);
+}
+
 /* ------------------------------------------------------------------------------------ */
 /* Recursive Newton-Euler, DQG_LANES configurations side by side                         */
 /* ------------------------------------------------------------------------------------ */
-
-/* Several versions of the lanes' Newton-Euler, chosen when the module loads (as
- * passes.c's lanes: an ifunc resolver with GCC or Clang on x86-64 glibc Linux). */
-#if defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__) && defined(__GNUC__)
-#if defined(__has_attribute)
-#if __has_attribute(target_clones)
-#define DYN_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
-#endif
-#endif
-#endif
-#ifndef DYN_TARGETS
-#define DYN_TARGETS
-#endif
 
 #define LN DQG_LANES
 
