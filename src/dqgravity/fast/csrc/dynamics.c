@@ -402,7 +402,7 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
 /*
  * A joint's scratch is read and written through a pointer w and a stride S between its
  * columns, as the gravity passes' steps do (steps.h): S = 1 for one configuration, S =
- * DQG_LANES for lane b of DQG_LANES configurations side by side (w pointing at lane b of
+ * DQG_DYN_LANES for lane b of DQG_DYN_LANES configurations side by side (w pointing at lane b of
  * the joint's block). Inlined with a constant S, each step compiles to what a copy written
  * for that layout would, and the loops over the lanes vectorise across them. The base has
  * a block of its own after the joints' (row n): at rest, with derivative (0, -g0), so that
@@ -565,7 +565,8 @@ DQG_INLINE void rnea_down(int turns, int slides, int k, int e, const double *row
         w[D_ROT * S] = J.c;
         w[(D_ROT + 1) * S] = J.s;
     }
-    sts(w + D_T * S, S, t);
+    if (slides) /* else t_i = t_N, which rnea_up reads from the plan */
+        sts(w + D_T * S, S, t);
     /* the parent's twist and derivative, moved into O_i by B_i */
     wi = jrot_down(turns, k, e, row, &J, wp);
     vi = jrot_down(turns, k, e, row, &J, add(vp, cross(wp, t)));
@@ -587,15 +588,16 @@ DQG_INLINE void rnea_down(int turns, int slides, int k, int e, const double *row
     sts(w + D_AW * S, S, awi);
     sts(w + D_AV * S, S, avi);
     {
-        /* I (w, v) = (I_o w + h x v, m v - h x w) for the body's (m, h, I_o) */
+        /* I a + v x* I v for the body's (m, h = m c, I_o), written with the acceleration
+         * of O_i's origin a_o = av + w x v (102 operations instead of 120):
+         * f = m a_o + aw x h + w x (w x h), n = I_o aw + w x (I_o w) + h x a_o */
         const double m = row[DQG_DYN_BODY];
         const v3 h = ld3(row + DQG_DYN_BODY + 1);
         const double *in = row + DQG_DYN_INERTIA;
-        const v3 lw = add(inertia_times(in, wi), cross(h, vi));
-        const v3 lv = sub(scale(m, vi), cross(h, wi));
+        const v3 ao = add(avi, cross(wi, vi));
         sts(w + D_N * S, S,
-            add(add(inertia_times(in, awi), cross(h, avi)), add(cross(wi, lw), cross(vi, lv))));
-        sts(w + D_F * S, S, add(sub(scale(m, avi), cross(h, awi)), cross(wi, lv)));
+            add(add(inertia_times(in, awi), cross(wi, inertia_times(in, wi))), cross(h, ao)));
+        sts(w + D_F * S, S, add(add(scale(m, ao), cross(awi, h)), cross(wi, cross(wi, h))));
     }
 }
 
@@ -620,10 +622,9 @@ DQG_INLINE double rnea_effort(int turns, int slides, int k, int e, const double 
 DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, const double *w,
                         double *p, ptrdiff_t S)
 {
-    const v3 t = lds(w + D_T * S, S);
+    const v3 t = slides ? lds(w + D_T * S, S) : ld3(row + DQG_DYN_TN);
     jrot J;
     v3 nv, fv;
-    (void)slides;
     if (k == 3) {
         J.R = rot_loads(w + D_ROT * S, S);
     } else {
@@ -734,10 +735,10 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
 }
 
 /* ------------------------------------------------------------------------------------ */
-/* Recursive Newton-Euler, DQG_LANES configurations side by side                         */
+/* Recursive Newton-Euler, DQG_DYN_LANES configurations side by side                         */
 /* ------------------------------------------------------------------------------------ */
 
-#define LN DQG_LANES
+#define LN DQG_DYN_LANES
 
 size_t dqg_rnea_lanes_work_size(ptrdiff_t n)
 {
@@ -1039,18 +1040,18 @@ struct dyn_job {
     ptrdiff_t out_size; /* doubles of out a row */
 };
 
-/* Newton-Euler's rows start .. stop - 1: DQG_LANES at a time in scratch from the heap,
+/* Newton-Euler's rows start .. stop - 1: DQG_DYN_LANES at a time in scratch from the heap,
  * the rest one by one (the same results). */
 static ptrdiff_t rnea_block(const struct dyn_job *job, ptrdiff_t start, ptrdiff_t stop,
                             double *work)
 {
     const ptrdiff_t n = job->n;
     ptrdiff_t bad = 0, r = start;
-    if (n <= DQG_DYN_LANES_MAX_JOINTS && stop - start >= DQG_LANES) {
+    if (n <= DQG_DYN_LANES_MAX_JOINTS && stop - start >= DQG_DYN_LANES) {
         double *lanes = (double *)malloc(dqg_rnea_lanes_work_size(n) * sizeof(double));
         if (lanes == NULL)
             return DQG_NO_MEMORY;
-        for (; r + DQG_LANES <= stop; r += DQG_LANES)
+        for (; r + DQG_DYN_LANES <= stop; r += DQG_DYN_LANES)
             bad += dqg_rnea_lanes(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
                                   job->qdd + r * n, job->out + r * n, lanes);
         free(lanes);

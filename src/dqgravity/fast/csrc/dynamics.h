@@ -60,7 +60,12 @@
 #define DQG_DYN_WORK_SIZE(n) \
     ((size_t)(n) * DQG_DYN_WORK_ROW + DQG_DYN_WORK_ROW + 2 * DYN_SINCOS_BLOCK)
 
-/* Up to this many joints, batches of Newton-Euler run DQG_LANES configurations side by
+/* Configurations that dqg_rnea_lanes runs side by side. */
+#ifndef DQG_DYN_LANES
+#define DQG_DYN_LANES 8
+#endif
+
+/* Up to this many joints, batches of Newton-Euler run DQG_DYN_LANES configurations side by
  * side (dqg_rnea_lanes); above, their scratch outgrows the caches, and rows run one by
  * one. */
 #define DQG_DYN_LANES_MAX_JOINTS 128
@@ -89,8 +94,8 @@ ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const doub
 /* Doubles of scratch dqg_rnea_lanes needs for n joints. */
 size_t dqg_rnea_lanes_work_size(ptrdiff_t n);
 
-/* dqg_rnea for DQG_LANES consecutive configurations q, qd, qdd (DQG_LANES, n) side by side,
- * into out (DQG_LANES, n), which may be any of the inputs; the same results as dqg_rnea
+/* dqg_rnea for DQG_DYN_LANES consecutive configurations q, qd, qdd (DQG_DYN_LANES, n) side by side,
+ * into out (DQG_DYN_LANES, n), which may be any of the inputs; the same results as dqg_rnea
  * row by row, bit for bit. work holds dqg_rnea_lanes_work_size(n) doubles. Returns the
  * NaN/inf count of the inputs and the efforts. */
 ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
