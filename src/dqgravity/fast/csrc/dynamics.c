@@ -1037,7 +1037,8 @@ struct dyn_job {
     const double *g0;
     const double *q, *qd, *qdd;
     double *out;
-    ptrdiff_t out_size; /* doubles of out a row */
+    ptrdiff_t out_size;          /* doubles of out a row */
+    const double *lower, *upper; /* the joint limits q is tested against, or NULL */
 };
 
 /* Newton-Euler's rows start .. stop - 1: DQG_DYN_LANES at a time in scratch from the heap,
@@ -1076,6 +1077,13 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
             return DQG_NO_MEMORY;
         work = heap;
     }
+    if (job->lower != NULL) { /* the block's positions within the limits, or nothing */
+        bad = dqg_count_outside(job->q + start * n, stop - start, n, job->lower, job->upper);
+        if (bad > 0) {
+            free(heap);
+            return bad;
+        }
+    }
     if (job->kind == DQG_DYN_RNEA)
         bad = rnea_block(job, start, stop, work);
     for (r = start; r < stop && job->kind != DQG_DYN_RNEA; ++r) {
@@ -1096,6 +1104,16 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
                             const double *q, const double *qd, const double *qdd, double *out,
                             ptrdiff_t rows, int threads)
 {
+    return dqg_dynamics_rows_within(kind, plan, n, links, n_links, g0, q, qd, qdd, out, rows,
+                                    threads, NULL, NULL);
+}
+
+ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
+                                   const double *links, ptrdiff_t n_links, const double *g0,
+                                   const double *q, const double *qd, const double *qdd,
+                                   double *out, ptrdiff_t rows, int threads,
+                                   const double *lower, const double *upper)
+{
     struct dyn_job job;
     double work_per_row;
     job.kind = kind;
@@ -1108,6 +1126,8 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
     job.qd = qd;
     job.qdd = qdd;
     job.out = out;
+    job.lower = lower;
+    job.upper = upper;
     job.out_size = kind == DQG_DYN_RNEA ? n : kind == DQG_DYN_CRBA ? n * n : 10 * n * n_links;
     if (rows <= 0 || n <= 0) {
         if (rows > 0 && job.out_size > 0)

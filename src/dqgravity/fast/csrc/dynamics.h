@@ -126,4 +126,13 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
                             const double *q, const double *qd, const double *qdd, double *out,
                             ptrdiff_t rows, int threads);
 
+/* dqg_dynamics_rows with q tested against the joint limits lower, upper (n,) each (NULL:
+ * none), by each thread for its rows before it computes them: a block with a position
+ * outside returns a positive count and leaves its rows of out unwritten. */
+ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
+                                   const double *links, ptrdiff_t n_links, const double *g0,
+                                   const double *q, const double *qd, const double *qdd,
+                                   double *out, ptrdiff_t rows, int threads,
+                                   const double *lower, const double *upper);
+
 #endif /* DQGRAVITY_DYNAMICS_H */

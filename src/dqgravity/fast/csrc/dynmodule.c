@@ -242,18 +242,21 @@ static int threads_of(PyObject *obj)
     return (int)threads;
 }
 
-/* The batch of a plan, run with the GIL released for enough work. */
+/* The batch of a plan, run with the GIL released for enough work; with limits (the hot
+ * paths), positions outside the plan's limits count as bad (tested by each thread). */
 static Py_ssize_t run_rows(enum dqg_dyn_kind kind, const DynPlanObject *plan, const double *g0,
                            const double *q, const double *qd, const double *qdd, double *out,
-                           Py_ssize_t rows, int threads)
+                           Py_ssize_t rows, int threads, int limits)
 {
+    const double *lower = limits ? plan->limits : NULL;
+    const double *upper = lower != NULL ? lower + plan->n : NULL;
     Py_ssize_t bad;
     if (rows * plan->n < DYN_RELEASE_GIL_MIN_WORK)
-        return dqg_dynamics_rows(kind, plan->values, plan->n, plan->links, plan->n_links, g0,
-                                 q, qd, qdd, out, rows, threads);
+        return dqg_dynamics_rows_within(kind, plan->values, plan->n, plan->links, plan->n_links,
+                                        g0, q, qd, qdd, out, rows, threads, lower, upper);
     Py_BEGIN_ALLOW_THREADS
-    bad = dqg_dynamics_rows(kind, plan->values, plan->n, plan->links, plan->n_links, g0, q, qd,
-                            qdd, out, rows, threads);
+    bad = dqg_dynamics_rows_within(kind, plan->values, plan->n, plan->links, plan->n_links, g0,
+                                   q, qd, qdd, out, rows, threads, lower, upper);
     Py_END_ALLOW_THREADS
     return bad;
 }
@@ -272,13 +275,6 @@ static PyObject *hot_result(PyArrayObject *out, Py_ssize_t bad)
     if (bad == DQG_NO_MEMORY)
         return PyErr_NoMemory();
     Py_RETURN_NONE;
-}
-
-/* Whether some row of q (rows, n) is outside the plan's limits. */
-static int outside(const DynPlanObject *plan, PyObject *q, Py_ssize_t rows)
-{
-    return plan->limits != NULL &&
-           dqg_count_outside(data_of(q), rows, plan->n, plan->limits, plan->limits + plan->n) > 0;
 }
 
 PyDoc_STRVAR(rnea_doc,
@@ -308,15 +304,13 @@ static PyObject *core_rnea(PyObject *module, PyObject *const *args, Py_ssize_t n
         return NULL;
     rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2 ? PyArray_DIMS((PyArrayObject *)args[1])[0]
                                                        : 1;
-    if (outside(plan, args[1], rows))
-        Py_RETURN_NONE;
     out = (PyArrayObject *)PyArray_SimpleNew(PyArray_NDIM((PyArrayObject *)args[1]),
                                              PyArray_DIMS((PyArrayObject *)args[1]), NPY_DOUBLE);
     if (out == NULL)
         return NULL;
     return hot_result(out, run_rows(DQG_DYN_RNEA, plan, plan->values + n * DQG_DYN_COLUMNS,
                                     data_of(args[1]), data_of(args[2]), data_of(args[3]),
-                                    (double *)PyArray_DATA(out), rows, threads));
+                                    (double *)PyArray_DATA(out), rows, threads, 1));
 }
 
 PyDoc_STRVAR(crba_doc,
@@ -345,8 +339,6 @@ static PyObject *core_crba(PyObject *module, PyObject *const *args, Py_ssize_t n
         return NULL;
     nd = PyArray_NDIM((PyArrayObject *)args[1]);
     rows = nd == 2 ? PyArray_DIMS((PyArrayObject *)args[1])[0] : 1;
-    if (outside(plan, args[1], rows))
-        Py_RETURN_NONE;
     dims[0] = rows;
     dims[nd - 1] = n;
     dims[nd] = n;
@@ -354,7 +346,7 @@ static PyObject *core_crba(PyObject *module, PyObject *const *args, Py_ssize_t n
     if (out == NULL)
         return NULL;
     return hot_result(out, run_rows(DQG_DYN_CRBA, plan, NULL, data_of(args[1]), NULL, NULL,
-                                    (double *)PyArray_DATA(out), rows, threads));
+                                    (double *)PyArray_DATA(out), rows, threads, 1));
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -446,7 +438,7 @@ static PyObject *core_dynamics(PyObject *module, PyObject *const *args, Py_ssize
     }
     bad = run_rows(kind == 0 ? DQG_DYN_RNEA : kind == 1 ? DQG_DYN_CRBA : DQG_DYN_REGRESSOR, plan,
                    data_of(args[2]), data_of(args[3]), data_of(args[4]), data_of(args[5]),
-                   (double *)PyArray_DATA((PyArrayObject *)args[6]), rows, threads);
+                   (double *)PyArray_DATA((PyArrayObject *)args[6]), rows, threads, 0);
     if (bad == DQG_NO_MEMORY)
         return PyErr_NoMemory();
     return PyLong_FromSsize_t(bad);
