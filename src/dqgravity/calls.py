@@ -247,11 +247,13 @@ def inverse_dynamics(
         # with finite efforts, and returns None for anything else (the careful path then
         # checks, raises, warns or converts)
         try:
-            result: Array | None = _core_rnea(model.dynamics_plan, q, qd, qdd, _THREADS)
+            kept = model.dynamics_plan  # type: ignore[attr-defined]  # kept by fast.dynamics
         except AttributeError:  # no plan kept yet (the careful path makes it)
-            result = None
-        if result is not None:
-            return result
+            kept = None
+        if kept is not None:
+            result: Array | None = _core_rnea(kept, q, qd, qdd, _THREADS)
+            if result is not None:
+                return result
     return _routed_inverse_dynamics(
         model, q, qd, qdd, gravity=gravity, base_orientation=base_orientation, payload=payload
     )
@@ -261,11 +263,13 @@ def inverse_dynamics(
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
     if payload is None:  # the common call, as above
         try:
-            result: Array | None = _core_crba(model.dynamics_plan, q, _THREADS)
+            kept = model.dynamics_plan  # type: ignore[attr-defined]
         except AttributeError:
-            result = None
-        if result is not None:
-            return result
+            kept = None
+        if kept is not None:
+            result: Array | None = _core_crba(kept, q, _THREADS)
+            if result is not None:
+                return result
     return _routed_mass_matrix(model, q, payload=payload)
 
 

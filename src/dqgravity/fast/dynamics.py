@@ -39,7 +39,8 @@ from ..model.validate import (
     check_q,
 )
 from ..reference.gravity import base_gravity
-from .core import THREADS, core
+from .core import THREADS as THREADS
+from .core import core
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -184,7 +185,9 @@ def _aligned(model: Model) -> tuple[Array, Array, Array, Array]:
     an axis ``+-e_k`` becomes ``e_k`` (kind ``k``) with both weights times its sign, any
     other axis stays as it is (kind 3)."""
     axis = np.array(model.joint_axis, dtype=float).reshape(model.n, 3)
-    turn, slide = (np.array(w, dtype=float) for w in joint_rates(model.joint_type, model.joint_pitch))
+    turn, slide = (
+        np.array(w, dtype=float) for w in joint_rates(model.joint_type, model.joint_pitch)
+    )
     ones = np.abs(axis) == 1.0
     aligned = (ones.sum(axis=1) == 1) & ((axis == 0.0).sum(axis=1) == 2)
     kind = np.where(aligned, np.argmax(ones, axis=1), 3).astype(float)
