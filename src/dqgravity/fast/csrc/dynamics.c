@@ -638,11 +638,12 @@ DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, 
 }
 
 /* f(turns, slides, k, e, ...) with the row's weights flags (BY_WEIGHTS), its axis kind k
- * and whether its neutral rotation turns (e), all as constants: 24 versions of each step,
- * for the lanes. One configuration takes fewer (BY_AXIS: e = 1 always, R(r_N) applied
- * even where it is the identity, which changes no value: 1 x + 0 y + 0 z is x): measured,
- * its 24 versions' code cost more in the processor's caches between calls from Python
- * than the identity's products they leave out. */
+ * and whether its neutral rotation turns (e), all as constants: 24 versions of each step
+ * (kind 3 ignores e). Leaving R(r_N) out where it is the identity changes no value
+ * (1 x + 0 y + 0 z is x). Measured from Python, one configuration's SSE2 code ran no
+ * faster with these versions than with the axis kinds' alone (their code cost the
+ * processor's caches between calls what the products they leave out saved); its AVX
+ * versions run Talos a sixth faster with them, UR5 and Panda the same. */
 #define BY_TURNS_OF(row, f, k, ...)                                                         \
     ((row)[DQG_DYN_NTURNS] != 0.0 ? BY_WEIGHTS(row, f, k, 1, __VA_ARGS__)                  \
                                   : BY_WEIGHTS(row, f, k, 0, __VA_ARGS__))
@@ -651,11 +652,6 @@ DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, 
      : (row)[DQG_DYN_KIND] == 1.0 ? BY_TURNS_OF(row, f, 1, __VA_ARGS__)                     \
      : (row)[DQG_DYN_KIND] == 2.0 ? BY_TURNS_OF(row, f, 2, __VA_ARGS__)                     \
                                   : BY_TURNS_OF(row, f, 3, __VA_ARGS__))
-#define BY_AXIS(row, f, ...)                                                                \
-    ((row)[DQG_DYN_KIND] == 0.0   ? BY_WEIGHTS(row, f, 0, 1, __VA_ARGS__)                   \
-     : (row)[DQG_DYN_KIND] == 1.0 ? BY_WEIGHTS(row, f, 1, 1, __VA_ARGS__)                   \
-     : (row)[DQG_DYN_KIND] == 2.0 ? BY_WEIGHTS(row, f, 2, 1, __VA_ARGS__)                   \
-                                  : BY_WEIGHTS(row, f, 3, 1, __VA_ARGS__))
 
 /* Several versions of Newton-Euler, one configuration and the lanes, chosen when the module
  * loads (as passes.c's lanes: an ifunc resolver with GCC or Clang on x86-64 glibc Linux):
@@ -691,7 +687,7 @@ DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q
         for (i = start; i < start + count; ++i) {
             const double *row = plan + i * DQG_DYN_COLUMNS;
             const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-            BY_AXIS(row, rnea_down, row, q[i], qd[i], qdd[i], cv[i - start], sv[i - start],
+            BY_JOINT(row, rnea_down, row, q[i], qd[i], qdd[i], cv[i - start], sv[i - start],
                     p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
         }
     }
@@ -721,9 +717,9 @@ static ptrdiff_t rnea_one(const double *plan, ptrdiff_t n, const double *g0, con
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        out[i] = BY_AXIS(row, rnea_effort, row, qdd[i], w, 1);
+        out[i] = BY_JOINT(row, rnea_effort, row, qdd[i], w, 1);
         if (p >= 0)
-            BY_AXIS(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
+            BY_JOINT(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
     }
     return bad + count_bad_fast(out, n);
 }
