@@ -9,13 +9,13 @@ fixed base, and serial chains of 100 and 1,000 revolute joints written by
 limits (``[-pi, pi]`` where a joint has none), velocities and accelerations normal. What
 is timed:
 
-- ``inverse_dynamics(robot, q, qd, qdd)`` (:mod:`dqgravity.fast.dynamics`, the public
-  call's NumPy path, input checks included) against ``pin.rnea(model, data, q, v, a)``,
-  one configuration a call (target: at most 0.5x Pinocchio);
-- a batch of 100,000 configurations in one ``inverse_dynamics`` call (on every core)
-  against a Python loop over ``pin.rnea`` (one core; its time is 100,000 times its
-  per-call time; target: at least 20x faster);
-- ``mass_matrix(robot, q)`` against ``pin.crba(model, data, q)`` (target: at most 1.0x);
+- the public call ``robot.inverse_dynamics(q, qd, qdd)`` (the front door, input checks
+  included) against ``pin.rnea(model, data, q, v, a)``, one configuration a call (target:
+  at most 0.5x Pinocchio);
+- a batch of 100,000 configurations in one ``robot.inverse_dynamics`` call (on every
+  core, and for information on one thread) against a Python loop over ``pin.rnea`` (one
+  core; its time is 100,000 times its per-call time; target: at least 20x faster);
+- ``robot.mass_matrix(q)`` against ``pin.crba(model, data, q)`` (target: at most 1.0x);
 - chains: the time per joint of one configuration, ``mass_matrix`` and
   ``inverse_dynamics``, at 1,000 joints against Pinocchio's ``crba`` and ``rnea`` at 100
   joints (target: within 2x), and the peak memory of a fresh process that loads the
@@ -149,7 +149,7 @@ def bench_robot(label: str, path: Path, s: Settings, rows: list[list[str]], quic
     assert np.allclose(tau[p.order], theirs, rtol=1e-9, atol=1e-9), label
     model, data, pin = p.model, p.data, p.pin
 
-    t_ours = per_call(_loop3(lambda a, b, c: dyn.inverse_dynamics(robot, a, b, c), ours_states), s)
+    t_ours = per_call(_loop3(robot.inverse_dynamics, ours_states), s)
     t_pin = per_call(_loop3(lambda a, b, c: pin.rnea(model, data, a, b, c), pin_states), s)
     _row(
         rows,
@@ -164,27 +164,20 @@ def bench_robot(label: str, path: Path, s: Settings, rows: list[list[str]], quic
     )
 
     big = _states(robot, BATCH // 10 if quick else BATCH, 2)
-    t_batch = per_call(
-        lambda calls: _timed(calls, dyn.inverse_dynamics, robot, *big), s, max_calls=3
-    )
+    t_batch = per_call(lambda calls: _timed(calls, robot.inverse_dynamics, *big), s, max_calls=3)
     t_loop = t_pin * len(big[0])
-    rows.append(
-        [
-            label,
-            f"{robot.n:,}",
-            f"inverse_dynamics, batch of {len(big[0]):,}",
-            fmt_time(t_batch),
-            "loop over rnea",
-            fmt_time(t_loop),
-            f"{t_loop / t_batch:.3g}x faster",
-            ">= 20x",
-            "PASS" if t_loop >= 20 * t_batch else "FAIL",
-        ]
-    )
+    _batch_row(rows, label, robot.n, len(big[0]), f"{THREADS} threads", t_batch, t_loop, True)
+    plan = dyn.dynamics_plan(robot)
+    core = dyn.core
+    assert core is not None
+    t_one = per_call(
+        lambda calls: _timed(calls, core.rnea, plan, *big, 1), s, max_calls=3
+    )  # the front door's call of the core, on one thread
+    _batch_row(rows, label, robot.n, len(big[0]), "1 thread", t_one, t_loop, False)
 
     qs = [a for a, _, _ in ours_states]
     pqs = [a for a, _, _ in pin_states]
-    t_mm = per_call(loop_call(lambda a: dyn.mass_matrix(robot, a), qs), s)
+    t_mm = per_call(loop_call(robot.mass_matrix, qs), s)
     t_crba = per_call(loop_call(lambda a: pin.crba(model, data, a), pqs), s)
     _row(
         rows,
@@ -196,6 +189,31 @@ def bench_robot(label: str, path: Path, s: Settings, rows: list[list[str]], quic
         "crba",
         "<= 1.0",
         t_mm <= t_crba,
+    )
+
+
+def _batch_row(
+    rows: list[list[str]],
+    robot: str,
+    n: int,
+    size: int,
+    threads: str,
+    ours: float,
+    loop: float,
+    target: bool,
+) -> None:
+    rows.append(
+        [
+            robot,
+            f"{n:,}",
+            f"inverse_dynamics, batch of {size:,}, {threads}",
+            fmt_time(ours),
+            "loop over rnea",
+            fmt_time(loop),
+            f"{loop / ours:.3g}x faster",
+            ">= 20x" if target else "(info)",
+            ("PASS" if loop >= 20 * ours else "FAIL") if target else "-",
+        ]
     )
 
 
@@ -212,8 +230,9 @@ def chain_child(n: int, path: str, quick: bool) -> None:
     robot = dqg.load(path)
     q, qd, qdd = _states(robot, 8, 3)
     states = [(q[k], qd[k], qdd[k]) for k in range(8)]
-    t_id = per_call(_loop3(lambda a, b, c: dyn.inverse_dynamics(robot, a, b, c), states), s)
-    t_mm = per_call(loop_call(lambda a: dyn.mass_matrix(robot, a), list(q)), s)
+    robot.inverse_dynamics(q[0], qd[0], qdd[0])  # the plan made and kept
+    t_id = per_call(_loop3(robot.inverse_dynamics, states), s)
+    t_mm = per_call(loop_call(robot.mass_matrix, list(q)), s)
     peak = 0
     with open("/proc/self/status", encoding="ascii") as f:
         for line in f:
@@ -326,7 +345,8 @@ def main(argv: list[str]) -> int:
     print(memory)
     print(f"other processes kept {load:.2f} cores busy on average while this ran")
     failed = sum(r[-1] == "FAIL" for r in rows)
-    print(f"{len(rows) - failed} PASS, {failed} FAIL")
+    passed = sum(r[-1] == "PASS" for r in rows)
+    print(f"{passed} PASS, {failed} FAIL")
     return 0
 
 

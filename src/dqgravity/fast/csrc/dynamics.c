@@ -1035,7 +1035,16 @@ struct dyn_job {
     double *out;
     ptrdiff_t out_size;          /* doubles of out a row */
     const double *lower, *upper; /* the joint limits q is tested against, or NULL */
+    ptrdiff_t rows, chunk;       /* on several threads: rows taken chunk at a time */
+    ptrdiff_t next;              /* the first row no thread has taken (atomic) */
 };
+
+/* Atomic fetch-and-add on the job's counter where the compiler has one; elsewhere the
+ * threads take fixed blocks (dqg_split_rows's) instead of chunks. */
+#if defined(__GNUC__) || defined(__clang__)
+#define DYN_CHUNKS 1
+#define DYN_TAKE(p, k) __atomic_fetch_add((p), (k), __ATOMIC_RELAXED)
+#endif
 
 /* Newton-Euler's rows start .. stop - 1: DQG_DYN_LANES at a time in scratch from the heap,
  * the rest one by one (the same results). */
@@ -1095,6 +1104,30 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
     return bad;
 }
 
+#if defined(DYN_CHUNKS)
+/* One thread's share of a batch: chunks of rows taken from the job's counter until none
+ * is left, so that a thread slowed by other work on its core takes fewer (the rows'
+ * results do not depend on which thread computes them). */
+static ptrdiff_t dyn_chunks(const void *arg, ptrdiff_t start, ptrdiff_t stop)
+{
+    struct dyn_job *job = (struct dyn_job *)(uintptr_t)arg; /* the counter is shared */
+    ptrdiff_t bad = 0;
+    (void)start;
+    (void)stop;
+    for (;;) {
+        const ptrdiff_t first = DYN_TAKE(&job->next, job->chunk);
+        ptrdiff_t got;
+        if (first >= job->rows)
+            return bad;
+        got = dyn_block(job, first,
+                        job->rows - first < job->chunk ? job->rows : first + job->chunk);
+        if (got == DQG_NO_MEMORY)
+            return got;
+        bad += got;
+    }
+}
+#endif
+
 ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
                             const double *links, ptrdiff_t n_links, const double *g0,
                             const double *q, const double *qd, const double *qdd, double *out,
@@ -1134,5 +1167,15 @@ ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, p
     work_per_row = kind == DQG_DYN_RNEA ? (double)n : (double)n + (double)job.out_size;
     if ((double)rows * work_per_row < DQG_DYN_PARALLEL_MIN_WORK)
         threads = 1;
+#if defined(DYN_CHUNKS)
+    if (threads > 1 && rows > 1) {
+        /* some 16 chunks a thread, whole groups of lanes */
+        const ptrdiff_t share = rows / ((ptrdiff_t)threads * 16);
+        job.rows = rows;
+        job.chunk = share < DQG_DYN_LANES ? DQG_DYN_LANES : share / DQG_DYN_LANES * DQG_DYN_LANES;
+        job.next = 0;
+        return dqg_split_rows(dyn_chunks, &job, threads < rows ? threads : rows, threads);
+    }
+#endif
     return dqg_split_rows(dyn_block, &job, rows, threads);
 }
