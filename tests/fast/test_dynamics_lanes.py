@@ -206,11 +206,11 @@ def test_efforts_that_overflow_are_refused_with_the_magnitudes(rows: int | None)
     plan = dyn.dynamics_plan(robot)
     qd[..., 1] = 1e200
     assert _core.rnea(plan, q, qd, qdd, 1) is None
-    with pytest.raises(InputError, match=r"efforts are not finite.*max \|qd\| = 1e\+200"):
+    with pytest.raises(InputError, match=r"efforts overflow.*max \|qd\| = 1e\+200"):
         robot.inverse_dynamics(q, qd, qdd)
     with pytest.raises(InputError, match=r"max \|qd\| = 1e\+200"):
         dqg.nonlinear_effects(robot, q, qd)
-    with pytest.raises(InputError, match=r"regressors are not finite"):
+    with pytest.raises(InputError, match=r"regressors overflow"):
         dqg.dynamics_regressor(robot, q, qd, qdd)
     out = np.empty(np.atleast_2d(q).shape)
     g0 = np.array(DEFAULT_GRAVITY)
@@ -228,7 +228,7 @@ def test_a_mass_matrix_that_overflows_is_refused() -> None:
     robot = b.build()
     q = np.array([0.3, 1e200])
     robot.mass_matrix(np.zeros(2))
-    with pytest.raises(InputError, match=r"mass matrices are not finite.*max \|q\| = 1e\+200"):
+    with pytest.raises(InputError, match=r"mass matrices overflow.*max \|q\| = 1e\+200"):
         robot.mass_matrix(q)
 
 

@@ -432,6 +432,6 @@ def _overflow(kind: int, q: Array, qd: Array, qdd: Array) -> str:
         for name, a in args.items()
     )
     return (
-        f"the {what} are not finite (they overflow) for finite arguments with {sizes}; "
-        "the arguments are too large for float64"
+        f"the {what} overflow (they are not finite) for finite arguments with {sizes}; "
+        "are the positions, velocities and accelerations in rad (or m), rad/s and rad/s^2?"
     )

@@ -21,7 +21,18 @@
  * 9 multiplications a vector instead of the sandwich's 18. Build with -DDQG_DYN_SANDWICH
  * to apply r x r^* and r^* x r directly instead: measured the same for Newton-Euler and
  * 5-15% slower for the mass matrix, which turns each composite inertia
- * (benchmarks/ablation/bench_dynamics_ablation.py).
+ * (benchmarks/ablation/bench_dynamics_ablation.py). Newton-Euler does so only for an axis
+ * that is not along x, y or z (axis kind 3): for the others R_i = R(r_N) R_J is applied
+ * as the plan's R(r_N), left out where it is the identity, and the turn of two components
+ * by the full angle (see "B_i's rotation" below).
+ *
+ * Speed: batches of Newton-Euler run DQG_DYN_LANES configurations side by side (loops
+ * over the lanes that the compiler vectorises, as the gravity passes' lanes), on several
+ * threads that take chunks of rows as they go; the steps are compiled in a version for
+ * every joint kind the plan tells apart (weights, axis kind, identity neutral rotation),
+ * and one configuration and the lanes run the same steps, so that their results agree
+ * bit for bit. Every call counts the non-finite values of its results with those of its
+ * inputs: an overflow from finite inputs (qd = 1e200) is refused, not returned.
  */
 #include "dynamics.h"
 

@@ -277,6 +277,23 @@ static PyObject *hot_result(PyArrayObject *out, Py_ssize_t bad)
     Py_RETURN_NONE;
 }
 
+/* One configuration of a plan of at most DQG_DYN_STACK_JOINTS joints, straight to
+ * dqg_rnea with scratch on the stack (what run_rows does for it, without the batch's
+ * set-up): its positions' count outside the limits, or the NaN/inf count. */
+static Py_ssize_t rnea_one(const DynPlanObject *plan, const double *q, const double *qd,
+                           const double *qdd, double *out)
+{
+    double work[DQG_DYN_WORK_SIZE(DQG_DYN_STACK_JOINTS)];
+    const Py_ssize_t n = plan->n;
+    if (plan->limits != NULL) {
+        const Py_ssize_t outside =
+            dqg_count_outside(q, 1, n, plan->limits, plan->limits + n);
+        if (outside > 0)
+            return outside;
+    }
+    return dqg_rnea(plan->values, n, plan->values + n * DQG_DYN_COLUMNS, q, qd, qdd, out, work);
+}
+
 PyDoc_STRVAR(rnea_doc,
              "rnea(plan, q, qd, qdd, threads) -> ndarray or None\n\n"
              "Efforts (..., n) of a DynamicsPlan at q, qd, qdd, plain float64 arrays of one\n"
@@ -308,6 +325,9 @@ static PyObject *core_rnea(PyObject *module, PyObject *const *args, Py_ssize_t n
                                              PyArray_DIMS((PyArrayObject *)args[1]), NPY_DOUBLE);
     if (out == NULL)
         return NULL;
+    if (rows == 1 && n <= DQG_DYN_STACK_JOINTS)
+        return hot_result(out, rnea_one(plan, data_of(args[1]), data_of(args[2]),
+                                        data_of(args[3]), (double *)PyArray_DATA(out)));
     return hot_result(out, run_rows(DQG_DYN_RNEA, plan, plan->values + n * DQG_DYN_COLUMNS,
                                     data_of(args[1]), data_of(args[2]), data_of(args[3]),
                                     (double *)PyArray_DATA(out), rows, threads, 1));
