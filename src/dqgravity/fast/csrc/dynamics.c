@@ -783,6 +783,31 @@ DQG_INLINE void lanes_up(int turns, int slides, int k, int e, const double *rest
         rnea_up(turns, slides, k, e, row, w + b, p + b, LN);
 }
 
+/* cos and sin of turn q / 2 for every lane (qv) into cv, sv, as dqg_sincos_block computes
+ * them (the polynomials, then the C library's for a far angle, NaN or infinity), with the
+ * test for a far angle vectorised with the polynomials and the C library's loop run only
+ * when some lane needs it (the inputs' NaN are counted elsewhere). */
+DQG_INLINE void lanes_sincos(const double *restrict qv, double turn, double *restrict cv,
+                             double *restrict sv)
+{
+    int64_t far = 0;
+    int b;
+    for (b = 0; b < LN; ++b) {
+        const double x = 0.5 * (turn * qv[b]);
+        sincos_reduced(x, &sv[b], &cv[b]);
+        far |= (int64_t)!(fabs(x) < DQG_SINCOS_RANGE);
+    }
+    if (far) {
+        for (b = 0; b < LN; ++b) {
+            const double x = 0.5 * (turn * qv[b]);
+            if (!(fabs(x) < DQG_SINCOS_RANGE)) {
+                sv[b] = sin(x);
+                cv[b] = cos(x);
+            }
+        }
+    }
+}
+
 /* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count. */
 DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *restrict xt)
 {
@@ -820,7 +845,7 @@ static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const doub
         const double *row = plan + i * DQG_DYN_COLUMNS;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
         if (row[DQG_DYN_TURN] != 0.0)
-            dqg_sincos_block(qt + i * LN, row + DQG_DYN_TURN, 0, LN, 0.5, cv, sv);
+            lanes_sincos(qt + i * LN, row[DQG_DYN_TURN], cv, sv);
         BY_JOINT(row, lanes_down, row, qt + i * LN, qdt + i * LN, qddt + i * LN, cv, sv,
                  p < 0 ? base : work + p * DQG_DYN_WORK_ROW * LN,
                  work + i * DQG_DYN_WORK_ROW * LN);
