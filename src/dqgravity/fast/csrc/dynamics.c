@@ -808,8 +808,10 @@ DQG_INLINE void lanes_sincos(const double *restrict qv, double turn, double *res
     }
 }
 
-/* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count. */
-DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *restrict xt)
+/* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count, plus with
+ * limits lower, upper (n,) (NULL: none) how many lie outside them, counted as they go by. */
+DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *restrict xt,
+                              const double *restrict lower, const double *restrict upper)
 {
     ptrdiff_t bad = 0, i;
     int b;
@@ -820,14 +822,22 @@ DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *res
             xt[i * LN + b] = v;
         }
     }
+    if (lower != NULL) {
+        int64_t outside = 0;
+        for (b = 0; b < LN; ++b)
+            for (i = 0; i < n; ++i)
+                outside += (int64_t)(x[b * n + i] < lower[i]) | (int64_t)(x[b * n + i] > upper[i]);
+        bad += (ptrdiff_t)outside;
+    }
     return bad;
 }
 
-/* q, qd, qdd, out (LN, n), out possibly any of the inputs (they are copied in first). */
+/* q, qd, qdd, out (LN, n), out possibly any of the inputs (they are copied in first);
+ * with limits lower, upper (NULL: none), positions outside them count as bad. */
 DYN_TARGETS
 static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const double *restrict g0,
                             const double *q, const double *qd, const double *qdd, double *out,
-                            double *restrict work)
+                            double *restrict work, const double *lower, const double *upper)
 {
     double *const base = work + n * DQG_DYN_WORK_ROW * LN;
     double *const qt = base + DQG_DYN_WORK_ROW * LN;
@@ -836,7 +846,8 @@ static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const doub
     double *const et = qddt + n * LN;
     double *const cv = et + n * LN;
     double *const sv = cv + LN;
-    ptrdiff_t bad = lanes_in(q, n, qt) + lanes_in(qd, n, qdt) + lanes_in(qdd, n, qddt);
+    ptrdiff_t bad = lanes_in(q, n, qt, lower, upper) + lanes_in(qd, n, qdt, NULL, NULL) +
+                    lanes_in(qdd, n, qddt, NULL, NULL);
     ptrdiff_t i;
     int b;
     for (b = 0; b < LN; ++b)
@@ -867,7 +878,7 @@ static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const doub
 ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
                          const double *qd, const double *qdd, double *out, double *work)
 {
-    return rnea_lanes(plan, n, g0, q, qd, qdd, out, work);
+    return rnea_lanes(plan, n, g0, q, qd, qdd, out, work, NULL, NULL);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -1094,10 +1105,13 @@ static ptrdiff_t rnea_block(const struct dyn_job *job, ptrdiff_t start, ptrdiff_
         if (lanes == NULL)
             return DQG_NO_MEMORY;
         for (; r + DQG_DYN_LANES <= stop; r += DQG_DYN_LANES)
-            bad += dqg_rnea_lanes(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
-                                  job->qdd + r * n, job->out + r * n, lanes);
+            bad += rnea_lanes(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
+                              job->qdd + r * n, job->out + r * n, lanes, job->lower,
+                              job->upper);
         free(lanes);
     }
+    if (job->lower != NULL && r < stop)
+        bad += dqg_count_outside(job->q + r * n, stop - r, n, job->lower, job->upper);
     for (; r < stop; ++r)
         bad += dqg_rnea(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
                         job->qdd + r * n, job->out + r * n, work);
@@ -1118,7 +1132,7 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
             return DQG_NO_MEMORY;
         work = heap;
     }
-    if (job->lower != NULL) { /* the block's positions within the limits, or nothing */
+    if (job->lower != NULL && job->kind != DQG_DYN_RNEA) { /* within the limits, or nothing */
         bad = dqg_count_outside(job->q + start * n, stop - start, n, job->lower, job->upper);
         if (bad > 0) {
             free(heap);

@@ -127,8 +127,9 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
                             ptrdiff_t rows, int threads);
 
 /* dqg_dynamics_rows with q tested against the joint limits lower, upper (n,) each (NULL:
- * none), by each thread for its rows before it computes them: a block with a position
- * outside returns a positive count and leaves its rows of out unwritten. */
+ * none), by each thread for its rows: a position outside adds to the count returned (and
+ * out is then not to be used; Newton-Euler's lanes test their positions as they read them,
+ * the other kinds a block's before computing it). */
 ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
                                    const double *links, ptrdiff_t n_links, const double *g0,
                                    const double *q, const double *qd, const double *qdd,
