@@ -21,7 +21,18 @@
  * 9 multiplications a vector instead of the sandwich's 18. Build with -DDQG_DYN_SANDWICH
  * to apply r x r^* and r^* x r directly instead: measured the same for Newton-Euler and
  * 5-15% slower for the mass matrix, which turns each composite inertia
- * (benchmarks/ablation/bench_dynamics_ablation.py).
+ * (benchmarks/ablation/bench_dynamics_ablation.py). Newton-Euler does so only for an axis
+ * that is not along x, y or z (axis kind 3): for the others R_i = R(r_N) R_J is applied
+ * as the plan's R(r_N), left out where it is the identity, and the turn of two components
+ * by the full angle (see "B_i's rotation" below).
+ *
+ * Speed: batches of Newton-Euler run DQG_DYN_LANES configurations side by side (loops
+ * over the lanes that the compiler vectorises, as the gravity passes' lanes), on several
+ * threads that take chunks of rows as they go; the steps are compiled in a version for
+ * every joint kind the plan tells apart (weights, axis kind, identity neutral rotation),
+ * and one configuration and the lanes run the same steps, so that their results agree
+ * bit for bit. Every call counts the non-finite values of its results with those of its
+ * inputs: an overflow from finite inputs (qd = 1e200) is refused, not returned.
  */
 #include "dynamics.h"
 
@@ -141,6 +152,25 @@ DQG_INLINE rot rot_load(const double *p)
     return q;
 }
 
+/* rot_store and rot_load with a stride S between the numbers */
+DQG_INLINE void rot_stores(double *p, ptrdiff_t S, rot q)
+{
+    p[0] = q.w;
+    p[S] = q.x;
+    p[2 * S] = q.y;
+    p[3 * S] = q.z;
+}
+
+DQG_INLINE rot rot_loads(const double *p, ptrdiff_t S)
+{
+    rot q;
+    q.w = p[0];
+    q.x = p[S];
+    q.y = p[2 * S];
+    q.z = p[3 * S];
+    return q;
+}
+
 /* r x r^* = x + w e + v x e with e = 2 v x x (v the vector part of r). */
 DQG_INLINE v3 rot_up(rot q, v3 a)
 {
@@ -201,6 +231,23 @@ DQG_INLINE rot rot_load(const double *p)
 {
     rot R;
     memcpy(R.m, p, sizeof R.m);
+    return R;
+}
+
+/* rot_store and rot_load with a stride S between the numbers */
+DQG_INLINE void rot_stores(double *p, ptrdiff_t S, rot R)
+{
+    int k;
+    for (k = 0; k < ROT_SIZE; ++k)
+        p[k * S] = R.m[k];
+}
+
+DQG_INLINE rot rot_loads(const double *p, ptrdiff_t S)
+{
+    rot R;
+    int k;
+    for (k = 0; k < ROT_SIZE; ++k)
+        R.m[k] = p[k * S];
     return R;
 }
 
@@ -301,6 +348,38 @@ static ptrdiff_t count_bad(const double *x, ptrdiff_t count)
     return bad;
 }
 
+/* Whether a row's axis kind is 3, or k in {0, 1, 2} with u = e_k exactly. */
+static int axis_kind_fits(const double *row)
+{
+    const double kind = row[DQG_DYN_KIND];
+    int k;
+    if (kind == 3.0)
+        return 1;
+    if (!(kind == 0.0 || kind == 1.0 || kind == 2.0))
+        return 0;
+    for (k = 0; k < 3; ++k)
+        if (row[DQG_DYN_U + k] != (k == (int)kind ? 1.0 : 0.0))
+            return 0;
+    return 1;
+}
+
+/* Whether a row's neutral rotation is marked as turning (1), or not (0) and is the
+ * identity: r_N = (+-1, 0, 0, 0) and R(r_N) = E exactly. */
+static int neutral_fits(const double *row)
+{
+    const double *rn = row + DQG_DYN_RN, *m = row + DQG_DYN_RNM;
+    int k;
+    if (row[DQG_DYN_NTURNS] == 1.0)
+        return 1;
+    if (row[DQG_DYN_NTURNS] != 0.0 || fabs(rn[0]) != 1.0 || rn[1] != 0.0 || rn[2] != 0.0 ||
+        rn[3] != 0.0)
+        return 0;
+    for (k = 0; k < 9; ++k)
+        if (m[k] != (k % 4 == 0 ? 1.0 : 0.0))
+            return 0;
+    return 1;
+}
+
 ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *links,
                              ptrdiff_t n_links)
 {
@@ -313,6 +392,8 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
         if (!(root || inner))
             return i;
         if (!(isfinite(row[DQG_DYN_TURN]) && isfinite(row[DQG_DYN_SLIDE])))
+            return i;
+        if (!(axis_kind_fits(row) && neutral_fits(row)))
             return i;
     }
     if (n > INT32_MAX)
@@ -329,103 +410,475 @@ ptrdiff_t dqg_dyn_plan_check(const double *plan, ptrdiff_t n, const double *link
 /* Recursive Newton-Euler                                                                */
 /* ------------------------------------------------------------------------------------ */
 
-/* Root to leaves, joint i: B_i, the twist (w, v) and its derivative (aw, av) in O_i from
- * the parent's scratch p (NULL: the base, at rest with derivative (0, -g0)), into the
- * joint's scratch w; with wrench, also the body's wrench F_i = I_i a_i + v_i x* I_i v_i. */
-DQG_INLINE void joint_down(int turns, int slides, const double *row, double qi, double qdi,
-                           double qddi, const double *p, v3 g0, double *w, int wrench)
+/*
+ * A joint's scratch is read and written through a pointer w and a stride S between its
+ * columns, as the gravity passes' steps do (steps.h): S = 1 for one configuration, S =
+ * DQG_DYN_LANES for lane b of DQG_DYN_LANES configurations side by side (w pointing at lane b of
+ * the joint's block). Inlined with a constant S, each step compiles to what a copy written
+ * for that layout would, and the loops over the lanes vectorise across them. The base has
+ * a block of its own after the joints' (row n): at rest, with derivative (0, -g0), so that
+ * a root joint reads its parent as any other joint does. Single and interleaved
+ * configurations run the same operations in the same order: their results agree bit for
+ * bit.
+ */
+
+DQG_INLINE v3 lds(const double *p, ptrdiff_t S)
 {
-    const v3 u = ld3(row + DQG_DYN_U);
-    const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
+    v3 a;
+    a.x = p[0];
+    a.y = p[S];
+    a.z = p[2 * S];
+    return a;
+}
+
+DQG_INLINE void sts(double *p, ptrdiff_t S, v3 a)
+{
+    p[0] = a.x;
+    p[S] = a.y;
+    p[2 * S] = a.z;
+}
+
+/* The base's block of a scratch of stride S: at rest, derivative (0, -g0). */
+DQG_INLINE void base_block(double *w, ptrdiff_t S, v3 g0)
+{
     const v3 zero = {0.0, 0.0, 0.0};
+    sts(w + D_W * S, S, zero);
+    sts(w + D_V * S, S, zero);
+    sts(w + D_AW * S, S, zero);
+    sts(w + D_AV * S, S, scale(-1.0, g0));
+}
+
+/*
+ * B_i's rotation R_i = R(r_N) R_J(turn q_i) applied to the six vectors a joint moves. For
+ * an axis along e_k (axis kind k < 3, the plan's sign folded into the weights) R_J turns
+ * only components i, j = k + 1, k + 2 (mod 3), by c, s = cos, sin(turn q_i), got from the
+ * half angle's as c_h^2 - s_h^2, 2 s_h c_h: 6 operations a vector instead of 15, none for
+ * a joint that does not turn; R(r_N) (the plan's 3x3 matrix) is left out where it is the
+ * identity (e = 0, most joints of most URDFs). Kind 3, any other axis, expands R_i from
+ * r_i = c_h r_N + s_h (r_N u) (eq. 35-36) as before. The scratch's rotation columns hold
+ * (c, s) for kinds 0-2, R_i for kind 3. The products by the zeros of u are left out of
+ * the joint's own terms too.
+ */
+
+DQG_INLINE double comp(v3 a, int k)
+{
+    return k == 0 ? a.x : k == 1 ? a.y : a.z;
+}
+
+DQG_INLINE v3 with_comp(v3 a, int k, double x)
+{
+    if (k == 0)
+        a.x = x;
+    else if (k == 1)
+        a.y = x;
+    else
+        a.z = x;
+    return a;
+}
+
+/* R_J a (up) or R_J^T a (down, sign -1) for the axis e_k. */
+DQG_INLINE v3 axis_turn(int k, double c, double s, v3 a)
+{
+    const int i = (k + 1) % 3, j = (k + 2) % 3;
+    const double ai = comp(a, i), aj = comp(a, j);
+    return with_comp(with_comp(a, i, c * ai - s * aj), j, s * ai + c * aj);
+}
+
+/* M a and M^T a for a 3x3 matrix m, row major. */
+DQG_INLINE v3 mat_times(const double *m, v3 a)
+{
+    v3 b;
+    b.x = m[0] * a.x + m[1] * a.y + m[2] * a.z;
+    b.y = m[3] * a.x + m[4] * a.y + m[5] * a.z;
+    b.z = m[6] * a.x + m[7] * a.y + m[8] * a.z;
+    return b;
+}
+
+DQG_INLINE v3 mat_t_times(const double *m, v3 a)
+{
+    v3 b;
+    b.x = m[0] * a.x + m[3] * a.y + m[6] * a.z;
+    b.y = m[1] * a.x + m[4] * a.y + m[7] * a.z;
+    b.z = m[2] * a.x + m[5] * a.y + m[8] * a.z;
+    return b;
+}
+
+/* A joint's rotation as the steps use it: R_i for kind 3, else c, s of the full angle. */
+typedef struct {
     rot R;
-    v3 t, wp, vp, awp, avp, wi, vi, awi, avi, sw, sv;
-    joint_placement(row, qi, &R, &t);
-    rot_store(w + D_ROT, R);
-    st3(w + D_T, t);
-    if (p == NULL) {
-        wp = vp = awp = zero;
-        avp = scale(-1.0, g0);
-    } else {
-        wp = ld3(p + D_W);
-        vp = ld3(p + D_V);
-        awp = ld3(p + D_AW);
-        avp = ld3(p + D_AV);
+    double c, s;
+} jrot;
+
+/* R_i^T a: from the parent into O_i. */
+DQG_INLINE v3 jrot_down(int turns, int k, int e, const double *row, const jrot *J, v3 a)
+{
+    if (k == 3)
+        return rot_down(J->R, a);
+    if (e)
+        a = mat_t_times(row + DQG_DYN_RNM, a);
+    return turns ? axis_turn(k, J->c, -J->s, a) : a;
+}
+
+/* R_i a: from O_i into the parent. */
+DQG_INLINE v3 jrot_up(int turns, int k, int e, const double *row, const jrot *J, v3 a)
+{
+    if (k == 3)
+        return rot_up(J->R, a);
+    if (turns)
+        a = axis_turn(k, J->c, J->s, a);
+    return e ? mat_times(row + DQG_DYN_RNM, a) : a;
+}
+
+/* acc + x u, and acc + w x (x u), for u = e_k (k < 3) or the row's u. */
+DQG_INLINE v3 add_along(int k, const double *row, v3 acc, double x)
+{
+    if (k == 3)
+        return add(acc, scale(x, ld3(row + DQG_DYN_U)));
+    return with_comp(acc, k, comp(acc, k) + x);
+}
+
+DQG_INLINE v3 add_cross_along(int k, const double *row, v3 acc, v3 w, double x)
+{
+    if (k == 3)
+        return add(acc, cross(w, scale(x, ld3(row + DQG_DYN_U))));
+    {
+        /* w x e_k = w_j e_i - w_i e_j for (i, j, k) cyclic */
+        const int i = (k + 1) % 3, j = (k + 2) % 3;
+        acc = with_comp(acc, i, comp(acc, i) + x * comp(w, j));
+        return with_comp(acc, j, comp(acc, j) - x * comp(w, i));
     }
+}
+
+/* Root to leaves, joint i (weights flags turns, slides; axis kind k; e whether r_N turns)
+ * at q_i, qd_i, qdd_i with c, s = cos, sin(turn q_i / 2): B_i, the twist (w, v) and its
+ * derivative (aw, av) in O_i from the parent's block p, and the body's wrench
+ * F_i = I_i a_i + v_i x* I_i v_i, into the joint's block w (stride S). */
+DQG_INLINE void rnea_down(int turns, int slides, int k, int e, const double *row, double qi,
+                          double qdi, double qddi, double c, double s, const double *p,
+                          double *w, ptrdiff_t S)
+{
+    const double turn = row[DQG_DYN_TURN], slide = row[DQG_DYN_SLIDE];
+    const double ch = turns ? c : 1.0, sh = turns ? s : 0.0;
+    const struct dqg_motion mo = dqg_motion_at(slides, ch, sh, slide, qi);
+    const v3 t = slides ? dqg_translation_at(ld3(row + DQG_DYN_TN), ld3(row + DQG_DYN_RU), mo)
+                        : ld3(row + DQG_DYN_TN); /* t_N + 0 R(r_N) u */
+    const v3 wp = lds(p + D_W * S, S), vp = lds(p + D_V * S, S);
+    const v3 awp = lds(p + D_AW * S, S), avp = lds(p + D_AV * S, S);
+    jrot J;
+    v3 wi, vi, awi, avi;
+    if (k == 3) {
+        J.R = rot_of(dqg_rotation_at(dqg_load4(row + DQG_DYN_RN, 1),
+                                     dqg_load4(row + DQG_DYN_RNU, 1), mo));
+        rot_stores(w + D_ROT * S, S, J.R);
+    } else {
+        J.c = ch * ch - sh * sh;
+        J.s = 2.0 * (sh * ch);
+        w[D_ROT * S] = J.c;
+        w[(D_ROT + 1) * S] = J.s;
+    }
+    if (slides) /* else t_i = t_N, which rnea_up reads from the plan */
+        sts(w + D_T * S, S, t);
     /* the parent's twist and derivative, moved into O_i by B_i */
-    wi = rot_down(R, wp);
-    vi = rot_down(R, add(vp, cross(wp, t)));
-    awi = rot_down(R, awp);
-    avi = rot_down(R, add(avp, cross(awp, t)));
+    wi = jrot_down(turns, k, e, row, &J, wp);
+    vi = jrot_down(turns, k, e, row, &J, add(vp, cross(wp, t)));
+    awi = jrot_down(turns, k, e, row, &J, awp);
+    avi = jrot_down(turns, k, e, row, &J, add(avp, cross(awp, t)));
     /* plus the joint's: S qdd + (w, v) x S qd, and S qd */
     if (turns) {
-        sw = scale(turn * qdi, u);
-        awi = add(awi, add(cross(wi, sw), scale(turn * qddi, u)));
-        avi = add(avi, cross(vi, sw));
+        awi = add_along(k, row, add_cross_along(k, row, awi, wi, turn * qdi), turn * qddi);
+        avi = add_cross_along(k, row, avi, vi, turn * qdi);
     }
-    if (slides) {
-        sv = scale(slide * qdi, u);
-        avi = add(avi, add(cross(wi, sv), scale(slide * qddi, u)));
-    }
-    if (turns)
-        wi = add(wi, sw);
     if (slides)
-        vi = add(vi, sv);
-    st3(w + D_W, wi);
-    st3(w + D_V, vi);
-    st3(w + D_AW, awi);
-    st3(w + D_AV, avi);
-    if (wrench) {
-        /* I (w, v) = (I_o w + h x v, m v - h x w) for the body's (m, h, I_o) */
+        avi = add_along(k, row, add_cross_along(k, row, avi, wi, slide * qdi), slide * qddi);
+    if (turns)
+        wi = add_along(k, row, wi, turn * qdi);
+    if (slides)
+        vi = add_along(k, row, vi, slide * qdi);
+    sts(w + D_W * S, S, wi);
+    sts(w + D_V * S, S, vi);
+    sts(w + D_AW * S, S, awi);
+    sts(w + D_AV * S, S, avi);
+    {
+        /* I a + v x* I v for the body's (m, h = m c, I_o), written with the acceleration
+         * of O_i's origin a_o = av + w x v (102 operations instead of 120):
+         * f = m a_o + aw x h + w x (w x h), n = I_o aw + w x (I_o w) + h x a_o */
         const double m = row[DQG_DYN_BODY];
         const v3 h = ld3(row + DQG_DYN_BODY + 1);
         const double *in = row + DQG_DYN_INERTIA;
-        const v3 lw = add(inertia_times(in, wi), cross(h, vi));
-        const v3 lv = sub(scale(m, vi), cross(h, wi));
-        const v3 n = add(add(inertia_times(in, awi), cross(h, avi)),
-                         add(cross(wi, lw), cross(vi, lv)));
-        const v3 f = add(sub(scale(m, avi), cross(h, awi)), cross(wi, lv));
-        st3(w + D_N, n);
-        st3(w + D_F, f);
+        const v3 ao = add(avi, cross(wi, vi));
+        sts(w + D_N * S, S,
+            add(add(inertia_times(in, awi), cross(wi, inertia_times(in, wi))), cross(h, ao)));
+        sts(w + D_F * S, S, add(add(scale(m, ao), cross(awi, h)), cross(wi, cross(wi, h))));
     }
 }
 
-/* Root to leaves over every joint (joint_down). */
+/* Leaves to root, joint i: its effort S_i . F_i + armature_i qdd_i from its finished
+ * wrench in the block w (stride S). */
+DQG_INLINE double rnea_effort(int turns, int slides, int k, int e, const double *row,
+                              double qddi, const double *w, ptrdiff_t S)
+{
+    const v3 nv = lds(w + D_N * S, S), fv = lds(w + D_F * S, S);
+    (void)e;
+    if (k == 3)
+        return effort_by(turns, slides, row, nv, fv) + row[DQG_DYN_ARMATURE] * qddi;
+    {
+        const double torque = turns ? row[DQG_DYN_TURN] * comp(nv, k) : 0.0;
+        const double effort = slides ? torque + row[DQG_DYN_SLIDE] * comp(fv, k) : torque;
+        return effort + row[DQG_DYN_ARMATURE] * qddi;
+    }
+}
+
+/* Leaves to root, joint i: F_parent += B_i F_i, from the block w into the parent's p:
+ * f' = R_i f, n' = R_i n + t_i x f'. */
+DQG_INLINE void rnea_up(int turns, int slides, int k, int e, const double *row, const double *w,
+                        double *p, ptrdiff_t S)
+{
+    const v3 t = slides ? lds(w + D_T * S, S) : ld3(row + DQG_DYN_TN);
+    jrot J;
+    v3 nv, fv;
+    if (k == 3) {
+        J.R = rot_loads(w + D_ROT * S, S);
+    } else {
+        J.c = w[D_ROT * S];
+        J.s = w[(D_ROT + 1) * S];
+    }
+    fv = jrot_up(turns, k, e, row, &J, lds(w + D_F * S, S));
+    nv = add(jrot_up(turns, k, e, row, &J, lds(w + D_N * S, S)), cross(t, fv));
+    sts(p + D_N * S, S, add(lds(p + D_N * S, S), nv));
+    sts(p + D_F * S, S, add(lds(p + D_F * S, S), fv));
+}
+
+/* f(turns, slides, k, e, ...) with the row's weights flags (BY_WEIGHTS), its axis kind k
+ * and whether its neutral rotation turns (e), all as constants: 24 versions of each step
+ * (kind 3 ignores e). Leaving R(r_N) out where it is the identity changes no value
+ * (1 x + 0 y + 0 z is x). Measured from Python, one configuration's SSE2 code ran no
+ * faster with these versions than with the axis kinds' alone (their code cost the
+ * processor's caches between calls what the products they leave out saved); its AVX
+ * versions run Talos a sixth faster with them, UR5 and Panda the same. */
+#define BY_TURNS_OF(row, f, k, ...)                                                         \
+    ((row)[DQG_DYN_NTURNS] != 0.0 ? BY_WEIGHTS(row, f, k, 1, __VA_ARGS__)                  \
+                                  : BY_WEIGHTS(row, f, k, 0, __VA_ARGS__))
+#define BY_JOINT(row, f, ...)                                                               \
+    ((row)[DQG_DYN_KIND] == 0.0   ? BY_TURNS_OF(row, f, 0, __VA_ARGS__)                     \
+     : (row)[DQG_DYN_KIND] == 1.0 ? BY_TURNS_OF(row, f, 1, __VA_ARGS__)                     \
+     : (row)[DQG_DYN_KIND] == 2.0 ? BY_TURNS_OF(row, f, 2, __VA_ARGS__)                     \
+                                  : BY_TURNS_OF(row, f, 3, __VA_ARGS__))
+
+/* Several versions of Newton-Euler, one configuration and the lanes, chosen when the module
+ * loads (as passes.c's lanes: an ifunc resolver with GCC or Clang on x86-64 glibc Linux):
+ * the AVX versions' three-operand instructions leave out the copies between registers
+ * that SSE2's two take, with the same operations and results. */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__) && defined(__GNUC__)
+#if defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define DYN_TARGETS __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+#endif
+#endif
+#ifndef DYN_TARGETS
+#define DYN_TARGETS
+#endif
+
+/* Root to leaves over every joint of one configuration (rnea_down); the base's block is
+ * row n of work, cos and sin of turn q_i / 2 the 2 DYN_SINCOS_BLOCK doubles after it,
+ * computed a block of joints at a time ahead of their steps (independent of one another,
+ * the polynomials of several joints overlap), as the lanes compute them. */
 DQG_INLINE void all_down(const double *plan, ptrdiff_t n, v3 g0, const double *q,
-                         const double *qd, const double *qdd, double *work, int wrench)
+                         const double *qd, const double *qdd, double *work)
 {
-    ptrdiff_t i;
-    for (i = 0; i < n; ++i) {
-        const double *row = plan + i * DQG_DYN_COLUMNS;
-        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        BY_WEIGHTS(row, joint_down, row, q[i], qd[i], qdd[i],
-                   p < 0 ? NULL : work + p * DQG_DYN_WORK_ROW, g0, work + i * DQG_DYN_WORK_ROW,
-                   wrench);
+    double *const base = work + n * DQG_DYN_WORK_ROW;
+    double *const cv = base + DQG_DYN_WORK_ROW;
+    double *const sv = cv + DYN_SINCOS_BLOCK;
+    ptrdiff_t start, i;
+    base_block(base, 1, g0);
+    for (start = 0; start < n; start += DYN_SINCOS_BLOCK) {
+        const ptrdiff_t count = n - start < DYN_SINCOS_BLOCK ? n - start : DYN_SINCOS_BLOCK;
+        dqg_sincos_block(q + start, plan + start * DQG_DYN_COLUMNS + DQG_DYN_TURN,
+                         DQG_DYN_COLUMNS, count, 0.5, cv, sv);
+        for (i = start; i < start + count; ++i) {
+            const double *row = plan + i * DQG_DYN_COLUMNS;
+            const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+            BY_JOINT(row, rnea_down, row, q[i], qd[i], qdd[i], cv[i - start], sv[i - start],
+                    p < 0 ? base : work + p * DQG_DYN_WORK_ROW, work + i * DQG_DYN_WORK_ROW, 1);
+        }
     }
 }
 
-ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
-                   const double *qd, const double *qdd, double *out, double *work)
+/* How many of count values are NaN or infinite, in a loop that vectorises: x * 0 is 0 for
+ * a finite x and NaN otherwise; the exact count only when some is. */
+static ptrdiff_t count_bad_fast(const double *x, ptrdiff_t count)
 {
-    const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
+    double sum = 0.0;
     ptrdiff_t i;
-    all_down(plan, n, ld3(g0), q, qd, qdd, work, 1);
+    for (i = 0; i < count; ++i)
+        sum += x[i] * 0.0;
+    return sum == 0.0 ? 0 : count_bad(x, count);
+}
+
+DYN_TARGETS
+static ptrdiff_t rnea_one(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                          const double *qd, const double *qdd, double *out, double *work)
+{
+    const ptrdiff_t bad = count_bad_fast(q, n) + count_bad_fast(qd, n) + count_bad_fast(qdd, n);
+    ptrdiff_t i;
+    all_down(plan, n, ld3(g0), q, qd, qdd, work);
     /* Leaves to root: F_i is complete once every child (index > i) is in; its effort,
      * then F_parent += B_i F_i. qdd_i is read before out_i is written (out may be qdd). */
     for (i = n - 1; i >= 0; --i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
         const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
-        v3 nv = ld3(w + D_N), fv = ld3(w + D_F);
-        out[i] = BY_WEIGHTS(row, effort_by, row, nv, fv) + row[DQG_DYN_ARMATURE] * qdd[i];
-        if (p >= 0) {
-            double *pw = work + p * DQG_DYN_WORK_ROW;
-            wrench_up(rot_load(w + D_ROT), ld3(w + D_T), &nv, &fv);
-            st3(pw + D_N, add(ld3(pw + D_N), nv));
-            st3(pw + D_F, add(ld3(pw + D_F), fv));
+        out[i] = BY_JOINT(row, rnea_effort, row, qdd[i], w, 1);
+        if (p >= 0)
+            BY_JOINT(row, rnea_up, row, w, work + p * DQG_DYN_WORK_ROW, 1);
+    }
+    return bad + count_bad_fast(out, n);
+}
+
+ptrdiff_t dqg_rnea(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                   const double *qd, const double *qdd, double *out, double *work)
+{
+    return rnea_one(plan, n, g0, q, qd, qdd, out, work);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Recursive Newton-Euler, DQG_DYN_LANES configurations side by side                         */
+/* ------------------------------------------------------------------------------------ */
+
+#define LN DQG_DYN_LANES
+
+size_t dqg_rnea_lanes_work_size(ptrdiff_t n)
+{
+    return ((size_t)(n + 1) * DQG_DYN_WORK_ROW + 4 * (size_t)n + 2) * LN;
+}
+
+/* The steps for one joint in every lane: loops over the lanes inside functions whose
+ * pointers are restrict, so that the compiler knows the lanes independent. */
+DQG_INLINE void lanes_down(int turns, int slides, int k, int e, const double *restrict row,
+                           const double *restrict qv, const double *restrict qdv,
+                           const double *restrict qddv, const double *restrict cv,
+                           const double *restrict sv, const double *restrict p,
+                           double *restrict w)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        rnea_down(turns, slides, k, e, row, qv[b], qdv[b], qddv[b], cv[b], sv[b], p + b, w + b,
+                  LN);
+}
+
+DQG_INLINE void lanes_effort(int turns, int slides, int k, int e, const double *restrict row,
+                             const double *restrict qddv, const double *restrict w,
+                             double *restrict ev)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        ev[b] = rnea_effort(turns, slides, k, e, row, qddv[b], w + b, LN);
+}
+
+DQG_INLINE void lanes_up(int turns, int slides, int k, int e, const double *restrict row,
+                         const double *restrict w, double *restrict p)
+{
+    int b;
+    for (b = 0; b < LN; ++b)
+        rnea_up(turns, slides, k, e, row, w + b, p + b, LN);
+}
+
+/* cos and sin of turn q / 2 for every lane (qv) into cv, sv, as dqg_sincos_block computes
+ * them (the polynomials, then the C library's for a far angle, NaN or infinity), with the
+ * test for a far angle vectorised with the polynomials and the C library's loop run only
+ * when some lane needs it (the inputs' NaN are counted elsewhere). */
+DQG_INLINE void lanes_sincos(const double *restrict qv, double turn, double *restrict cv,
+                             double *restrict sv)
+{
+    int64_t far = 0;
+    int b;
+    for (b = 0; b < LN; ++b) {
+        const double x = 0.5 * (turn * qv[b]);
+        sincos_reduced(x, &sv[b], &cv[b]);
+        far |= (int64_t)!(fabs(x) < DQG_SINCOS_RANGE);
+    }
+    if (far) {
+        for (b = 0; b < LN; ++b) {
+            const double x = 0.5 * (turn * qv[b]);
+            if (!(fabs(x) < DQG_SINCOS_RANGE)) {
+                sv[b] = sin(x);
+                cv[b] = cos(x);
+            }
         }
     }
+}
+
+/* Rows x (LN, n) transposed into xt (n, LN); returns their NaN/inf count, plus with
+ * limits lower, upper (n,) (NULL: none) how many lie outside them, counted as they go by. */
+DQG_INLINE ptrdiff_t lanes_in(const double *restrict x, ptrdiff_t n, double *restrict xt,
+                              const double *restrict lower, const double *restrict upper)
+{
+    ptrdiff_t bad = 0, i;
+    int b;
+    for (b = 0; b < LN; ++b) {
+        for (i = 0; i < n; ++i) {
+            const double v = x[b * n + i];
+            bad += !isfinite(v);
+            xt[i * LN + b] = v;
+        }
+    }
+    if (lower != NULL) {
+        int64_t outside = 0;
+        for (b = 0; b < LN; ++b)
+            for (i = 0; i < n; ++i)
+                outside += (int64_t)(x[b * n + i] < lower[i]) | (int64_t)(x[b * n + i] > upper[i]);
+        bad += (ptrdiff_t)outside;
+    }
     return bad;
+}
+
+/* q, qd, qdd, out (LN, n), out possibly any of the inputs (they are copied in first);
+ * with limits lower, upper (NULL: none), positions outside them count as bad. */
+DYN_TARGETS
+static ptrdiff_t rnea_lanes(const double *restrict plan, ptrdiff_t n, const double *restrict g0,
+                            const double *q, const double *qd, const double *qdd, double *out,
+                            double *restrict work, const double *lower, const double *upper)
+{
+    double *const base = work + n * DQG_DYN_WORK_ROW * LN;
+    double *const qt = base + DQG_DYN_WORK_ROW * LN;
+    double *const qdt = qt + n * LN;
+    double *const qddt = qdt + n * LN;
+    double *const et = qddt + n * LN;
+    double *const cv = et + n * LN;
+    double *const sv = cv + LN;
+    ptrdiff_t bad = lanes_in(q, n, qt, lower, upper) + lanes_in(qd, n, qdt, NULL, NULL) +
+                    lanes_in(qdd, n, qddt, NULL, NULL);
+    ptrdiff_t i;
+    int b;
+    for (b = 0; b < LN; ++b)
+        base_block(base + b, LN, ld3(g0));
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        if (row[DQG_DYN_TURN] != 0.0)
+            lanes_sincos(qt + i * LN, row[DQG_DYN_TURN], cv, sv);
+        BY_JOINT(row, lanes_down, row, qt + i * LN, qdt + i * LN, qddt + i * LN, cv, sv,
+                 p < 0 ? base : work + p * DQG_DYN_WORK_ROW * LN,
+                 work + i * DQG_DYN_WORK_ROW * LN);
+    }
+    for (i = n - 1; i >= 0; --i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        const double *w = work + i * DQG_DYN_WORK_ROW * LN;
+        BY_JOINT(row, lanes_effort, row, qddt + i * LN, w, et + i * LN);
+        if (p >= 0)
+            BY_JOINT(row, lanes_up, row, w, work + p * DQG_DYN_WORK_ROW * LN);
+    }
+    for (b = 0; b < LN; ++b)
+        for (i = 0; i < n; ++i)
+            out[b * n + i] = et[i * LN + b];
+    return bad + count_bad_fast(et, n * LN);
+}
+
+ptrdiff_t dqg_rnea_lanes(const double *plan, ptrdiff_t n, const double *g0, const double *q,
+                         const double *qd, const double *qdd, double *out, double *work)
+{
+    return rnea_lanes(plan, n, g0, q, qd, qdd, out, work, NULL, NULL);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -523,7 +976,7 @@ ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out
             j = p;
         }
     }
-    return bad;
+    return bad + count_bad_fast(out, n * n);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -570,7 +1023,14 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
     const ptrdiff_t bad = count_bad(q, n) + count_bad(qd, n) + count_bad(qdd, n);
     const ptrdiff_t cols = 10 * n_links;
     ptrdiff_t k;
-    all_down(plan, n, ld3(g0), q, qd, qdd, work, 0);
+    all_down(plan, n, ld3(g0), q, qd, qdd, work);
+    for (k = 0; k < n; ++k) { /* B_i as the steps below read it: R_i, t_i */
+        rot R;
+        v3 t;
+        joint_placement(plan + k * DQG_DYN_COLUMNS, q[k], &R, &t);
+        rot_store(work + k * DQG_DYN_WORK_ROW + D_ROT, R);
+        st3(work + k * DQG_DYN_WORK_ROW + D_T, t);
+    }
     memset(out, 0, (size_t)n * (size_t)cols * sizeof(double));
     for (k = 0; k < n_links; ++k) {
         const double *link = links + k * DQG_LINK_COLUMNS;
@@ -604,7 +1064,7 @@ ptrdiff_t dqg_regressor(const double *plan, ptrdiff_t n, const double *links, pt
             }
         }
     }
-    return bad;
+    return bad + count_bad_fast(out, n * cols);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -620,8 +1080,43 @@ struct dyn_job {
     const double *g0;
     const double *q, *qd, *qdd;
     double *out;
-    ptrdiff_t out_size; /* doubles of out a row */
+    ptrdiff_t out_size;          /* doubles of out a row */
+    const double *lower, *upper; /* the joint limits q is tested against, or NULL */
+    ptrdiff_t rows, chunk;       /* on several threads: rows taken chunk at a time */
+    ptrdiff_t next;              /* the first row no thread has taken (atomic) */
 };
+
+/* Atomic fetch-and-add on the job's counter where the compiler has one; elsewhere the
+ * threads take fixed blocks (dqg_split_rows's) instead of chunks. */
+#if defined(__GNUC__) || defined(__clang__)
+#define DYN_CHUNKS 1
+#define DYN_TAKE(p, k) __atomic_fetch_add((p), (k), __ATOMIC_RELAXED)
+#endif
+
+/* Newton-Euler's rows start .. stop - 1: DQG_DYN_LANES at a time in scratch from the heap,
+ * the rest one by one (the same results). */
+static ptrdiff_t rnea_block(const struct dyn_job *job, ptrdiff_t start, ptrdiff_t stop,
+                            double *work)
+{
+    const ptrdiff_t n = job->n;
+    ptrdiff_t bad = 0, r = start;
+    if (n <= DQG_DYN_LANES_MAX_JOINTS && stop - start >= DQG_DYN_LANES) {
+        double *lanes = (double *)malloc(dqg_rnea_lanes_work_size(n) * sizeof(double));
+        if (lanes == NULL)
+            return DQG_NO_MEMORY;
+        for (; r + DQG_DYN_LANES <= stop; r += DQG_DYN_LANES)
+            bad += rnea_lanes(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
+                              job->qdd + r * n, job->out + r * n, lanes, job->lower,
+                              job->upper);
+        free(lanes);
+    }
+    if (job->lower != NULL && r < stop)
+        bad += dqg_count_outside(job->q + r * n, stop - r, n, job->lower, job->upper);
+    for (; r < stop; ++r)
+        bad += dqg_rnea(job->plan, n, job->g0, job->q + r * n, job->qd + r * n,
+                        job->qdd + r * n, job->out + r * n, work);
+    return bad;
+}
 
 static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
 {
@@ -637,13 +1132,19 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
             return DQG_NO_MEMORY;
         work = heap;
     }
-    for (r = start; r < stop; ++r) {
+    if (job->lower != NULL && job->kind != DQG_DYN_RNEA) { /* within the limits, or nothing */
+        bad = dqg_count_outside(job->q + start * n, stop - start, n, job->lower, job->upper);
+        if (bad > 0) {
+            free(heap);
+            return bad;
+        }
+    }
+    if (job->kind == DQG_DYN_RNEA)
+        bad = rnea_block(job, start, stop, work);
+    for (r = start; r < stop && job->kind != DQG_DYN_RNEA; ++r) {
         const double *q = job->q + r * n;
         double *out = job->out + r * job->out_size;
-        if (job->kind == DQG_DYN_RNEA)
-            bad += dqg_rnea(job->plan, n, job->g0, q, job->qd + r * n, job->qdd + r * n, out,
-                            work);
-        else if (job->kind == DQG_DYN_CRBA)
+        if (job->kind == DQG_DYN_CRBA)
             bad += dqg_crba(job->plan, n, q, out, work);
         else
             bad += dqg_regressor(job->plan, n, job->links, job->n_links, job->g0, q,
@@ -653,10 +1154,44 @@ static ptrdiff_t dyn_block(const void *arg, ptrdiff_t start, ptrdiff_t stop)
     return bad;
 }
 
+#if defined(DYN_CHUNKS)
+/* One thread's share of a batch: chunks of rows taken from the job's counter until none
+ * is left, so that a thread slowed by other work on its core takes fewer (the rows'
+ * results do not depend on which thread computes them). */
+static ptrdiff_t dyn_chunks(const void *arg, ptrdiff_t start, ptrdiff_t stop)
+{
+    struct dyn_job *job = (struct dyn_job *)(uintptr_t)arg; /* the counter is shared */
+    ptrdiff_t bad = 0;
+    (void)start;
+    (void)stop;
+    for (;;) {
+        const ptrdiff_t first = DYN_TAKE(&job->next, job->chunk);
+        ptrdiff_t got;
+        if (first >= job->rows)
+            return bad;
+        got = dyn_block(job, first,
+                        job->rows - first < job->chunk ? job->rows : first + job->chunk);
+        if (got == DQG_NO_MEMORY)
+            return got;
+        bad += got;
+    }
+}
+#endif
+
 ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
                             const double *links, ptrdiff_t n_links, const double *g0,
                             const double *q, const double *qd, const double *qdd, double *out,
                             ptrdiff_t rows, int threads)
+{
+    return dqg_dynamics_rows_within(kind, plan, n, links, n_links, g0, q, qd, qdd, out, rows,
+                                    threads, NULL, NULL);
+}
+
+ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, ptrdiff_t n,
+                                   const double *links, ptrdiff_t n_links, const double *g0,
+                                   const double *q, const double *qd, const double *qdd,
+                                   double *out, ptrdiff_t rows, int threads,
+                                   const double *lower, const double *upper)
 {
     struct dyn_job job;
     double work_per_row;
@@ -670,6 +1205,8 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
     job.qd = qd;
     job.qdd = qdd;
     job.out = out;
+    job.lower = lower;
+    job.upper = upper;
     job.out_size = kind == DQG_DYN_RNEA ? n : kind == DQG_DYN_CRBA ? n * n : 10 * n * n_links;
     if (rows <= 0 || n <= 0) {
         if (rows > 0 && job.out_size > 0)
@@ -680,5 +1217,15 @@ ptrdiff_t dqg_dynamics_rows(enum dqg_dyn_kind kind, const double *plan, ptrdiff_
     work_per_row = kind == DQG_DYN_RNEA ? (double)n : (double)n + (double)job.out_size;
     if ((double)rows * work_per_row < DQG_DYN_PARALLEL_MIN_WORK)
         threads = 1;
+#if defined(DYN_CHUNKS)
+    if (threads > 1 && rows > 1) {
+        /* some 16 chunks a thread, whole groups of lanes */
+        const ptrdiff_t share = rows / ((ptrdiff_t)threads * 16);
+        job.rows = rows;
+        job.chunk = share < DQG_DYN_LANES ? DQG_DYN_LANES : share / DQG_DYN_LANES * DQG_DYN_LANES;
+        job.next = 0;
+        return dqg_split_rows(dyn_chunks, &job, threads < rows ? threads : rows, threads);
+    }
+#endif
     return dqg_split_rows(dyn_block, &job, rows, threads);
 }
