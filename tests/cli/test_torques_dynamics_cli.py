@@ -157,7 +157,7 @@ def test_the_table_prints_the_dynamic_efforts(capsys: pytest.CaptureFixture[str]
         (["--qdd", "1"], "--qdd has 1 value; model 'ur5' has 6 joints"),
         (["--qd", *QD, "--qdd", *QDD, "0"], "--qdd has 7 values; model 'ur5' has 6 joints"),
         (["--qd", *QD[:5], "inf"], "qd[5] is inf; all values must be finite"),
-        (["--qd", "1e200", *QD[1:]], "--qd/--qdd: the efforts overflow"),
+        (["--qd", "1e200", *QD[1:]], "efforts overflow (they are not finite) for finite arguments"),
     ],
 )
 def test_bad_rates_are_one_error_naming_the_flag(
