@@ -348,13 +348,13 @@ def test_bad_arguments_are_named(kwargs: dict[str, Any], words: str) -> None:
         robot.inverse_dynamics(args.pop("q"), args.pop("qd"), args.pop("qdd"), **args)
 
 
-def test_another_librarys_arrays_are_refused_until_their_version_lands() -> None:
+def test_a_foreign_velocity_sends_the_call_to_its_library() -> None:
+    """The route looks at qd and qdd as much as at q: a PyTorch qd with NumPy q and qdd
+    runs the array-API version and returns a tensor, equal to the NumPy call."""
     torch = pytest.importorskip("torch")
-    from dqgravity.arrays import api
-
     robot = dqg.load("ur5")
-    q = np.zeros(6)
-    if hasattr(api, "inverse_dynamics"):
-        pytest.skip("the array-API dynamics are in place")
-    with pytest.raises(dqg.InputError, match="torch"):
-        robot.inverse_dynamics(q, torch.zeros(6, dtype=torch.float64), q)
+    q = np.full(6, 0.2)
+    out = robot.inverse_dynamics(q, torch.full((6,), 0.5, dtype=torch.float64), q)
+    assert isinstance(out, torch.Tensor)
+    assert_close(out.numpy(), robot.inverse_dynamics(q, np.full(6, 0.5), q), 1e-12)
+    assert calls.route_dynamics(q, q, torch.zeros(6)) == calls.ARRAYS
