@@ -144,6 +144,75 @@ def test_random_trees_agree_with_pinocchio(seed: int) -> None:
         assert np.array_equal(mass, np.swapaxes(mass, -1, -2))
 
 
+def _long_chain(rng: np.random.Generator, n: int) -> dqg.Model:
+    """A serial chain of ``n`` joints of every moving kind, random placements and axes."""
+    b = dqg.Builder("chain")
+    kinds = KINDS[:-1]
+    b.add_link("l0", mass=1.0, com=(0.0, 0.0, 0.1), inertia=_random_inertia(rng, 1.0))
+    for k in range(1, n + 1):
+        mass = float(rng.uniform(0.1, 2.0))
+        com = tuple(rng.normal(size=3) * 0.05)
+        b.add_link(f"l{k}", mass=mass, com=com, inertia=_random_inertia(rng, mass))
+        axis = rng.normal(size=3)
+        b.add_joint(
+            f"j{k}",
+            f"l{k - 1}",
+            f"l{k}",
+            kinds[int(rng.integers(0, len(kinds)))],
+            xyz=tuple(rng.normal(size=3) * 0.05),
+            rpy=tuple(rng.uniform(-1, 1, 3)),
+            axis=tuple(axis / np.linalg.norm(axis)),
+            pitch=0.01,
+        )
+    return b.build()
+
+
+@pytest.mark.usefixtures("pin")
+@pytest.mark.parametrize("which", ["chain200", "tree0", "tree1"])
+def test_long_chains_and_trees_agree_with_pinocchio_and_the_reference(which: str) -> None:
+    """Past DQG_DYN_CRBA_BASE_JOINTS joints the core computes M in the base frame; it
+    equals Pinocchio's crba and the NumPy reference (each column moved frame by frame),
+    on a chain and on branched trees (runs of parent i - 1 broken by branches)."""
+    import pinocchio as pin
+
+    from dqgravity.reference import dynamics as ref
+
+    rng = np.random.default_rng(zlib.crc32(which.encode()))
+    robot = _long_chain(rng, 200) if which == "chain200" else _tree(int(which[-1]), 70)[1]
+    assert robot.n > 40
+    assert any(p != i - 1 for i, p in enumerate(robot.joint_parent)) == (which != "chain200")
+    robot = dataclasses.replace(robot, joint_armature=rng.uniform(0, 0.5, robot.n))
+    pm = pinocchio_dynamics_model(robot, np.zeros(3))
+    pd = pm.createData()
+    q = random_q(rng, robot, (3,))
+    mass = dyn.mass_matrix(robot, q)
+    assert_close(mass, _pin_rows(lambda x: _symmetric(pin.crba(pm, pd, x)), q), PIN_RTOL)
+    assert_close(mass, ref.mass_matrix(robot, q), 1e-12)
+    assert np.array_equal(mass, np.swapaxes(mass, -1, -2))
+    assert np.array_equal(dyn.mass_matrix(robot, q[1]), mass[1])
+
+
+def test_long_chains_refuse_nan_and_overflow() -> None:
+    """The base-frame path tests a bound on the S's and F's instead of the n^2 entries: a
+    NaN position is refused, and bodies heavy enough to overflow never give an infinity."""
+    rng = np.random.default_rng(7)
+    robot = _long_chain(rng, 40)
+    rows, links = dyn.make_dynamics_plan(robot)
+    q = random_q(rng, robot, ())
+    plan = _core.DynamicsPlan(rows, links, None)
+    assert np.isfinite(_core.crba(plan, q, 1)).all()
+    assert _core.crba(plan, np.where(np.arange(robot.n) == 30, np.nan, q), 1) is None
+    refused = 0
+    for scale in (1e300, 1e304, 1e305, 1e306, 1e307):
+        heavy = rows.copy()
+        heavy[:-1, dyn.DYNAMICS_LAYOUT["body"]] *= scale
+        heavy[:-1, dyn.DYNAMICS_LAYOUT["inertia"]] *= scale
+        got = _core.crba(_core.DynamicsPlan(heavy, links, None), q, 1)
+        refused += got is None
+        assert got is None or np.isfinite(got).all(), scale
+    assert refused > 0
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_at_rest_the_efforts_are_the_gravity_torques(seed: int) -> None:
     _, robot = _tree(seed)

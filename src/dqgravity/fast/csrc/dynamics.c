@@ -36,6 +36,7 @@
  */
 #include "dynamics.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -283,7 +284,8 @@ enum {
     D_AV = 21,
     D_N = 24,
     D_F = 27,
-    D_BODY = 12 /* mass matrix: (m, h, I) of the composite body */
+    D_BODY = 12, /* mass matrix: (m, h, I) of the composite body */
+    D_RUN = 22   /* mass matrix in the base frame: the first joint of i's run */
 };
 typedef char dyn_work_row_fits[D_F + 3 == DQG_DYN_WORK_ROW && ROT_SIZE <= D_T ? 1 : -1];
 
@@ -927,12 +929,11 @@ DQG_INLINE void body_up(rot R, v3 t, const double *b, double *c)
     c[9] += r2.z - 2.0 * t.z * a.z + 2.0 * at + m * (tt - t.z * t.z);        /* izz */
 }
 
-ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out,
-                   double *work)
+/* B_i of every joint into its scratch (rotation, t_i), and the composite body of the
+ * subtree of i (m, h, I about O_i's origin) leaves to root: C_parent += B_i C_i B_i^{-*}. */
+static void crba_composites(const double *plan, ptrdiff_t n, const double *q, double *work)
 {
-    const ptrdiff_t bad = count_bad(q, n);
-    ptrdiff_t i, j;
-    /* B_i of every joint, and its body as the start of its composite */
+    ptrdiff_t i;
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
         double *w = work + i * DQG_DYN_WORK_ROW;
@@ -952,16 +953,28 @@ ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out
             body_up(rot_load(w + D_ROT), ld3(w + D_T), w + D_BODY,
                     work + p * DQG_DYN_WORK_ROW + D_BODY);
     }
+}
+
+/* The wrench I^c_i S_i of joint i's composite c in O_i, S_i = (turn u, slide u). */
+DQG_INLINE void composite_wrench(const double *row, const double *c, v3 *nv, v3 *fv)
+{
+    const v3 u = ld3(row + DQG_DYN_U);
+    const v3 sw = scale(row[DQG_DYN_TURN], u), sv = scale(row[DQG_DYN_SLIDE], u);
+    const v3 h = ld3(c + 1);
+    *nv = add(inertia_times(c + 4, sw), cross(h, sv));
+    *fv = sub(scale(c[0], sv), cross(h, sw));
+}
+
+/* Column by column: each column's wrench moved up frame by frame to the root, its effort
+ * at every joint on the way (some 40 operations an entry; the faster for short robots). */
+static void crba_by_columns(const double *plan, ptrdiff_t n, double *out, const double *work)
+{
+    ptrdiff_t i, j;
     memset(out, 0, (size_t)n * (size_t)n * sizeof(double));
-    /* Column i: the wrench I^c_i S_i, and its effort at i and at every joint above */
     for (i = 0; i < n; ++i) {
         const double *row = plan + i * DQG_DYN_COLUMNS;
-        const double *c = work + i * DQG_DYN_WORK_ROW + D_BODY;
-        const v3 u = ld3(row + DQG_DYN_U);
-        const v3 sw = scale(row[DQG_DYN_TURN], u), sv = scale(row[DQG_DYN_SLIDE], u);
-        const v3 h = ld3(c + 1);
-        v3 nv = add(inertia_times(c + 4, sw), cross(h, sv));
-        v3 fv = sub(scale(c[0], sv), cross(h, sw));
+        v3 nv, fv;
+        composite_wrench(row, work + i * DQG_DYN_WORK_ROW + D_BODY, &nv, &fv);
         out[i * n + i] = effort_of(row, nv, fv) + row[DQG_DYN_ARMATURE];
         for (j = i;;) {
             const double *w = work + j * DQG_DYN_WORK_ROW;
@@ -975,6 +988,159 @@ ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out
             out[i * n + p] = e;
             j = p;
         }
+    }
+}
+
+#if defined(DQG_DYN_SANDWICH)
+/* The rotation of a then b: the quaternion product a b. */
+DQG_INLINE rot rot_then(rot a, rot b)
+{
+    rot c;
+    c.w = a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z;
+    c.x = a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y;
+    c.y = a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x;
+    c.z = a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w;
+    return c;
+}
+#else
+/* The rotation of a then b: the matrix product A B. */
+DQG_INLINE rot rot_then(rot a, rot b)
+{
+    rot c;
+    int r, k;
+    for (r = 0; r < 3; ++r)
+        for (k = 0; k < 3; ++k)
+            c.m[3 * r + k] = a.m[3 * r] * b.m[k] + a.m[3 * r + 1] * b.m[3 + k] +
+                             a.m[3 * r + 2] * b.m[6 + k];
+    return c;
+}
+#endif
+
+/* Root to leaves, once the composites are complete: the joint's placement base_from_joint
+ * X_i = X_parent B_i replaces B_i in its scratch, and S_i and F_i = I^c_i S_i go into the
+ * base frame as 6 arrays of n each (sf: S_i's (w, v), then F_i's (n, f)): the twist as
+ * (R w, R v + t x R w), the wrench as wrench_up does. The scratch's column D_RUN holds the
+ * first joint of the unbroken run of parent(k) = k - 1 that ends at i. */
+static void crba_into_base(const double *plan, ptrdiff_t n, double *work, double *sf)
+{
+    ptrdiff_t i;
+    for (i = 0; i < n; ++i) {
+        const double *row = plan + i * DQG_DYN_COLUMNS;
+        const ptrdiff_t p = (ptrdiff_t)row[DQG_DYN_PARENT];
+        double *w = work + i * DQG_DYN_WORK_ROW;
+        rot R = rot_load(w + D_ROT);
+        v3 t = ld3(w + D_T), nv, fv, sw, sv;
+        const v3 u = ld3(row + DQG_DYN_U);
+        if (p >= 0) {
+            const double *wp = work + p * DQG_DYN_WORK_ROW;
+            const rot Rp = rot_load(wp + D_ROT);
+            t = add(ld3(wp + D_T), rot_up(Rp, t));
+            R = rot_then(Rp, R);
+            rot_store(w + D_ROT, R);
+            st3(w + D_T, t);
+        }
+        w[D_RUN] = p >= 0 && p == i - 1 ? work[p * DQG_DYN_WORK_ROW + D_RUN] : (double)i;
+        composite_wrench(row, w + D_BODY, &nv, &fv);
+        wrench_up(R, t, &nv, &fv);
+        sw = rot_up(R, scale(row[DQG_DYN_TURN], u));
+        sv = add(rot_up(R, scale(row[DQG_DYN_SLIDE], u)), cross(t, sw));
+        sf[i] = sw.x;
+        sf[n + i] = sw.y;
+        sf[2 * n + i] = sw.z;
+        sf[3 * n + i] = sv.x;
+        sf[4 * n + i] = sv.y;
+        sf[5 * n + i] = sv.z;
+        sf[6 * n + i] = nv.x;
+        sf[7 * n + i] = nv.y;
+        sf[8 * n + i] = nv.z;
+        sf[9 * n + i] = fv.x;
+        sf[10 * n + i] = fv.y;
+        sf[11 * n + i] = fv.z;
+    }
+}
+
+/* Tiles of the lower triangle copied into the upper. */
+#define CRBA_TILE 32
+
+/* M_ij = S_i . F_j in the base frame for i an ancestor of j (or j), else 0: row j's columns
+ * 0..j, the ancestors' runs a contiguous loop of 6 multiply-adds an entry that the
+ * compiler vectorises, the gaps between runs zeros; then the upper triangle copied from
+ * the lower, tile by tile. */
+DYN_TARGETS
+static void crba_rows(const double *plan, ptrdiff_t n, double *out, const double *work,
+                      const double *sf)
+{
+    const double *s0 = sf, *s1 = sf + n, *s2 = sf + 2 * n;
+    const double *s3 = sf + 3 * n, *s4 = sf + 4 * n, *s5 = sf + 5 * n;
+    ptrdiff_t j, k, jb, kb;
+    for (j = 0; j < n; ++j) {
+        const double f0 = sf[6 * n + j], f1 = sf[7 * n + j], f2 = sf[8 * n + j];
+        const double f3 = sf[9 * n + j], f4 = sf[10 * n + j], f5 = sf[11 * n + j];
+        double *mrow = out + j * n;
+        ptrdiff_t i = j;
+        for (;;) {
+            const ptrdiff_t a = (ptrdiff_t)work[i * DQG_DYN_WORK_ROW + D_RUN];
+            const ptrdiff_t top = (ptrdiff_t)plan[a * DQG_DYN_COLUMNS + DQG_DYN_PARENT];
+            for (k = a; k <= i; ++k)
+                mrow[k] = s0[k] * f0 + s1[k] * f1 + s2[k] * f2 + s3[k] * f3 + s4[k] * f4 +
+                          s5[k] * f5;
+            for (k = top + 1; k < a; ++k)
+                mrow[k] = 0.0;
+            if (top < 0)
+                break;
+            i = top;
+        }
+        mrow[j] += plan[j * DQG_DYN_COLUMNS + DQG_DYN_ARMATURE];
+    }
+    for (jb = 0; jb < n; jb += CRBA_TILE)
+        for (kb = 0; kb <= jb; kb += CRBA_TILE) {
+            const ptrdiff_t jend = jb + CRBA_TILE < n ? jb + CRBA_TILE : n;
+            for (j = jb; j < jend; ++j) {
+                const ptrdiff_t kend = kb + CRBA_TILE < j ? kb + CRBA_TILE : j;
+                for (k = kb; k < kend; ++k)
+                    out[k * n + j] = out[j * n + k];
+            }
+        }
+}
+
+/* Whether every S_i . F_j is finite, from the S's and F's in the base frame alone:
+ * max |S| max |F| <= DBL_MAX / 8 bounds each of the 6 terms, the sum and its rounding (NaN
+ * fails the test). The n^2 entries' own test is a sum that does not vectorise, a third of
+ * the time of a 1,000-joint chain's matrix. */
+static int crba_bounded(ptrdiff_t n, const double *sf)
+{
+    double ms = 0.0, mf = 0.0;
+    ptrdiff_t i;
+    for (i = 0; i < 6 * n; ++i) {
+        const double a = fabs(sf[i]), b = fabs(sf[6 * n + i]);
+        ms = a > ms || a != a ? a : ms;
+        mf = b > mf || b != b ? b : mf;
+    }
+    return ms <= 1e300 && mf <= 1e300 && ms * mf <= DBL_MAX / 8.0;
+}
+
+/* How many of the diagonal's entries (which add the armatures) are NaN or infinite. */
+static ptrdiff_t count_bad_diagonal(const double *out, ptrdiff_t n)
+{
+    ptrdiff_t bad = 0, i;
+    for (i = 0; i < n; ++i)
+        bad += !isfinite(out[i * n + i]);
+    return bad;
+}
+
+ptrdiff_t dqg_crba(const double *plan, ptrdiff_t n, const double *q, double *out,
+                   double *work)
+{
+    const ptrdiff_t bad = count_bad(q, n);
+    crba_composites(plan, n, q, work);
+    if (n < DQG_DYN_CRBA_BASE_JOINTS) {
+        crba_by_columns(plan, n, out, work);
+    } else {
+        double *sf = work + n * DQG_DYN_WORK_ROW;
+        crba_into_base(plan, n, work, sf);
+        crba_rows(plan, n, out, work, sf);
+        if (crba_bounded(n, sf)) /* no entry off the diagonal overflows: test n, not n^2 */
+            return bad + count_bad_diagonal(out, n);
     }
     return bad + count_bad_fast(out, n * n);
 }

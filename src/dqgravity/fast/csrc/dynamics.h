@@ -54,11 +54,18 @@
 #define DQG_LINK_JOINT 7
 
 /* Doubles of scratch a configuration needs: DQG_DYN_WORK_ROW a joint, as many for the
- * base, and cos and sin of up to DYN_SINCOS_BLOCK joints. */
+ * base, and cos and sin of up to DYN_SINCOS_BLOCK joints, or (the mass matrix in the base
+ * frame) 12 a joint more than the joints' rows. */
 #define DQG_DYN_WORK_ROW 30
 #define DYN_SINCOS_BLOCK 64
 #define DQG_DYN_WORK_SIZE(n) \
-    ((size_t)(n) * DQG_DYN_WORK_ROW + DQG_DYN_WORK_ROW + 2 * DYN_SINCOS_BLOCK)
+    ((size_t)(n) * (DQG_DYN_WORK_ROW + 12) + DQG_DYN_WORK_ROW + 2 * DYN_SINCOS_BLOCK)
+
+/* From this many joints the mass matrix is computed in the base frame (M_ij = S_i . F_j,
+ * 6 multiply-adds an entry), below column by column up the tree (fewer set-up steps). */
+#ifndef DQG_DYN_CRBA_BASE_JOINTS
+#define DQG_DYN_CRBA_BASE_JOINTS 16
+#endif
 
 /* Configurations that dqg_rnea_lanes runs side by side. */
 #ifndef DQG_DYN_LANES
