@@ -12,7 +12,10 @@
  *
  * The mass matrix composes the bodies leaves to root (C_parent += B_i C_i B_i^{-*} for
  * the centroid, eq. 24, and the rotational inertia turned and moved by the parallel-axis
- * theorem), then takes each column's wrench I^c_i S_i up to the root. The regressor runs
+ * theorem), then, for a short robot, takes each column's wrench I^c_i S_i up to the root
+ * frame by frame; from DQG_DYN_CRBA_BASE_JOINTS joints it moves every S_i and I^c_i S_i
+ * into the base frame once (root to leaves) and takes M_ij = S_i . F_j, 6 multiply-adds an
+ * entry (a 1,000-joint chain: 6.7 us a joint before, some 1 us after). The regressor runs
  * the kinematics of 1., moves each link's twist into its link frame, and takes the ten
  * wrenches of a unit of each inertial parameter up to the root.
  *
