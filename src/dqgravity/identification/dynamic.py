@@ -25,9 +25,8 @@ import numpy as np
 from .._typing import Array, IntArray
 from ..algebra.inertia import as_rigid_body, inertia_about_origin
 from ..model.validate import payload_value
-from .leastsq import _RANK_TOL, _ZERO, _pivoted_qr
 from .reduced import Features
-from .robot import _STRUCTURE_SEED, _generic_ranges, _random_poses, _Structure
+from .robot import _STRUCTURE_SEED, _generic_ranges, _random_poses, _Structure, structure_of
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -75,19 +74,7 @@ def dynamic_structure(robot: Model, gravity: Any, base_orientation: Any) -> _Str
     qd = rng.uniform(-_SPEED, _SPEED, (k, n))
     qdd = rng.uniform(-_ACCELERATION, _ACCELERATION, (k, n))
     y = extended_regressor(robot, q, qd, qdd, gravity, base_orientation).reshape(k * n, p)
-    norms = np.linalg.norm(y, axis=0)
-    live = norms > _ZERO * max(float(norms.max(initial=0.0)), 1e-300)
-    scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
-    perm, r = _pivoted_qr(y * scale, _RANK_TOL)
-    rank = len(r)
-    independent, dependent = perm[:rank], perm[rank:]
-    k_scaled = np.linalg.solve(r[:, :rank], r[:, rank:])  # Y_s2 = Y_s1 K_s
-    s2 = scale[dependent]
-    inv_s2 = np.where(s2 > 0, 1.0 / np.where(s2 > 0, s2, 1.0), 0.0)
-    base = np.zeros((rank, p))
-    base[np.arange(rank), independent] = 1.0
-    base[:, dependent] = scale[independent][:, None] * k_scaled * inv_s2[None, :]
-    return _Structure(independent.astype(np.int64), base, scale[independent])
+    return structure_of(y)
 
 
 def payload_parameters(robot: Model, payload: Any) -> Array:

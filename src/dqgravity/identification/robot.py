@@ -70,8 +70,17 @@ def _structure(robot: Model, g0: Array) -> _Structure:
     rng = np.random.default_rng(_STRUCTURE_SEED)
     q = _random_poses(rng, _generic_ranges(robot), k)
     y = link_columns(robot, q, g0, np.arange(n_links, dtype=np.int64)).reshape(k * robot.n, p)
+    return structure_of(y)
+
+
+def structure_of(y: Array) -> _Structure:
+    """The base parameters of a regressor sampled at generic rows ``y`` (rows, p): its
+    independent columns by QR with column pivoting on unit-norm columns, and the matrix
+    ``(r, p)`` that maps every parameter onto them (dependent columns as combinations of
+    the independent ones; a column that is zero everywhere maps to nothing)."""
+    p = y.shape[1]
     norms = np.linalg.norm(y, axis=0)
-    live = norms > _ZERO * max(float(norms.max()), 1e-300)
+    live = norms > _ZERO * max(float(norms.max(initial=0.0)), 1e-300)
     scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
     perm, r = _pivoted_qr(y * scale, _RANK_TOL)
     rank = len(r)
@@ -80,10 +89,9 @@ def _structure(robot: Model, g0: Array) -> _Structure:
     # back to unscaled columns: Y_2 = Y_1 diag(s_1) K_s diag(1 / s_2); dead columns stay 0
     s2 = scale[dependent]
     inv_s2 = np.where(s2 > 0, 1.0 / np.where(s2 > 0, s2, 1.0), 0.0)
-    kmat = scale[independent][:, None] * k_scaled * inv_s2[None, :]
     base = np.zeros((rank, p))
     base[np.arange(rank), independent] = 1.0
-    base[:, dependent] = kmat
+    base[:, dependent] = scale[independent][:, None] * k_scaled * inv_s2[None, :]
     return _Structure(independent.astype(np.int64), base, scale[independent])
 
 
