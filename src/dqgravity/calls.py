@@ -219,15 +219,17 @@ def _libraries(arguments: tuple[Any, ...]) -> str:
 
 
 _routed_inverse_dynamics = _routed_dynamics(_dynamics.inverse_dynamics)
+_routed_nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
 _routed_mass_matrix = _routed_dynamics(_dynamics.mass_matrix)
-nonlinear_effects = _routed_dynamics(_dynamics.nonlinear_effects)
 _ndarray = np.ndarray
-# the hot paths' calls of the core, looked up once; the model's dynamics plan is kept in
-# its instance dictionary as ``dynamics_plan`` (fast.dynamics.dynamics_plan), read there as
-# an attribute (a plan exists only with the core)
+# the hot paths of the dynamics (here only: fast.dynamics is their careful path), with the
+# core's calls looked up once; the model's dynamics plan is kept in its instance dictionary
+# as ``dynamics_plan`` (fast.dynamics.dynamics_plan), read there as an attribute (a plan
+# exists only with the core)
 _core_rnea = _fast_dynamics.core_rnea
 _core_crba = _fast_dynamics.core_crba
 _THREADS = _fast_dynamics.THREADS
+_KEPT = _fast_dynamics.KEPT
 
 
 @wraps(_dynamics.inverse_dynamics)
@@ -246,10 +248,7 @@ def inverse_dynamics(
         # is made: the core takes NumPy arrays of one shape, finite, within the limits and
         # with finite efforts, and returns None for anything else (the careful path then
         # checks, raises, warns or converts)
-        try:
-            kept = model.dynamics_plan  # type: ignore[attr-defined]  # kept by fast.dynamics
-        except AttributeError:  # no plan kept yet (the careful path makes it)
-            kept = None
+        kept = getattr(model, _KEPT, None)  # none until the careful path makes it
         if kept is not None:
             result: Array | None = _core_rnea(kept, q, qd, qdd, _THREADS)
             if result is not None:
@@ -259,13 +258,31 @@ def inverse_dynamics(
     )
 
 
+@wraps(_dynamics.nonlinear_effects)
+def nonlinear_effects(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+    payload: PayloadLike = None,
+) -> Array:
+    if gravity is None and base_orientation is None and payload is None and type(q) is _ndarray:
+        kept = getattr(model, _KEPT, None)  # the common call, as above, with qdd = 0
+        if kept is not None:
+            result: Array | None = _core_rnea(kept, q, qd, np.zeros(q.shape), _THREADS)
+            if result is not None:
+                return result
+    return _routed_nonlinear_effects(
+        model, q, qd, gravity=gravity, base_orientation=base_orientation, payload=payload
+    )
+
+
 @wraps(_dynamics.mass_matrix)
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
     if payload is None:  # the common call, as above
-        try:
-            kept = model.dynamics_plan  # type: ignore[attr-defined]
-        except AttributeError:
-            kept = None
+        kept = getattr(model, _KEPT, None)
         if kept is not None:
             result: Array | None = _core_crba(kept, q, _THREADS)
             if result is not None:

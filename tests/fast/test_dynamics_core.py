@@ -431,10 +431,12 @@ def test_hot_path_equals_the_careful_path(ur5: dqg.Model) -> None:
     q = random_q(rng, ur5, (4,), bound=1.0)
     qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
     dyn.dynamics_plan(ur5)
-    fast = dyn.inverse_dynamics(ur5, q, qd, qdd)
+    # the hot paths are the front door's; the functions of fast.dynamics the careful ones
+    fast = ur5.inverse_dynamics(q, qd, qdd)
     careful = dyn.inverse_dynamics(ur5, q.tolist(), qd.tolist(), qdd.tolist())
     assert np.array_equal(fast, careful)
-    assert np.array_equal(dyn.mass_matrix(ur5, q), dyn.mass_matrix(ur5, q.tolist()))
+    assert np.array_equal(ur5.mass_matrix(q), dyn.mass_matrix(ur5, q.tolist()))
+    assert np.array_equal(ur5.nonlinear_effects(q, qd), dyn.nonlinear_effects(ur5, q, qd))
     # qd broadcast against a batch of q
     spread = np.broadcast_to(qd[0], q.shape).copy()
     assert np.array_equal(

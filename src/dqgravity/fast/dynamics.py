@@ -9,10 +9,12 @@ centroids (eq. 24, 32-33); gravity enters as the base's acceleration ``-g_0``, s
 ``inverse_dynamics(q, 0, 0)`` is :func:`dqgravity.gravity_torques` (eq. 28-29). Batches
 split over the CPUs with the GIL released.
 
-The common call, NumPy arrays of one shape with the default pose arguments and no payload,
-goes straight to the core, which checks shapes, dtypes, NaN and joint limits itself and
-hands anything else back to the careful path here (which names the bad argument, warns
-about joint limits, converts lists and broadcasts ``qd`` and ``qdd`` against ``q``).
+These functions are the careful path. The common call, NumPy arrays of one shape with the
+default pose arguments and no payload, goes from the front door (:mod:`dqgravity.calls`)
+straight to the core (:data:`core_rnea`, :data:`core_crba` with the plan kept on the
+model), which checks shapes, dtypes, NaN, joint limits and overflow itself and hands
+anything else back to the functions here (which name the bad argument, warn about joint
+limits, convert lists and broadcast ``qd`` and ``qdd`` against ``q``).
 """
 
 from __future__ import annotations
@@ -48,9 +50,13 @@ if TYPE_CHECKING:
 __all__ = [
     "DYNAMICS_COLUMNS",
     "DYNAMICS_LAYOUT",
+    "KEPT",
     "LINK_COLUMNS",
     "LINK_LAYOUT",
+    "THREADS",
     "DynamicsPlanArrays",
+    "core_crba",
+    "core_rnea",
     "dynamics_plan",
     "dynamics_regressor",
     "inverse_dynamics",
@@ -111,11 +117,7 @@ _RNEA, _CRBA, _REGRESSOR = 0, 1, 2
 #: Where :func:`dynamics_plan` keeps a model's plan: its instance dictionary, as
 #: ``functools.cached_property`` keeps ``Model.plan`` (a property of that name attached to
 #: ``Model`` later finds it there).
-_KEPT = "dynamics_plan"
-
-# the calls of the core that the hot paths make, looked up once
-_rnea = None if core is None else core.rnea
-_crba = None if core is None else core.crba
+KEPT = "dynamics_plan"
 
 
 def _no_core(*args: Any) -> None:
@@ -205,10 +207,10 @@ def _limits(model: Model) -> Array | None:
 def dynamics_plan(model: Model) -> Any:
     """The model's dynamics plan in the core (``_core.DynamicsPlan``: checked, immutable),
     with its default gravity and joint limits; made on first use and kept on the model."""
-    kept = model.__dict__.get(_KEPT)
+    kept = model.__dict__.get(KEPT)
     if kept is None:
         kept = _made_plan(model, make_dynamics_plan(model), _limits(model))
-        model.__dict__[_KEPT] = kept  # as cached_property stores (Model is frozen)
+        model.__dict__[KEPT] = kept  # as cached_property stores (Model is frozen)
     return kept
 
 
@@ -310,13 +312,6 @@ def inverse_dynamics(
         ``{link_name: Centroid or RigidBody}``, added to the robot for this call (a
         ``Centroid`` is a point mass).
     """
-    if gravity is None and base_orientation is None and payload is None:
-        plan = model.__dict__.get(_KEPT)
-        if plan is not None and _rnea is not None:
-            out = _rnea(plan, q, qd, qdd, THREADS)
-            if out is not None:
-                result: Array = out
-                return result
     return _run(_RNEA, model, q, qd, qdd, gravity, base_orientation, payload)
 
 
@@ -331,13 +326,6 @@ def nonlinear_effects(
 ) -> Array:
     """Coriolis, centrifugal and gravity efforts (..., n): :func:`inverse_dynamics` with
     ``qdd = 0`` (Pinocchio's ``nonLinearEffects``). Arguments as there."""
-    if gravity is None and base_orientation is None and payload is None:
-        plan = model.__dict__.get(_KEPT)
-        if plan is not None and _rnea is not None and type(q) is np.ndarray:
-            out = _rnea(plan, q, qd, np.zeros(q.shape), THREADS)
-            if out is not None:
-                result: Array = out
-                return result
     shape = np.shape(q)
     zeros = np.zeros(shape if len(shape) else (model.n,))
     return _run(_RNEA, model, q, qd, zeros, gravity, base_orientation, payload)
@@ -352,13 +340,6 @@ def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> A
     on its composite body, taken up to the root. Equals Pinocchio's ``crba`` (symmetrised).
     ``payload`` as for :func:`inverse_dynamics`.
     """
-    if payload is None:
-        plan = model.__dict__.get(_KEPT)
-        if plan is not None and _crba is not None:
-            out = _crba(plan, q, THREADS)
-            if out is not None:
-                result: Array = out
-                return result
     n = model.n
     qa, _, _, batch = _states(model, q, np.zeros(n), np.zeros(n), per_config=n * n)
     plan = _plan_for(model, payload)
