@@ -45,12 +45,17 @@ from .algebra.quaternion import (
     qto_matrix,
 )
 from .analysis.actuation import actuator_efforts
-from .analysis.base_wrench import base_wrench
 from .analysis.compensator import Compensator, Friction, Limits
 from .analysis.envelope import TorqueEnvelope, torque_envelope
 from .analysis.plots import plot_envelope, plot_sweep
 from .analysis.sweep import TorqueSweep, torque_sweep
-from .calls import dynamics_regressor, inverse_dynamics, mass_matrix, nonlinear_effects
+from .calls import (
+    base_wrench,
+    dynamics_regressor,
+    inverse_dynamics,
+    mass_matrix,
+    nonlinear_effects,
+)
 from .fast.codegen import generate_c
 from .fast.compiled import CompiledGravity
 from .fast.core import FastPathWarning, fast_path_available

@@ -17,6 +17,13 @@ another device, the array API standard, tracers) goes to :mod:`dqgravity.arrays.
 most common call, ``gravity_torques(q)`` with a NumPy array and the default pose
 arguments, is recognised first and goes straight to the model's compiled kernel.
 
+The public signatures live here, once: each call's keyword arguments ``gravity``,
+``base_orientation`` and ``payload`` with their defaults. The layers below (the C core's
+wrappers in :mod:`dqgravity.fast`, the reference, :mod:`dqgravity.arrays.api`) take them as
+``**pose`` and read them with :func:`dqgravity.model.defaults.pose_arguments`; each
+function's documentation stays with the implementation that holds it, and the call here
+shows it (:func:`_documented_by`).
+
 The model's lazily made companions are attached here too, each computed on first use and
 kept on the model (read-only): ``plan`` (the C core's packed rows), ``levels`` (the
 array-API passes' depth levels) and ``default_kernel`` (the compiled call with the default
@@ -42,6 +49,7 @@ from ._dispatch import (
 )
 from ._errors import InputError
 from ._typing import Array
+from .analysis import base_wrench as _base_wrench
 from .analysis.envelope import torque_envelope
 from .analysis.sweep import torque_sweep
 from .arrays.levels import Levels, make_levels
@@ -54,12 +62,13 @@ from .model.configuration import refuse_ball_joints
 from .model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
 from .model.model import Model
 from .model.validate import PayloadLike, check_batch_size
+from .reference import derivatives as _derivatives
 from .reference import dynamics as _dynamics
 from .reference import energy as _energy
 from .reference import regressor as _regressor
-from .reference.derivatives import gravity_jacobian
 
 __all__ = [
+    "base_wrench",
     "center_of_mass",
     "centroids",
     "compile_gravity",
@@ -83,6 +92,7 @@ __all__ = [
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 #: The three places a call can run (see :func:`route`).
 NUMPY, TENSOR, ARRAYS = "numpy", "tensor", "arrays"
@@ -102,45 +112,46 @@ def route(q: Any, gravity: Any, base_orientation: Any, payload: Any, *, on_core:
     return ARRAYS
 
 
-def _routed(numpy_call: Callable[_P, _R], *, per_config: int | None = None) -> Callable[_P, _R]:
-    """``numpy_call`` behind :func:`route`; the other libraries' arrays run the function of
-    the same name in :mod:`dqgravity.arrays.api`. ``per_config`` (float64 values a
-    configuration's results hold, per joint) marks a call the C core serves for a plain
-    PyTorch CPU tensor. Name, signature and documentation are those of ``numpy_call``."""
+def _documented_by(source: Callable[..., Any]) -> Callable[[_F], _F]:
+    """The decorated function with the documentation of ``source``, the implementation
+    that holds it; its signature stays its own (the layers below take ``**pose``)."""
+
+    def document(function: _F) -> _F:
+        function.__doc__ = source.__doc__
+        return function
+
+    return document
+
+
+def _routed(
+    numpy_call: Callable[..., Any], per_config: int, model: Model, q: Any, **pose: Any
+) -> Any:
+    """``numpy_call(model, q, **pose)`` behind :func:`route`; the other libraries' arrays
+    run the function of the same name in :mod:`dqgravity.arrays.api`. ``per_config``
+    (float64 values a configuration's results hold, per joint; 0: none) marks a call the C
+    core serves for a plain PyTorch CPU tensor."""
+    get = pose.get
+    where = route(
+        q, get("gravity"), get("base_orientation"), get("payload"), on_core=bool(per_config)
+    )
+    if where == NUMPY:
+        return numpy_call(model, q, **pose)
     name = numpy_call.__name__
+    if where == TENSOR:
+        shape = tuple(int(k) for k in q.shape)
+        if shape:  # refused before the values are copied out of the tensor
+            check_batch_size(shape, max(per_config * model.n, shape[-1]))
+        values: Any = numpy_call(model, cpu_values(q), **pose)
+        if isinstance(values, tuple):
+            return tuple(tensor_like(q, v) for v in values)
+        return tensor_like(q, values)
+    refuse_ball_joints(model, f"{name} on arrays of another library (pass NumPy arrays)")
+    from .arrays import api
 
-    @wraps(numpy_call)
-    def call(*args: _P.args, **kwargs: _P.kwargs) -> _R:
-        get = kwargs.get
-        model: Any = args[0]
-        q = args[1] if len(args) > 1 else get("q")
-        where = route(
-            q, get("gravity"), get("base_orientation"), get("payload"), on_core=bool(per_config)
-        )
-        if where == NUMPY:
-            return numpy_call(*args, **kwargs)
-        if where == TENSOR:
-            shape = tuple(int(k) for k in q.shape)  # type: ignore[attr-defined]
-            if shape:  # refused before the values are copied out of the tensor
-                check_batch_size(shape, max(int(per_config or 0) * model.n, shape[-1]))
-            rest = {k: v for k, v in kwargs.items() if k != "q"}
-            values: Any = numpy_call(model, cpu_values(q), **rest)  # type: ignore[arg-type]
-            if isinstance(values, tuple):
-                return tuple(tensor_like(q, v) for v in values)  # type: ignore[return-value]
-            return tensor_like(q, values)  # type: ignore[no-any-return]
-        refuse_ball_joints(model, f"{name} on arrays of another library (pass NumPy arrays)")
-        from .arrays import api
-
-        result: _R = getattr(api, name)(*args, **kwargs)
-        return result
-
-    return call
+    return getattr(api, name)(model, q, **pose)
 
 
-_routed_gravity_torques = _routed(_fast.gravity_torques, per_config=1)
-
-
-@wraps(_fast.gravity_torques)
+@_documented_by(_fast.gravity_torques)
 def gravity_torques(
     model: Model,
     q: ArrayLike,
@@ -161,17 +172,98 @@ def gravity_torques(
         # C; anything it does not take goes to its careful path
         result: Array = model.default_kernel(q)
         return result
-    return _routed_gravity_torques(
-        model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-    )
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_fast.gravity_torques, 1, model, q, **pose)  # type: ignore[no-any-return]
 
 
-passes = _routed(_fast.passes, per_config=8)
-centroids = _routed(_fast.centroids, per_config=8)
-local_gravity = _routed(_fast.local_gravity, per_config=8)
-center_of_mass = _routed(_energy.center_of_mass)
-potential_energy = _routed(_energy.potential_energy)
-gravity_regressor = _routed(_regressor.gravity_regressor)
+@_documented_by(_fast.passes)
+def passes(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> tuple[Array, Array, Array]:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_fast.passes, 8, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_fast.centroids)
+def centroids(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_fast.centroids, 8, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_fast.local_gravity)
+def local_gravity(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_fast.local_gravity, 8, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_energy.center_of_mass)
+def center_of_mass(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_energy.center_of_mass, 0, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_energy.potential_energy)
+def potential_energy(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _routed(_energy.potential_energy, 0, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_regressor.gravity_regressor)
+def gravity_regressor(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation}
+    return _routed(_regressor.gravity_regressor, 0, model, q, **pose)  # type: ignore[no-any-return]
+
+
+@_documented_by(_derivatives.gravity_jacobian)
+def gravity_jacobian(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike = DEFAULT_GRAVITY,
+    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _derivatives.gravity_jacobian(model, q, **pose)
 
 
 def route_dynamics(*arguments: Any, payload: Any = None) -> str:
@@ -238,7 +330,7 @@ _THREADS = _fast_dynamics.THREADS
 _KEPT = _fast_dynamics.KEPT
 
 
-@wraps(_dynamics.inverse_dynamics)
+@_documented_by(_dynamics.inverse_dynamics)
 def inverse_dynamics(
     model: Model,
     q: ArrayLike,
@@ -264,7 +356,7 @@ def inverse_dynamics(
     )
 
 
-@wraps(_dynamics.nonlinear_effects)
+@_documented_by(_dynamics.nonlinear_effects)
 def nonlinear_effects(
     model: Model,
     q: ArrayLike,
@@ -285,7 +377,7 @@ def nonlinear_effects(
     )
 
 
-@wraps(_dynamics.mass_matrix)
+@_documented_by(_dynamics.mass_matrix)
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
     if payload is None:  # the common call, as above
         kept = getattr(model, _KEPT, None)
@@ -296,7 +388,35 @@ def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> A
     return _routed_mass_matrix(model, q, payload=payload)
 
 
-dynamics_regressor = _routed_dynamics(_dynamics.dynamics_regressor)
+_routed_dynamics_regressor = _routed_dynamics(_dynamics.dynamics_regressor)
+
+
+@_documented_by(_dynamics.dynamics_regressor)
+def dynamics_regressor(
+    model: Model,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+) -> Array:
+    return _routed_dynamics_regressor(
+        model, q, qd, qdd, gravity=gravity, base_orientation=base_orientation
+    )
+
+
+@_documented_by(_base_wrench.base_wrench)
+def base_wrench(
+    model: Model,
+    q: ArrayLike,
+    *,
+    gravity: ArrayLike | None = None,
+    base_orientation: ArrayLike | None = None,
+    payload: PayloadLike = None,
+) -> Array:
+    pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
+    return _base_wrench.base_wrench(model, q, **pose)
 
 
 def plan(model: Model) -> Plan:

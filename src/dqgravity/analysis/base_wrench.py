@@ -16,16 +16,15 @@ of ``rnea(q, 0, 0)`` (``computeGeneralizedGravity``) on a model whose root joint
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import Array
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
-from ..model.validate import PayloadLike
+from ..model.defaults import MODEL_POSE, pose_arguments
 from ..reference.energy import robot_centroid
-from ..reference.gravity import checked_base_gravity
+from ..reference.gravity import model_base_gravity
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -33,14 +32,7 @@ if TYPE_CHECKING:
 __all__ = ["base_wrench"]
 
 
-def base_wrench(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
-    payload: PayloadLike = None,
-) -> Array:
+def base_wrench(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """The gravity wrench the base must carry to hold the robot still, shape (..., 6).
 
     ``(fx, fy, fz, nx, ny, nz)``: the force [N] and its moment [N m] about the base
@@ -75,9 +67,8 @@ def base_wrench(
     ndarray, shape (..., 6)
         Force then moment, in ``O_0``, about its origin.
     """
-    g = model_gravity(model, DEFAULT_GRAVITY if gravity is None else gravity)
-    r = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
-    g0 = checked_base_gravity(g, r)
+    gravity, base_orientation, payload = pose_arguments("base_wrench", pose, MODEL_POSE)
+    g0 = model_base_gravity(model, gravity, base_orientation)
     a0 = robot_centroid(model, q, payload)
     force = -a0[..., :1] * g0
     moment = -np.cross(a0[..., 1:], g0)

@@ -28,7 +28,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from .._dispatch import is_foreign
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import pose_arguments
 from . import passes as P
 from .backends.jax import SCAN_DEPTH
 from .dynamics import dynamics_regressor, inverse_dynamics, mass_matrix, nonlinear_effects
@@ -53,20 +53,13 @@ __all__ = [
 ]
 
 
-def passes(
-    model: Model,
-    q: Any,
-    *,
-    gravity: Any = DEFAULT_GRAVITY,
-    base_orientation: Any = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> tuple[Any, Any, Any]:
+def passes(model: Model, q: Any, **pose: Any) -> tuple[Any, Any, Any]:
     """Efforts (..., n), accumulated centroids ``A_i`` (..., n, 4) and gravity ``g_i``
     (..., n, 3) in each ``O_i``, as arrays of ``q``'s library: both passes once
     (eq. 28-36). Arguments as for :meth:`dqgravity.Model.gravity_torques`."""
     if model.n == 0 and is_foreign(q):
         return empty(model, q, (0,)), empty(model, q, (0, 4)), empty(model, q, (0, 3))
-    call = setup(model, q, gravity, base_orientation, payload, limits=True)
+    call = _pose_call(model, q, pose, "passes")
     effort, a, g = _both_passes(call)
     return effort, stack(call, a), stack(call, g)
 
@@ -78,40 +71,28 @@ def _both_passes(call: Call) -> tuple[Any, P.Parts, P.Parts]:
     return last(call.xp, P.to_joints(call.c, P.efforts(call.c, a, g))), a, g
 
 
-def gravity_torques(
-    model: Model,
-    q: Any,
-    *,
-    gravity: Any = DEFAULT_GRAVITY,
-    base_orientation: Any = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Any:
+def gravity_torques(model: Model, q: Any, **pose: Any) -> Any:
     """Gravity efforts (..., n) (eq. 28-29) as an array of ``q``'s library."""
     if model.n == 0 and is_foreign(q):
         return empty(model, q, (0,))
-    call = setup(model, q, gravity, base_orientation, payload, limits=True)
+    call = _pose_call(model, q, pose, "gravity_torques")
     efforts = P.torques(call.c, call.r, call.t, call.body, call.g0, call.scan)
     return last(call.xp, P.to_joints(call.c, efforts))
 
 
-def _pose_call(model: Model, q: Any, pose: dict[str, Any]) -> Call:
-    """:func:`setup` with the keyword arguments ``gravity``, ``base_orientation``,
-    ``payload`` of ``pose`` (the defaults where absent)."""
-    return setup(
-        model,
-        q,
-        pose.get("gravity", DEFAULT_GRAVITY),
-        pose.get("base_orientation", DEFAULT_BASE_ORIENTATION),
-        pose.get("payload"),
-        limits=True,
-    )
+def _pose_call(
+    model: Model, q: Any, pose: dict[str, Any], name: str, *, limits: bool = True
+) -> Call:
+    """:func:`setup` with the pose keyword arguments ``pose`` of the call ``name`` (the
+    defaults where absent)."""
+    return setup(model, q, pose_arguments(name, pose), limits=limits)
 
 
 def centroids(model: Model, q: Any, **pose: Any) -> Any:
     """Accumulated centroids ``A_i`` (..., n, 4) (eq. 32-33); ``pose`` as for :func:`passes`."""
     if model.n == 0 and is_foreign(q):
         return empty(model, q, (0, 4))
-    call = _pose_call(model, q, pose)
+    call = _pose_call(model, q, pose, "centroids")
     a, _ = P.centroid_pass(call.c, call.r, call.t, call.body, call.scan)
     return stack(call, a)
 
@@ -120,7 +101,7 @@ def local_gravity(model: Model, q: Any, **pose: Any) -> Any:
     """Gravity ``g_i`` (..., n, 3) in each ``O_i`` (eq. 34); ``pose`` as for :func:`passes`."""
     if model.n == 0 and is_foreign(q):
         return empty(model, q, (0, 3))
-    call = _pose_call(model, q, pose)
+    call = _pose_call(model, q, pose, "local_gravity")
     return stack(call, P.gravity_pass(call.c, call.r, call.g0, call.scan))
 
 
@@ -132,32 +113,18 @@ def _robot_centroid(call: Call) -> P.Parts:
     return tuple(a + b for a, b in zip(roots, call.base, strict=True))
 
 
-def potential_energy(
-    model: Model,
-    q: Any,
-    *,
-    gravity: Any = DEFAULT_GRAVITY,
-    base_orientation: Any = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Any:
+def potential_energy(model: Model, q: Any, **pose: Any) -> Any:
     """``V = -g_0 . dual(A_0)`` [J], shape (...), as an array of ``q``'s library."""
-    call = setup(model, q, gravity, base_orientation, payload, limits=False)
+    call = _pose_call(model, q, pose, "potential_energy", limits=False)
     a0 = _robot_centroid(call)
     energy = -P.dot(a0[1:], call.g0)
     return call.xp.broadcast_to(energy, call.batch) if not call.r else energy
 
 
-def center_of_mass(
-    model: Model,
-    q: Any,
-    *,
-    gravity: Any = DEFAULT_GRAVITY,
-    base_orientation: Any = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Any:
+def center_of_mass(model: Model, q: Any, **pose: Any) -> Any:
     """``dual(A_0) / direct(A_0)`` (eq. 17) [m] in ``O_0``, shape (..., 3); the origin for a
     massless robot. ``gravity`` and ``base_orientation`` are checked but do not change it."""
-    call = setup(model, q, gravity, base_orientation, payload, limits=False)
+    call = _pose_call(model, q, pose, "center_of_mass", limits=False)
     xp = call.xp
     a0 = _robot_centroid(call)
     m = xp.broadcast_to(xp.asarray(a0[0], dtype=call.g0[0].dtype), call.batch)
@@ -166,16 +133,10 @@ def center_of_mass(
     return xp.stack([xp.where(zero, xp.zeros_like(m), h / safe) for h in a0[1:]], axis=-1)
 
 
-def gravity_regressor(
-    model: Model,
-    q: Any,
-    *,
-    gravity: Any = DEFAULT_GRAVITY,
-    base_orientation: Any = DEFAULT_BASE_ORIENTATION,
-) -> Any:
+def gravity_regressor(model: Model, q: Any, **pose: Any) -> Any:
     """The regressor ``Y`` (..., n, 4 L) of :func:`dqgravity.reference.regressor.gravity_regressor`
     as an array of ``q``'s library: built in ``O_0`` from one pose pass (eq. 12)."""
-    call = setup(model, q, gravity, base_orientation, None, limits=False)
+    call = setup(model, q, pose_arguments("gravity_regressor", pose, payload=False), limits=False)
     xp, c = call.xp, call.c
     n_links = len(model.link_names)
     if not call.r:

@@ -55,7 +55,7 @@ from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.inertia import RigidBody, inertia_about_origin
 from ..algebra.quaternion import qto_matrix
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, MODEL_POSE, pose_arguments
 from . import passes as P
 from . import spatial as X
 from .backends import backend_for
@@ -179,6 +179,12 @@ def _point(mass: Any, c: P.Parts) -> P.Parts:
     )
 
 
+def _pose(name: str, pose: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """``(gravity, base_orientation, payload)`` of the keyword arguments of the call ``name``
+    (:func:`dqgravity.model.defaults.pose_arguments`; None: the model's own pose)."""
+    return pose_arguments(name, pose, MODEL_POSE)
+
+
 def _default(value: Any, default: Any) -> Any:
     return default if value is None else value
 
@@ -221,7 +227,7 @@ def _setup_motion(
         name: a if tuple(a.shape) == shape else xp.broadcast_to(a, shape)
         for name, a in arrays.items()
     }
-    call = setup(model, arrays["q"], gravity, base_orientation, None, limits=limits, checked=True)
+    call = setup(model, arrays["q"], (gravity, base_orientation, None), limits=limits, checked=True)
     c = call.c
 
     def slots(name: str) -> Any:
@@ -319,16 +325,7 @@ def _empty_call(model: Model, *arrays: Any) -> bool:
     return model.n == 0 and any(is_foreign(a) for a in arrays if a is not None)
 
 
-def inverse_dynamics(
-    model: Model,
-    q: Any,
-    qd: Any,
-    qdd: Any,
-    *,
-    gravity: Any = None,
-    base_orientation: Any = None,
-    payload: Any = None,
-) -> Any:
+def inverse_dynamics(model: Model, q: Any, qd: Any, qdd: Any, **pose: Any) -> Any:
     """Efforts ``tau`` (..., n) that move the robot with velocities ``qd`` and accelerations
     ``qdd`` at ``q`` (each (..., n), broadcast together), holding it against gravity: the
     recursive Newton-Euler algorithm of the module docstring, armature included, as an
@@ -339,24 +336,16 @@ def inverse_dynamics(
     torques."""
     if _empty_call(model, q, qd, qdd):
         return _no_joints(model, (q, qd, qdd), (0,))
-    m = _setup_motion(model, q, qd, qdd, (gravity, base_orientation, payload), limits=True)
+    m = _setup_motion(model, q, qd, qdd, _pose("inverse_dynamics", pose), limits=True)
     return _newton_euler(m)
 
 
-def nonlinear_effects(
-    model: Model,
-    q: Any,
-    qd: Any,
-    *,
-    gravity: Any = None,
-    base_orientation: Any = None,
-    payload: Any = None,
-) -> Any:
+def nonlinear_effects(model: Model, q: Any, qd: Any, **pose: Any) -> Any:
     """Coriolis, centrifugal and gravity efforts (..., n): :func:`inverse_dynamics` with
     ``qdd = 0`` (the terms of ``qdd`` left out)."""
     if _empty_call(model, q, qd):
         return _no_joints(model, (q, qd), (0,))
-    m = _setup_motion(model, q, qd, None, (gravity, base_orientation, payload), limits=True)
+    m = _setup_motion(model, q, qd, None, _pose("nonlinear_effects", pose), limits=True)
     return _newton_euler(m)
 
 
@@ -391,15 +380,7 @@ def mass_matrix(model: Model, q: Any, *, payload: Any = None) -> Any:
     return xp.permute_dims(mass, (*range(2, 2 + nb), 0, 1))
 
 
-def dynamics_regressor(
-    model: Model,
-    q: Any,
-    qd: Any,
-    qdd: Any,
-    *,
-    gravity: Any = None,
-    base_orientation: Any = None,
-) -> Any:
+def dynamics_regressor(model: Model, q: Any, qd: Any, qdd: Any, **pose: Any) -> Any:
     """``Y`` (..., n, 10 L) with ``Y @ model.inertial_parameters()`` the efforts of
     :func:`inverse_dynamics` (without armature and payload): per link, in the order of
     ``model.link_names``, the columns of ``(m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz,
@@ -412,7 +393,8 @@ def dynamics_regressor(
     n_links = len(model.link_names)
     if _empty_call(model, q, qd, qdd):
         return _no_joints(model, (q, qd, qdd), (0, 10 * n_links))
-    m = _setup_motion(model, q, qd, qdd, (gravity, base_orientation, None), limits=False)
+    pose_of = pose_arguments("dynamics_regressor", pose, MODEL_POSE, payload=False)
+    m = _setup_motion(model, q, qd, qdd, pose_of, limits=False)
     call, k = m.call, m.k
     xp, c, be = call.xp, call.c, call.c.backend
     motion = _velocities(m)
@@ -421,7 +403,7 @@ def dynamics_regressor(
     index = links["index"]
     # the base row: at rest, accelerating up against gravity; its pose the identity
     rest = (*(0.0,) * 9, *(-g for g in call.g0))
-    pose = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    identity = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 
     def picked(values: P.Parts, row: tuple[Any, ...]) -> P.Parts:
         return tuple(
@@ -430,7 +412,7 @@ def dynamics_regressor(
         )
 
     at = picked(motion, rest)
-    xj = picked(rx + tx, pose)
+    xj = picked(rx + tx, identity)
     rp, tp = links["r"], links["t"]  # joint_from_link
     twist = X.twist_to_child(rp, tp, at[:6])
     accel = X.twist_to_child(rp, tp, at[6:])

@@ -193,18 +193,12 @@ def add_at_slot(
 
 
 def setup(
-    model: Model,
-    q: Any,
-    gravity: Any,
-    base_orientation: Any,
-    payload: Any,
-    *,
-    limits: bool,
-    motion: bool = True,
-    checked: bool = False,
+    model: Model, q: Any, pose: tuple[Any, Any, Any], *, limits: bool, checked: bool = False
 ) -> Call:
-    """Validate, convert, and compute the joint transforms of one call (``checked``: ``q``
-    is an array of its namespace checked already, as the dynamics check it)."""
+    """Validate, convert, and compute the joint transforms of one call whose pose arguments
+    are ``pose = (gravity, base_orientation, payload)`` (``checked``: ``q`` is an array of
+    its namespace checked already, as the dynamics check it)."""
+    gravity, base_orientation, payload = pose
     fields = [f for _, c in payload_items(model, payload) if c.is_array for f in (c.mass, c.com)]
     xp = namespace(q, gravity, base_orientation, *fields)
     be = backend_for(xp)
@@ -231,7 +225,7 @@ def setup(
     body, base = payload_parts(model, c, payload, dtype, len(batch))
     r: Any = ()
     t: Any = ()
-    if motion and model.n:
+    if model.n:
         qt = xp.moveaxis(qa, -1, 0)
         if c.joint_of_slot is not None:
             qt = be.gather(qt, c.joint_of_slot)

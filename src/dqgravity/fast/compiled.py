@@ -26,7 +26,12 @@ from numpy.typing import ArrayLike
 from .._errors import InputError
 from .._typing import Array
 from ..model.configuration import split_q
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    DEFAULT_BASE_ORIENTATION,
+    DEFAULT_GRAVITY,
+    model_gravity,
+    pose_arguments,
+)
 from ..model.validate import (
     Payload,
     PayloadLike,
@@ -108,14 +113,15 @@ def each_ball_pose(model: Model, plan: Plan, q: Array) -> Any:
         yield c, buffer, angles[c : c + 1]
 
 
-def gravity_torques(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: PayloadLike = None,
-) -> Array:
+def _pose_plan(model: Model, pose: dict[str, Any], name: str) -> tuple[Array, Plan]:
+    """``g_0`` (3,) and the plan with the payload of the pose keyword arguments ``pose``."""
+    gravity, base_orientation, payload = pose_arguments(name, pose)
+    return _base_gravity(model_gravity(model, gravity), base_orientation), _payload_plan(
+        model, payload
+    )
+
+
+def gravity_torques(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Joint efforts that hold the robot still against gravity, shape (..., n).
 
     ``tau_i = -(dual(A_i) x g_i) . u_i`` for a revolute joint [N m] (eq. 28),
@@ -150,11 +156,8 @@ def gravity_torques(
     """
     if core is None:
         warn_missing()
-        return _fallback.gravity_torques(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-    g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
-    plan = _payload_plan(model, payload)
+        return _fallback.gravity_torques(model, q, **pose)
+    g0, plan = _pose_plan(model, pose, "gravity_torques")
     qa, batch = _as_batch(model, q)
     out = np.empty((len(qa), model.n))
     if len(model.ball_rows):
@@ -165,14 +168,7 @@ def gravity_torques(
     return out.reshape(batch + (model.n,))
 
 
-def passes(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: PayloadLike = None,
-) -> tuple[Array, Array, Array]:
+def passes(model: Model, q: ArrayLike, **pose: Any) -> tuple[Array, Array, Array]:
     """Efforts (..., n), accumulated centroids (..., n, 4) and ``g_i`` (..., n, 3), in one run.
 
     Arguments as for :func:`gravity_torques`; other libraries' arrays run
@@ -180,11 +176,8 @@ def passes(
     """
     if core is None:
         warn_missing()
-        return _fallback.passes(
-            model, q, gravity=gravity, base_orientation=base_orientation, payload=payload
-        )
-    g0 = _base_gravity(model_gravity(model, gravity), base_orientation)
-    plan = _payload_plan(model, payload)
+        return _fallback.passes(model, q, **pose)
+    g0, plan = _pose_plan(model, pose, "passes")
     n = model.n
     qa, batch = _as_batch(model, q, per_config=8 * n)  # efforts, centroids and g_i
     out = np.empty((len(qa), n))
@@ -199,33 +192,19 @@ def passes(
     return out.reshape(batch + (n,)), a.reshape(batch + (n, 4)), g.reshape(batch + (n, 3))
 
 
-def centroids(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: PayloadLike = None,
-) -> Array:
+def centroids(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Accumulated centroids ``A_i`` (eq. 32-33) in ``O_i``, shape (..., n, 4).
 
     Each row is ``(m, m cx, m cy, m cz)`` of the subtree moved by joint ``i``, payload
     included. ``gravity`` and ``base_orientation`` do not change the result; they are
     accepted so the same keyword arguments work for every call.
     """
-    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[1]
+    return passes(model, q, **pose)[1]
 
 
-def local_gravity(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: PayloadLike = None,
-) -> Array:
+def local_gravity(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Gravity ``g_i = r_i^* g_{i-1} r_i`` (eq. 34) in each ``O_i``, shape (..., n, 3)."""
-    return passes(model, q, gravity=gravity, base_orientation=base_orientation, payload=payload)[2]
+    return passes(model, q, **pose)[2]
 
 
 def compile_gravity(

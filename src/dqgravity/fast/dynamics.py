@@ -30,18 +30,19 @@ from .._typing import Array
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate
 from ..model.configuration import refuse_ball_joints
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    MODEL_POSE,
+    pose_arguments,
+)
 from ..model.joint_types import joint_rates
 from ..model.payload import payload_inertias
 from ..model.validate import (
     PayloadLike,
     as_float_array,
-    check_base_orientation,
     check_batch_size,
-    check_gravity,
     check_q,
 )
-from ..reference.gravity import base_gravity
+from ..reference.gravity import model_base_gravity
 from .core import THREADS as THREADS
 from .core import core
 from .plan import fill_joint_columns
@@ -225,14 +226,6 @@ def _plan_for(model: Model, payload: PayloadLike) -> Any:
     return _made_plan(model, make_dynamics_plan(model, payload), None)
 
 
-def _g0(model: Model, gravity: Any, base_orientation: Any) -> Array:
-    """Gravity in the base frame ``g_0 = r_base^* g r_base`` (eq. 34 at the base), checked;
-    None for either argument is its default (the model's own gravity, the base upright)."""
-    g = model_gravity(model, DEFAULT_GRAVITY if gravity is None else gravity)
-    b = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
-    return np.ascontiguousarray(base_gravity(check_gravity(g), check_base_orientation(b)))
-
-
 def _check_rate(model: Model, x: ArrayLike, what: str) -> Array:
     """``qd`` or ``qdd`` as a finite float64 array (..., n), or InputError naming it."""
     if isinstance(x, np.ndarray) and x.ndim > 0:  # a view may be far bigger than its memory
@@ -277,14 +270,7 @@ def _states(
 
 
 def inverse_dynamics(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    qdd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
-    payload: PayloadLike = None,
+    model: Model, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, **pose: Any
 ) -> Array:
     """Joint efforts (..., n) that give the robot accelerations ``qdd`` at ``q``, ``qd``.
 
@@ -308,23 +294,15 @@ def inverse_dynamics(
         ``{link_name: Centroid or RigidBody}``, added to the robot for this call (a
         ``Centroid`` is a point mass).
     """
-    return _run(_RNEA, model, q, qd, qdd, gravity, base_orientation, payload)
+    return _run(_RNEA, model, q, qd, qdd, pose_arguments("inverse_dynamics", pose, MODEL_POSE))
 
 
-def nonlinear_effects(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
-    payload: PayloadLike = None,
-) -> Array:
+def nonlinear_effects(model: Model, q: ArrayLike, qd: ArrayLike, **pose: Any) -> Array:
     """Coriolis, centrifugal and gravity efforts (..., n): :func:`inverse_dynamics` with
     ``qdd = 0`` (Pinocchio's ``nonLinearEffects``). Arguments as there."""
     shape = np.shape(q)
     zeros = np.zeros(shape if len(shape) else (model.n,))
-    return _run(_RNEA, model, q, qd, zeros, gravity, base_orientation, payload)
+    return _run(_RNEA, model, q, qd, zeros, pose_arguments("nonlinear_effects", pose, MODEL_POSE))
 
 
 def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> Array:
@@ -345,13 +323,7 @@ def mass_matrix(model: Model, q: ArrayLike, *, payload: PayloadLike = None) -> A
 
 
 def dynamics_regressor(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    qdd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
+    model: Model, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, **pose: Any
 ) -> Array:
     """The efforts as a linear map of every link's ten inertial parameters, (..., n, 10 L).
 
@@ -365,26 +337,21 @@ def dynamics_regressor(
     for :func:`inverse_dynamics`.
     """
     n, cols = model.n, 10 * len(model.link_names)
+    gravity, base_orientation, _ = pose_arguments(
+        "dynamics_regressor", pose, MODEL_POSE, payload=False
+    )
     qa, qda, qdda, batch = _states(model, q, qd, qdd, per_config=n * cols)
     out = np.empty((qa.shape[0], n, cols))
-    _call(
-        _REGRESSOR, dynamics_plan(model), _g0(model, gravity, base_orientation), qa, qda, qdda, out
-    )
+    g0 = np.ascontiguousarray(model_base_gravity(model, gravity, base_orientation))
+    _call(_REGRESSOR, dynamics_plan(model), g0, qa, qda, qdda, out)
     return out.reshape(batch + (n, cols))
 
 
-def _run(
-    kind: int,
-    model: Model,
-    q: Any,
-    qd: Any,
-    qdd: Any,
-    gravity: Any,
-    base_orientation: Any,
-    payload: Any,
-) -> Array:
-    """The careful path of the efforts: every argument checked, then the core."""
-    g0 = _g0(model, gravity, base_orientation)
+def _run(kind: int, model: Model, q: Any, qd: Any, qdd: Any, pose: tuple[Any, ...]) -> Array:
+    """The careful path of the efforts: every argument checked, then the core; ``pose`` is
+    ``(gravity, base_orientation, payload)``."""
+    gravity, base_orientation, payload = pose
+    g0 = np.ascontiguousarray(model_base_gravity(model, gravity, base_orientation))
     qa, qda, qdda, batch = _states(model, q, qd, qdd, per_config=model.n)
     plan = _plan_for(model, payload)
     out = np.empty(qa.shape)

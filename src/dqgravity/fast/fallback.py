@@ -36,7 +36,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import Array
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    DEFAULT_BASE_ORIENTATION,
+    DEFAULT_GRAVITY,
+    model_gravity,
+    pose_arguments,
+)
 from ..model.validate import check_q, payload_bodies
 from ..reference import gravity as _reference
 from .plan import PLAN_LAYOUT, Plan
@@ -135,12 +140,7 @@ def _prepare(model: Model, q: ArrayLike, pose: dict[str, Any]) -> tuple[Array, S
     """Validated ``q`` (..., n) and the state of the call with the pose arguments ``pose``
     (``gravity``, ``base_orientation``, ``payload``, each defaulted): the checks of
     :func:`dqgravity.reference.gravity.prepare`, in its order, on the same functions."""
-    unknown = set(pose) - {"gravity", "base_orientation", "payload"}
-    if unknown:
-        raise TypeError(f"unexpected keyword argument {sorted(unknown)[0]!r}")
-    gravity = pose.get("gravity", DEFAULT_GRAVITY)
-    base_orientation = pose.get("base_orientation", DEFAULT_BASE_ORIENTATION)
-    payload = pose.get("payload")
+    gravity, base_orientation, payload = pose_arguments("gravity_torques", pose)
     qa = _checked_q(model, q)
     state = _model_state(model)
     if gravity is not DEFAULT_GRAVITY or base_orientation is not DEFAULT_BASE_ORIENTATION:

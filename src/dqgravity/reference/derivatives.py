@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike
 
 from .._typing import Array, BoolArray
 from ..algebra.quaternion import qrotate
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import pose_arguments
 from ..model.joint_types import joint_rates
 from .gravity import accumulate_centroids, joint_transforms, prepare
 from .kinematics import base_from_joint
@@ -114,14 +114,7 @@ def torques_and_jacobian(model: Model, q: Array, g0: Array, body: Array) -> tupl
     return tau, jac
 
 
-def gravity_jacobian(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
+def gravity_jacobian(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """``d tau_i / d q_j``, shape (..., n, n), analytically from the recursion.
 
     For a ball joint, the columns of its three rows are the derivatives along turns of the
@@ -135,5 +128,6 @@ def gravity_jacobian(
     """
     n = model.n
     # the (..., n, n) products of torques_and_jacobian, a few at a time, and the passes
-    found = prepare(model, q, gravity, base_orientation, payload, per_config=n * (4 * n + 16))
+    per_config = n * (4 * n + 16)
+    found = prepare(model, q, *pose_arguments("gravity_jacobian", pose), per_config=per_config)
     return torques_and_jacobian(model, *found)[1]

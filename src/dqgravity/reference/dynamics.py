@@ -37,11 +37,11 @@ from ..algebra.screw import (
     screw_to_child,
     screw_to_parent,
 )
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY
+from ..model.defaults import MODEL_POSE, pose_arguments
 from ..model.joint_types import joint_rates
 from ..model.payload import payload_inertias
 from ..model.validate import check_motion, check_q
-from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms, leaves_to_root
+from .gravity import accumulate_centroids, joint_transforms, leaves_to_root, model_base_gravity
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -80,13 +80,6 @@ def joint_screws(model: Model) -> Array:
     turn, slide = joint_rates(model.joint_type, model.joint_pitch)
     u = model.joint_axis
     return dual_vector(turn[:, None] * u, slide[:, None] * u)
-
-
-def _base_gravity(model: Model, gravity: Any, base_orientation: Any) -> Array:
-    """``g_0`` (3,) of a call's ``gravity`` (None: the model's own) and orientation."""
-    g = model.default_gravity if gravity is None or gravity is DEFAULT_GRAVITY else gravity
-    r = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
-    return checked_base_gravity(g, r)
 
 
 def _rigid_bodies(model: Model, payload: Any) -> tuple[Array, Array]:
@@ -149,14 +142,7 @@ def accumulate_wrenches(model: Model, b: Array, f: Array) -> Array:
 
 
 def inverse_dynamics(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    qdd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
-    payload: Any = None,
+    model: Model, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, **pose: Any
 ) -> Array:
     """Joint efforts (..., n) that give the robot accelerations ``qdd`` at ``(q, qd)``.
 
@@ -169,8 +155,9 @@ def inverse_dynamics(
     :func:`dqgravity.calls.gravity_torques`. With ``qd = qdd = 0`` it equals
     ``gravity_torques``. Equals Pinocchio's ``rnea`` and MuJoCo's ``mj_rne``.
     """
+    gravity, base_orientation, payload = pose_arguments("inverse_dynamics", pose, MODEL_POSE)
     qa, qda, qdda = check_motion(model, q, qd, qdd, per_config=DYNAMICS_PER_JOINT * model.n)
-    g0 = _base_gravity(model, gravity, base_orientation)
+    g0 = model_base_gravity(model, gravity, base_orientation)
     centroid, inertia = _rigid_bodies(model, payload)
     b = joint_transforms(model, qa)
     xi, a = forward_pass(model, b, qda, qdda, g0)
@@ -179,30 +166,15 @@ def inverse_dynamics(
     return out
 
 
-def nonlinear_effects(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
-    payload: Any = None,
-) -> Array:
+def nonlinear_effects(model: Model, q: ArrayLike, qd: ArrayLike, **pose: Any) -> Array:
     """Coriolis, centrifugal and gravity efforts ``C(q, qd) qd + g(q)`` (..., n).
 
     :func:`inverse_dynamics` with ``qdd = 0``; arguments as there. Equals Pinocchio's
     ``nonLinearEffects`` and MuJoCo's ``qfrc_bias``.
     """
+    pose_arguments("nonlinear_effects", pose, MODEL_POSE)
     qa, qda, qdda = check_motion(model, q, qd, None, per_config=DYNAMICS_PER_JOINT * model.n)
-    return inverse_dynamics(
-        model,
-        qa,
-        qda,
-        qdda,
-        gravity=gravity,
-        base_orientation=base_orientation,
-        payload=payload,
-    )
+    return inverse_dynamics(model, qa, qda, qdda, **pose)
 
 
 def composite_inertias(
@@ -249,13 +221,7 @@ def mass_matrix(model: Model, q: ArrayLike, *, payload: Any = None) -> Array:
 
 
 def dynamics_regressor(
-    model: Model,
-    q: ArrayLike,
-    qd: ArrayLike,
-    qdd: ArrayLike,
-    *,
-    gravity: ArrayLike | None = None,
-    base_orientation: ArrayLike | None = None,
+    model: Model, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, **pose: Any
 ) -> Array:
     """The efforts as a linear map of every link's ten inertial parameters, (..., n, 10 L).
 
@@ -271,8 +237,11 @@ def dynamics_regressor(
     """
     n_links = len(model.link_names)
     per_config = DYNAMICS_PER_JOINT * model.n + 10 * n_links * (model.n + 8)
+    gravity, base_orientation, _ = pose_arguments(
+        "dynamics_regressor", pose, MODEL_POSE, payload=False
+    )
     qa, qda, qdda = check_motion(model, q, qd, qdd, per_config=per_config)
-    g0 = _base_gravity(model, gravity, base_orientation)
+    g0 = model_base_gravity(model, gravity, base_orientation)
     b = joint_transforms(model, qa)
     xi, a = forward_pass(model, b, qda, qdda, g0)
     s = joint_screws(model)

@@ -21,7 +21,10 @@ from numpy.typing import ArrayLike
 
 from .._typing import Array
 from ..algebra.centroid import centroid_location, centroid_transform
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    model_gravity,
+    pose_arguments,
+)
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_centroids
 from .gravity import accumulate_centroids, checked_base_gravity, joint_transforms
 
@@ -43,14 +46,7 @@ def robot_centroid(model: Model, q: ArrayLike, payload: Any = None) -> Array:
     return out
 
 
-def center_of_mass(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
+def center_of_mass(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Centre of mass of the whole robot in the base frame ``O_0`` [m], shape (..., 3).
 
     The location ``dual(A_0) / direct(A_0)`` (eq. 17) of the robot's centroid
@@ -60,19 +56,13 @@ def center_of_mass(
     array API library run :func:`dqgravity.arrays.api.center_of_mass` (same library out;
     the router is :mod:`dqgravity.calls`).
     """
+    gravity, base_orientation, payload = pose_arguments("center_of_mass", pose)
     check_gravity(gravity)
     check_base_orientation(base_orientation)
     return centroid_location(robot_centroid(model, q, payload))
 
 
-def potential_energy(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> Array:
+def potential_energy(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Gravitational potential energy ``V = -sum m g . c`` [J], shape (...).
 
     ``c`` is each mass's position in the world frame, which is the base frame turned by
@@ -82,6 +72,7 @@ def potential_energy(
     PyTorch or another array API library run :func:`dqgravity.arrays.api.potential_energy`
     (the router is :mod:`dqgravity.calls`).
     """
+    gravity, base_orientation, payload = pose_arguments("potential_energy", pose)
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     a0 = robot_centroid(model, q, payload)
     energy: Array = -np.einsum("...i,i->...", a0[..., 1:], g0)

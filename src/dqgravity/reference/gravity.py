@@ -29,7 +29,12 @@ from ..algebra.centroid import centroid_transform
 from ..algebra.dual_quaternion import dqfrom_rt, dqmul
 from ..algebra.quaternion import qfrom_axis_angle, qrotate_inverse
 from ..model.configuration import split_q
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    DEFAULT_BASE_ORIENTATION,
+    DEFAULT_GRAVITY,
+    model_gravity,
+    pose_arguments,
+)
 from ..model.joint_types import joint_rates
 from ..model.validate import check_base_orientation, check_gravity, check_q, payload_bodies
 
@@ -130,6 +135,16 @@ def checked_base_gravity(gravity: ArrayLike, base_orientation: ArrayLike) -> Arr
     return base_gravity(check_gravity(gravity), check_base_orientation(base_orientation))
 
 
+def model_base_gravity(model: Model, gravity: Any, base_orientation: Any) -> Array:
+    """``g_0`` (3,) of a call's world ``gravity`` and ``base_orientation``, both checked;
+    ``gravity`` None (or the default) is the model's own ``default_gravity`` and
+    ``base_orientation`` None the base upright: the pose arguments of the dynamics calls
+    and :func:`dqgravity.base_wrench`."""
+    g = model.default_gravity if gravity is None or gravity is DEFAULT_GRAVITY else gravity
+    r = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
+    return checked_base_gravity(g, r)
+
+
 #: Float64 values a configuration the passes here hold at once: ``B_i`` (8 n), ``A_i``
 #: (4 n), ``g_i`` (3 n) and the efforts (n); a batch beyond memory is refused with its size.
 PASSES_PER_JOINT = 16
@@ -152,19 +167,14 @@ def prepare(
     return qa, g0, payload_bodies(model, payload)
 
 
-def passes(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-    payload: Any = None,
-) -> tuple[Array, Array, Array]:
+def passes(model: Model, q: ArrayLike, **pose: Any) -> tuple[Array, Array, Array]:
     """Efforts (..., n), accumulated centroids (..., n, 4) and local gravity (..., n, 3).
 
-    Both passes once, in NumPy: the oracle of the compiled kernel.
+    Both passes once, in NumPy: the oracle of the compiled kernel. ``pose``: the keyword
+    arguments ``gravity``, ``base_orientation`` and ``payload`` of
+    :func:`dqgravity.calls.gravity_torques`, with its defaults.
     """
-    qa, g0, body = prepare(model, q, gravity, base_orientation, payload)
+    qa, g0, body = prepare(model, q, *pose_arguments("passes", pose))
     b = joint_transforms(model, qa)
     a = accumulate_centroids(model, b, body)
     g = propagate_gravity(model, b, g0)

@@ -24,7 +24,7 @@ and zero when joint ``i`` does not carry link ``l``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,7 +32,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._typing import Array, BoolArray
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate, qto_matrix
-from ..model.defaults import DEFAULT_BASE_ORIENTATION, DEFAULT_GRAVITY, model_gravity
+from ..model.defaults import (
+    model_gravity,
+    pose_arguments,
+)
 from ..model.joint_types import joint_rates
 from ..model.validate import check_q
 from .gravity import checked_base_gravity, joint_transforms
@@ -94,13 +97,7 @@ def link_columns(model: Model, q: Array, g0: Array, links: NDArray[np.int64]) ->
     return np.where(carries[:, :, None], y, 0.0)
 
 
-def gravity_regressor(
-    model: Model,
-    q: ArrayLike,
-    *,
-    gravity: ArrayLike = DEFAULT_GRAVITY,
-    base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
-) -> Array:
+def gravity_regressor(model: Model, q: ArrayLike, **pose: Any) -> Array:
     """Gravity regressor ``Y`` (..., n, 4 L): the efforts as a linear map of the centroids.
 
     ``gravity_torques(q) == gravity_regressor(q) @ centroid_parameters()``.
@@ -114,6 +111,7 @@ def gravity_regressor(
     :func:`dqgravity.arrays.api.gravity_regressor` (same library out; the router is
     :mod:`dqgravity.calls`).
     """
+    gravity, base_orientation, _ = pose_arguments("gravity_regressor", pose, payload=False)
     qa = check_q(model, q)
     g0 = checked_base_gravity(model_gravity(model, gravity), base_orientation)
     links = np.arange(len(model.link_names), dtype=np.int64)
