@@ -9,38 +9,29 @@ import numpy as np
 import pytest
 
 import dqgravity as dqg
-from dqgravity.model.motors import (
-    Motor,
-    commands_to_torques,
-    currents_to_torques,
-    holding_limits,
-    motors_from_gains,
-    torques_to_commands,
-    torques_to_currents,
-)
 
 
 def test_a_hundred_to_one_gear_holds_nine_newton_metres_with_one_ampere() -> None:
     # tau / (N k_t eta) = 9 / (100 * 0.1 * 0.9) = 1 A
-    m = Motor(100, 0.1, 0.9)
+    m = dqg.Motor(100, 0.1, 0.9)
     assert m.current(9.0) == pytest.approx(1.0, rel=1e-15)
     assert m.torque(1.0) == pytest.approx(9.0, rel=1e-15)
     assert m.gain == pytest.approx(9.0, rel=1e-15)
     # the other sense and an offset: i = -9 / 9 + 0.25
-    flipped = Motor(100, 0.1, 0.9, direction=-1, offset=0.25)
+    flipped = dqg.Motor(100, 0.1, 0.9, direction=-1, offset=0.25)
     assert flipped.current(9.0) == pytest.approx(-0.75, rel=1e-15)
     assert flipped.torque(-0.75) == pytest.approx(9.0, rel=1e-14)
     # a driver in mA: 1 A is 1000 units, 0.75 A below the offset is -750 units
-    ma = Motor(100, 0.1, 0.9, units_per_amp=1000.0)
+    ma = dqg.Motor(100, 0.1, 0.9, units_per_amp=1000.0)
     assert ma.command(9.0) == pytest.approx(1000.0, rel=1e-15)
     assert ma.torque_from_command(1000.0) == pytest.approx(9.0, rel=1e-15)
-    assert Motor(100, 0.1, 0.9, -1, 0.25, units_per_amp=1000.0).command(9.0) == pytest.approx(
+    assert dqg.Motor(100, 0.1, 0.9, -1, 0.25, units_per_amp=1000.0).command(9.0) == pytest.approx(
         -750.0, rel=1e-14
     )
 
 
 def test_scalars_give_scalars_and_arrays_keep_their_shape() -> None:
-    m = Motor(50, 0.05, 0.8, -1, 0.1, units_per_amp=4096 / 10)
+    m = dqg.Motor(50, 0.05, 0.8, -1, 0.1, units_per_amp=4096 / 10)
     assert np.ndim(m.current(3.0)) == 0 and isinstance(float(m.current(3.0)), float)
     tau = np.random.default_rng(0).normal(size=(4, 3, 5)) * 20
     for forward, back in ((m.current, m.torque), (m.command, m.torque_from_command)):
@@ -52,59 +43,61 @@ def test_scalars_give_scalars_and_arrays_keep_their_shape() -> None:
 def test_current_band_is_back_driven_to_driving() -> None:
     # 9 N m through a 100:1 gear of 90 %: the back-driven end eta tau / (N k_t) = 0.81 A,
     # the driving end tau / (eta N k_t) = 1 A; an offset shifts both
-    low, high = Motor(100, 0.1, 0.9, offset=0.5).current_band([9.0, -9.0])
+    low, high = dqg.Motor(100, 0.1, 0.9, offset=0.5).current_band([9.0, -9.0])
     np.testing.assert_allclose(low, [0.5 + 0.81, 0.5 - 0.81], rtol=1e-15)
     np.testing.assert_allclose(high, [1.5, -0.5], rtol=1e-15)
-    low, high = Motor(10, 0.2).current_band(3.0)
+    low, high = dqg.Motor(10, 0.2).current_band(3.0)
     assert low == high == pytest.approx(1.5, rel=1e-15)
 
 
 def test_holding_limit_is_the_smaller_of_torque_and_current_limits() -> None:
     # current_limit N k_t eta = 2 A * 9 N m/A = 18 N m
-    assert Motor(100, 0.1, 0.9, current_limit=2.0).holding_limit == pytest.approx(18.0)
-    assert Motor(100, 0.1, 0.9, current_limit=2.0, torque_limit=12.0).holding_limit == 12.0
-    assert Motor(100, 0.1, 0.9, current_limit=2.0, torque_limit=30.0).holding_limit == (
+    assert dqg.Motor(100, 0.1, 0.9, current_limit=2.0).holding_limit == pytest.approx(18.0)
+    assert dqg.Motor(100, 0.1, 0.9, current_limit=2.0, torque_limit=12.0).holding_limit == 12.0
+    assert dqg.Motor(100, 0.1, 0.9, current_limit=2.0, torque_limit=30.0).holding_limit == (
         pytest.approx(18.0)
     )
-    assert Motor(100, 0.1, 0.9, direction=-1, current_limit=2.0).holding_limit == (
+    assert dqg.Motor(100, 0.1, 0.9, direction=-1, current_limit=2.0).holding_limit == (
         pytest.approx(18.0)
     )  # the direction does not make a limit negative
-    assert Motor(100, 0.1).holding_limit == math.inf
-    limits = holding_limits([Motor(100, 0.1, 0.9, current_limit=2.0), None, Motor(1, 1)])
+    assert dqg.Motor(100, 0.1).holding_limit == math.inf
+    limits = dqg.holding_limits(
+        [dqg.Motor(100, 0.1, 0.9, current_limit=2.0), None, dqg.Motor(1, 1)]
+    )
     assert limits[0] == pytest.approx(18.0) and np.isnan(limits[1]) and limits[2] == math.inf
 
 
 def test_from_gain_is_the_calibration_model() -> None:
     # signal = tau / gain + offset, the drive model of a calibration
-    m = Motor.from_gain(-12.5, 0.3, current_limit=2.0)
+    m = dqg.Motor.from_gain(-12.5, 0.3, current_limit=2.0)
     assert (m.gear_ratio, m.torque_constant, m.efficiency, m.direction) == (1.0, 12.5, 1.0, -1)
     assert m.gain == -12.5
     assert m.current(25.0) == pytest.approx(25.0 / -12.5 + 0.3, rel=1e-15)
     assert m.holding_limit == pytest.approx(25.0)
     with pytest.raises(dqg.InputError, match="gain must be nonzero"):
-        Motor.from_gain(0.0)
-    motors = motors_from_gains([10.0, np.nan, -8.0, 0.0], [0.1, 0.2, np.nan, 0.0])
+        dqg.Motor.from_gain(0.0)
+    motors = dqg.motors_from_gains([10.0, np.nan, -8.0, 0.0], [0.1, 0.2, np.nan, 0.0])
     assert motors[1] is None and motors[3] is None
-    assert motors[0] == Motor.from_gain(10.0, 0.1)
-    assert motors[2] == Motor.from_gain(-8.0, 0.0)
+    assert motors[0] == dqg.Motor.from_gain(10.0, 0.1)
+    assert motors[2] == dqg.Motor.from_gain(-8.0, 0.0)
     with pytest.raises(dqg.InputError, match="offsets have shape"):
-        motors_from_gains([1.0, 2.0], [0.0])
+        dqg.motors_from_gains([1.0, 2.0], [0.0])
 
 
 def test_whole_arrays_convert_per_joint_and_none_is_nan() -> None:
     robot = dqg.load("ur5")
     motors = (
         None,
-        Motor(100, 0.1, 0.9, current_limit=4.0, units_per_amp=1000.0),
-        Motor(160, 0.07, 0.85, -1, 0.05),
-        Motor.from_gain(3.5, -0.2, units_per_amp=2.0),
+        dqg.Motor(100, 0.1, 0.9, current_limit=4.0, units_per_amp=1000.0),
+        dqg.Motor(160, 0.07, 0.85, -1, 0.05),
+        dqg.Motor.from_gain(3.5, -0.2, units_per_amp=2.0),
         None,
-        Motor(50, 0.02),
+        dqg.Motor(50, 0.02),
     )
     q = np.random.default_rng(2).uniform(-3, 3, (7, 2, 6))
     tau = robot.gravity_torques(q)
-    current = torques_to_currents(tau, motors)
-    command = torques_to_commands(tau, motors)
+    current = dqg.torques_to_currents(tau, motors)
+    command = dqg.torques_to_commands(tau, motors)
     assert current.shape == command.shape == tau.shape
     for j, m in enumerate(motors):
         if m is None:
@@ -116,8 +109,8 @@ def test_whole_arrays_convert_per_joint_and_none_is_nan() -> None:
         np.testing.assert_allclose(
             command[..., j], m.units_per_amp * (expected + m.offset), rtol=1e-14, atol=1e-12
         )
-    back = currents_to_torques(current, motors)
-    back_u = commands_to_torques(command, motors)
+    back = dqg.currents_to_torques(current, motors)
+    back_u = dqg.commands_to_torques(command, motors)
     has = np.array([m is not None for m in motors])
     np.testing.assert_allclose(back[..., has], tau[..., has], rtol=0, atol=1e-12)
     np.testing.assert_allclose(back_u[..., has], tau[..., has], rtol=0, atol=1e-12)
@@ -148,12 +141,12 @@ def test_whole_arrays_convert_per_joint_and_none_is_nan() -> None:
 def test_every_value_is_checked(kwargs: dict[str, object], message: str) -> None:
     args: dict[str, object] = {"gear_ratio": 100, "torque_constant": 0.1, **kwargs}
     with pytest.raises(dqg.InputError, match=message):
-        Motor(**args)  # type: ignore[arg-type]
+        dqg.Motor(**args)  # type: ignore[arg-type]
 
 
 def test_values_are_stored_as_floats_and_motors_are_immutable() -> None:
-    m = Motor(100, 1, 1, -1.0, 0, 3, 4)  # type: ignore[arg-type]
-    assert m == Motor(100.0, 1.0, 1.0, -1, 0.0, 3.0, 4.0)
+    m = dqg.Motor(100, 1, 1, -1.0, 0, 3, 4)  # type: ignore[arg-type]
+    assert m == dqg.Motor(100.0, 1.0, 1.0, -1, 0.0, 3.0, 4.0)
     assert type(m.direction) is int and type(m.gear_ratio) is float
     with pytest.raises(AttributeError):
         m.gear_ratio = 2.0  # type: ignore[misc]
@@ -162,12 +155,12 @@ def test_values_are_stored_as_floats_and_motors_are_immutable() -> None:
 def test_bad_motor_sequences_are_refused() -> None:
     tau = np.zeros((3, 2))
     with pytest.raises(dqg.InputError, match="motors has 1 entries for 2 joints"):
-        torques_to_currents(tau, [None])
+        dqg.torques_to_currents(tau, [None])
     with pytest.raises(dqg.InputError, match=r"motors\[1\] must be a Motor or None"):
-        torques_to_currents(tau, [None, 3.0])  # type: ignore[list-item]
+        dqg.torques_to_currents(tau, [None, 3.0])  # type: ignore[list-item]
     with pytest.raises(dqg.InputError, match="motors must be a sequence"):
-        torques_to_currents(tau, {"j": Motor(1, 1)})  # type: ignore[arg-type]
+        dqg.torques_to_currents(tau, {"j": dqg.Motor(1, 1)})  # type: ignore[arg-type]
     with pytest.raises(dqg.InputError, match="tau must have shape"):
-        torques_to_currents(1.0, [None])
+        dqg.torques_to_currents(1.0, [None])
     with pytest.raises(dqg.InputError, match="tau must be numbers"):
-        Motor(1, 1).current("3")
+        dqg.Motor(1, 1).current("3")
