@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import gc
-import math
 import sys
 import tempfile
 import time
@@ -50,9 +49,11 @@ import numpy as np
 import dqgravity as dqg
 from dqgravity.fast.plan import make_plan
 
-# benchmarks/, for peers.py (which puts its own folder on sys.path in the same way)
+# benchmarks/, for make_chain_urdf.py and peers.py (peers.py puts its own folder on
+# sys.path in the same way)
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from make_chain_urdf import chain_model
 from peers import random_configs
 from robot_data import robots_dir
 
@@ -72,27 +73,6 @@ CHECK_CONFIGS = 8
 CHAIN_JOINTS = 1_000
 CACHE_DOUBLES = 16_384  # q of a batch: 128 KiB, as much again for the efforts
 KERNELS = ("dq", "matrix")
-
-
-def chain(n: int) -> dqg.Model:
-    """A serial chain of n revolute joints 0.1 m apart, axes cycling through y, z and x
-    (as benchmarks/make_chain_urdf.py writes them), 1 kg per link."""
-    b = dqg.Builder(f"chain{n}")
-    b.add_link("link0", mass=1.0, com=(0.05, 0.0, 0.0))
-    axes = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0))
-    for k in range(1, n + 1):
-        b.add_link(f"link{k}", mass=1.0, com=(0.05, 0.0, 0.0))
-        b.add_joint(
-            f"joint{k}",
-            f"link{k - 1}",
-            f"link{k}",
-            xyz=(0.1, 0.0, 0.0),
-            rpy=(0.01, 0.0, 0.0),
-            axis=axes[(k - 1) % 3],
-            lower=-math.pi,
-            upper=math.pi,
-        )
-    return b.build()
 
 
 def every_kind_tree(seed: int = 1) -> dqg.Model:
@@ -122,7 +102,7 @@ def models() -> tuple[list[tuple[str, dqg.Model]], list[str]]:
     else:
         out.append(("Panda", dqg.load(rdir / "panda_description/urdf/panda.urdf")))
         out.append(("Talos", dqg.load(rdir / "talos_data/robots/talos_full_v2.urdf")))
-    out.append((f"chain {CHAIN_JOINTS:,}", chain(CHAIN_JOINTS)))
+    out.append((f"chain {CHAIN_JOINTS:,}", chain_model(CHAIN_JOINTS)))
     return out, notes
 
 

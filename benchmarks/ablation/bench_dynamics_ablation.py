@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from build import CSRC, compiler
 
+from make_chain_urdf import chain_model
 from peers import random_configs
 from robot_data import robots_dir
 
@@ -132,19 +133,7 @@ def main(argv: list[str]) -> int:
             ("Panda", dqg.load(base / "panda_description/urdf/panda.urdf")),
             ("Talos", dqg.load(base / "talos_data/robots/talos_full_v2.urdf")),
         ]
-    b = dqg.Builder("chain")
-    b.add_link("l0", mass=1.0, com=(0.05, 0, 0), inertia=(1e-3, 0, 0, 1e-3, 0, 1e-3))
-    for k in range(1, 101):
-        b.add_link(f"l{k}", mass=1.0, com=(0.05, 0, 0), inertia=(1e-3, 0, 0, 1e-3, 0, 1e-3))
-        b.add_joint(
-            f"j{k}",
-            f"l{k - 1}",
-            f"l{k}",
-            xyz=(0.1, 0, 0),
-            rpy=(0.01, 0, 0),
-            axis=("0 1 0", "0 0 1", "1 0 0")[k % 3].split(),
-        )
-    robots.append(("chain", b.build()))
+    robots.append(("chain", chain_model(100)))
     with tempfile.TemporaryDirectory() as tmp:
         libs = [build(Path(tmp), name, defines) for name, defines in VARIANTS]
         rows = [bench(label, robot, libs, rounds) for label, robot in robots]
