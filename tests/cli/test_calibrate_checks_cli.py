@@ -22,14 +22,21 @@ def ur5() -> tuple[Path, dqg.Model]:
     return urdf, dqg.load(urdf)
 
 
+def _data_csv(tmp_path: Path, robot: dqg.Model, columns: dict[str, np.ndarray]) -> Path:
+    """The columns written to ``tmp_path / "data.csv"``, the command's input (rewritten in place
+    when a test calls it again)."""
+    data = tmp_path / "data.csv"
+    _write_csv(data, robot, columns)
+    return data
+
+
 def test_a_barely_determined_gain_exits_0_with_a_note(
     ur5: tuple[Path, dqg.Model], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # no velocities: friction left in the signals makes the wrist gains uncertain
     urdf, robot = ur5
     sim = simulate(robot, "tool0", k=80, noise=0.0, seed=6)
-    data = tmp_path / "data.csv"
-    _write_csv(data, robot, {"q": sim.q, "tau": sim.signal, "payload": sim.mounted * 1.0})
+    data = _data_csv(tmp_path, robot, {"q": sim.q, "tau": sim.signal, "payload": sim.mounted * 1.0})
     out = tmp_path / "corrected.urdf"
     status = main(["calibrate", str(urdf), str(data), *PAYLOAD, "-o", str(out), "--json"])
     captured = capsys.readouterr()
@@ -47,8 +54,7 @@ def test_a_flipped_column_exits_1_and_names_the_joint(
     sim = simulate(robot, "tool0", k=150, seed=4)
     tau = sim.real.gravity_torques(sim.q) + np.random.default_rng(4).normal(0, 0.01, sim.q.shape)
     tau[:, 1] *= -1.0
-    data = tmp_path / "data.csv"
-    _write_csv(data, robot, {"q": sim.q, "tau": tau, "qd": sim.qd})
+    data = _data_csv(tmp_path, robot, {"q": sim.q, "tau": tau, "qd": sim.qd})
     for option in (["--no-gains"], ["--signal", "torque"]):
         assert main(["calibrate", str(urdf), str(data), *option]) == 1
         err = capsys.readouterr().err
@@ -60,8 +66,7 @@ def test_signals_of_unknown_unit_write_no_masses(
 ) -> None:
     urdf, robot = ur5
     sim = simulate(robot, "tool0", k=120, seed=5)
-    data = tmp_path / "data.csv"
-    _write_csv(data, robot, {"q": sim.q, "tau": sim.signal, "qd": sim.qd})
+    data = _data_csv(tmp_path, robot, {"q": sim.q, "tau": sim.signal, "qd": sim.qd})
     out = tmp_path / "corrected.urdf"
     assert main(["calibrate", str(urdf), str(data), "-o", str(out)]) == 2
     captured = capsys.readouterr()
@@ -81,9 +86,8 @@ def test_motors_give_the_gains_priors(
 ) -> None:
     urdf, robot = ur5
     sim = simulate(robot, "tool0", k=200, seed=2)
-    data = tmp_path / "data.csv"
     columns = {"q": sim.q, "tau": sim.signal, "qd": sim.qd, "payload": sim.mounted * 1.0}
-    _write_csv(data, robot, columns)
+    data = _data_csv(tmp_path, robot, columns)
     right = tmp_path / "right.json"
     right.write_text(
         json.dumps(
@@ -105,7 +109,7 @@ def test_motors_give_the_gains_priors(
     doc = json.loads(capsys.readouterr().out)
     assert any("'elbow_joint'" in w and "prior" in w for w in doc["warnings"])
     # without a payload, the motors fix the unit: the masses are corrected
-    _write_csv(data, robot, {"q": sim.q, "tau": sim.signal, "qd": sim.qd})
+    data = _data_csv(tmp_path, robot, {"q": sim.q, "tau": sim.signal, "qd": sim.qd})
     assert main(["calibrate", str(urdf), str(data), "--motors", str(right), "--json"]) in (0, 1)
     assert json.loads(capsys.readouterr().out)["masses_withheld"] is None
     # efforts and motors contradict each other
