@@ -188,26 +188,15 @@ def test_fixed_joints_fold_and_their_links_stay_addressable(tmp_path: Path) -> N
 
 @pytest.mark.usefixtures("pin")
 def test_mimic_joints_are_independent(tmp_path: Path) -> None:
+    travel = '<limit lower="0" upper="0.04" effort="1" velocity="1"/>'  # both fingers'
+    mirrored = f'<axis xyz="0 -1 0"/>{travel}<mimic joint="left_finger"/>'
     body = "\n".join(
         [
             urdf_link("palm", 0.3),
             urdf_link("left", 0.1, xyz="0 0.02 0.05"),
             urdf_link("right", 0.1, xyz="0 -0.02 0.05"),
-            urdf_joint(
-                "left_finger",
-                "palm",
-                "left",
-                "prismatic",
-                '<limit lower="0" upper="0.04" effort="1" velocity="1"/>',
-            ),
-            urdf_joint(
-                "right_finger",
-                "palm",
-                "right",
-                "prismatic",
-                '<axis xyz="0 -1 0"/><limit lower="0" upper="0.04" effort="1" velocity="1"/>'
-                '<mimic joint="left_finger"/>',
-            ),
+            urdf_joint("left_finger", "palm", "left", "prismatic", travel),
+            urdf_joint("right_finger", "palm", "right", "prismatic", mirrored),
         ]
     )
     path = write(tmp_path, urdf(body))
