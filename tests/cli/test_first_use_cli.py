@@ -208,24 +208,14 @@ def test_torques_warns_on_a_file_in_millimetres_as_info_does(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # joints in metres, centres of mass exported in millimetres
-    limits = "<limit lower='-2' upper='2'/>"
+    pitch = '<axis xyz="0 1 0"/><limit lower="-2" upper="2"/>'  # both joints'
     body = "\n".join(
         [
             urdf_link("base"),
             urdf_link("upper", 2.0, xyz="200 0 0"),
             urdf_link("fore", 1.0, xyz="150 0 0"),
-            urdf_joint(
-                "shoulder",
-                "base",
-                "upper",
-                extra='<axis xyz="0 1 0"/><limit lower="-2" upper="2"/>',
-            ),
-            urdf_joint(
-                "elbow",
-                "upper",
-                "fore",
-                extra=f"<origin xyz='0.4 0 0'/><axis xyz='0 1 0'/>{limits}",
-            ),
+            urdf_joint("shoulder", "base", "upper", extra=pitch),
+            urdf_joint("elbow", "upper", "fore", extra=f'<origin xyz="0.4 0 0"/>{pitch}'),
         ]
     )
     path = write(tmp_path, urdf(body), "mm.urdf")
