@@ -43,6 +43,19 @@ class TreeSpec:
         return b.build()
 
 
+def planar_arm(m1: float, a: float, m2: float, b: float, l1: float) -> dqg.Model:
+    """The planar arm ``base - upper - fore`` in the x-z plane: continuous hinges ``shoulder``
+    and ``elbow`` about y (no limits), the elbow ``l1`` along x; ``upper`` has ``m1`` at
+    ``(a, 0, 0)``, ``fore`` ``m2`` at ``(b, 0, 0)``, both point masses."""
+    builder = dqg.Builder("arm")
+    builder.add_link("base")
+    builder.add_link("upper", mass=m1, com=(a, 0, 0))
+    builder.add_link("fore", mass=m2, com=(b, 0, 0))
+    builder.add_joint("shoulder", "base", "upper", "continuous", axis=(0, 1, 0))
+    builder.add_joint("elbow", "upper", "fore", "continuous", axis=(0, 1, 0), xyz=(l1, 0, 0))
+    return builder.build()
+
+
 def random_tree(
     rng: np.random.Generator, n_links: int = 8, kinds: tuple[str, ...] = KINDS
 ) -> TreeSpec:

@@ -13,7 +13,7 @@ import pytest
 import dqgravity as dqg
 from dqgravity.cli import main
 
-from .._trees import random_tree
+from .._trees import planar_arm, random_tree
 from ..conftest import example_robot
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -90,13 +90,7 @@ def test_pendulum_peak_at_a_joint_limit() -> None:
 def test_two_link_arm_peaks_when_stretched_out() -> None:
     """Planar arm in the x-z plane, hinges about y: shoulder peak g (m1 a + m2 (l1 + b))."""
     m1, m2, a, l1, bb = 1.5, 0.8, 0.2, 0.5, 0.3
-    b = dqg.Builder("arm")
-    b.add_link("base")
-    b.add_link("upper", mass=m1, com=(a, 0, 0))
-    b.add_link("fore", mass=m2, com=(bb, 0, 0))
-    b.add_joint("shoulder", "base", "upper", "continuous", axis=(0, 1, 0))
-    b.add_joint("elbow", "upper", "fore", "continuous", axis=(0, 1, 0), xyz=(l1, 0, 0))
-    robot = b.build()
+    robot = planar_arm(m1, a, m2, bb, l1)
     env = robot.torque_envelope(n_samples=50, seed=3)
     np.testing.assert_allclose(
         env.max_abs, [G * (m1 * a + m2 * (l1 + bb)), G * m2 * bb], rtol=1e-10

@@ -17,7 +17,7 @@ import pytest
 
 import dqgravity as dqg
 
-from .._trees import random_tree
+from .._trees import planar_arm, random_tree
 from ..conftest import UR5_URDF, example_robot, random_unit_quaternion
 
 NOISE = 0.02  # N m
@@ -369,13 +369,7 @@ def test_suggested_poses_respect_given_limits(ur5_urdf: dqg.Model) -> None:
 
 
 def test_infinite_limits_are_taken_as_pi() -> None:
-    b = dqg.Builder("arm")
-    b.add_link("base")
-    b.add_link("a", mass=1.0, com=(0.3, 0, 0))
-    b.add_link("b", mass=1.0, com=(0.2, 0, 0))
-    b.add_joint("j1", "base", "a", "continuous", axis=(0, 1, 0))
-    b.add_joint("j2", "a", "b", "continuous", xyz=(0.5, 0, 0), axis=(0, 1, 0))
-    poses = dqg.suggest_poses(b.build(), 10, link="b", seed=4)
+    poses = dqg.suggest_poses(planar_arm(1.0, 0.3, 1.0, 0.2, 0.5), 10, link="fore", seed=4)
     assert np.all(np.abs(poses) <= np.pi)
 
 
