@@ -1,8 +1,16 @@
-"""MJCF text for the tests' MuJoCo scenes: a serial chain of bodies written from a table."""
+"""MJCF text for the tests' MuJoCo scenes: the document around the bodies, and a serial
+chain of bodies written from a table."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
+
+
+def document(bodies: str, head: str = "", model: str | None = None) -> str:
+    """An MJCF document: ``head`` (``<option>``, ``<default>``, ...) and then ``bodies``, the
+    ``<worldbody>``'s content; ``model`` names it."""
+    name = "" if model is None else f' model="{model}"'
+    return f"<mujoco{name}>{head}<worldbody>{bodies}</worldbody></mujoco>"
 
 
 def chain(bodies: Iterable[tuple[str, str]], inside: str = "") -> str:

@@ -19,12 +19,12 @@ import pytest
 
 import dqgravity as dqg
 
+from .._mjcf import document
 from ..conftest import assert_close, random_unit_quaternion
 
-LEG = """
-<mujoco>
-  <option gravity="0.3 -0.4 -9.7"/>
-  <worldbody>
+LEG = document(
+    head='<option gravity="0.3 -0.4 -9.7"/>',
+    bodies="""
     <body name="pelvis" pos="0 0 1">
       {root}
       <inertial pos="0 0 0.05" mass="8" diaginertia="0.1 0.1 0.1"/>
@@ -42,9 +42,8 @@ LEG = """
         </body>
       </body>
     </body>
-  </worldbody>
-</mujoco>
-"""
+""",
+)
 
 
 def _from_qpos(robot: dqg.Model, m: Any, qpos: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ import pytest
 import dqgravity as dqg
 from dqgravity.io.mjcf import from_mujoco
 
+from .._mjcf import document
 from .._urdf_helpers import load_benchmark_module
 from ..conftest import ROBOTS, URDFS, random_unit_quaternion
 
@@ -235,7 +236,7 @@ def test_include_and_fixed_base(tmp_path: Path) -> None:
 def write(tmp_path: Path, body: str, name: str = "bad.xml") -> Path:
     """An MJCF file whose ``<worldbody>`` holds ``body``."""
     path = tmp_path / name
-    path.write_text(f"<mujoco><worldbody>{body}</worldbody></mujoco>")
+    path.write_text(document(body))
     return path
 
 
@@ -266,8 +267,7 @@ def test_two_articulated_trees_need_a_choice(tmp_path: Path) -> None:
     )
     door = body("door", '<joint name="hinge"/>')
     assert_refused(tmp_path, robot + door, r"several articulated trees \('world', 'robot'\)")
-    path = tmp_path / "scene.xml"
-    path.write_text(f"<mujoco><worldbody>{robot}{door}</worldbody></mujoco>")
+    path = write(tmp_path, robot + door, "scene.xml")
     with pytest.warns(UserWarning, match=r"'world' move but are not part of the robot rooted"):
         free = dqg.load(path, robot_root="robot")
     assert free.joint_names == ("elbow",)
@@ -284,8 +284,7 @@ def test_a_fixed_arm_beside_loose_free_bodies_loads(tmp_path: Path) -> None:
     the others are left out (said in a warning), and it agrees with MuJoCo."""
     arm = body("arm", '<joint name="shoulder" axis="0 1 0"/>')
     loose = body("ball", "<freejoint/>") + body("target", "<freejoint/>")
-    path = tmp_path / "scene.xml"
-    path.write_text(f"<mujoco><worldbody>{arm}{loose}</worldbody></mujoco>")
+    path = write(tmp_path, arm + loose, "scene.xml")
     with pytest.warns(UserWarning, match=r"'ball', 'target' move but are not part"):
         robot = dqg.load(path)
     assert robot.joint_names == ("shoulder",)

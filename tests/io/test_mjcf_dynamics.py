@@ -25,6 +25,7 @@ import dqgravity as dqg
 from dqgravity.algebra.inertia import inertia_matrix
 from dqgravity.analysis.diagnostics import unphysical_inertias
 
+from .._mjcf import document
 from ..conftest import ROBOTS, URDFS, random_unit_quaternion
 from .test_mjcf import mjcf_from_urdf, random_qpos, with_free_root
 
@@ -35,10 +36,10 @@ needs_dynamics = pytest.mark.skipif(
 #: Rotated geoms (principal axes off the body axes), a full inertia, several joints in a
 #: body with positions and refs, slides, armature, welded bodies, a massless body with an
 #: inertia (which MuJoCo accepts and uses).
-ARM = """
-<mujoco model="inertias">
-  <default><joint armature="0.02"/><geom type="box" size="0.06 0.03 0.02"/></default>
-  <worldbody>
+ARM = document(
+    model="inertias",
+    head='<default><joint armature="0.02"/><geom type="box" size="0.06 0.03 0.02"/></default>',
+    bodies="""
     <body name="torso" pos="0.1 -0.2 0.4" quat="0.9 0.1 -0.3 0.2">
       {free}
       <geom mass="4" pos="0.05 0.01 0" euler="10 40 -20"/>
@@ -65,9 +66,8 @@ ARM = """
         </body>
       </body>
     </body>
-  </worldbody>
-</mujoco>
-"""
+""",
+)
 
 
 def write_arm(tmp_path: Path, free: bool) -> Path:
