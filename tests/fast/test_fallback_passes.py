@@ -17,7 +17,6 @@ from dqgravity.fast.plan import make_plan
 from dqgravity.model.validate import payload_bodies
 from dqgravity.reference import gravity as reference
 
-from .._trees import random_tree
 from ..conftest import assert_close, example_robot, random_pose, random_q
 
 #: One configuration, batches row by row (up to 16 rows) and by columns (more), nested
@@ -41,8 +40,8 @@ def assert_fallback_equals_reference(model: dqg.Model, rng: np.random.Generator)
             assert_close(tau, expected[0], what=f"{what} gravity_torques")
 
 
-def test_builtin_ur5(ur5: dqg.Model) -> None:
-    assert_fallback_equals_reference(ur5, np.random.default_rng(1))
+def test_equals_the_reference(checked_model: tuple[dqg.Model, np.random.Generator]) -> None:
+    assert_fallback_equals_reference(*checked_model)
 
 
 @pytest.mark.parametrize(
@@ -51,21 +50,6 @@ def test_builtin_ur5(ur5: dqg.Model) -> None:
 def test_example_robot_data(relpath: str) -> None:
     model = dqg.load(example_robot(relpath))
     assert_fallback_equals_reference(model, np.random.default_rng(2))
-
-
-@pytest.mark.parametrize("seed", range(12))
-def test_random_trees_every_joint_kind(seed: int) -> None:
-    rng = np.random.default_rng(300 + seed)
-    model = random_tree(rng, n_links=int(rng.integers(2, 16))).build(f"tree{seed}")
-    assert_fallback_equals_reference(model, rng)
-
-
-@pytest.mark.parametrize("kind", ["revolute", "prismatic", "helical"])
-def test_trees_of_one_kind(kind: str) -> None:
-    rng = np.random.default_rng(8)
-    model = random_tree(rng, n_links=10, kinds=(kind,)).build(kind)
-    assert set(model.joint_kinds) == {kind}
-    assert_fallback_equals_reference(model, rng)
 
 
 def test_a_model_without_movable_joints() -> None:

@@ -34,8 +34,8 @@ from ..conftest import (
 )
 
 
-def test_builtin_ur5(ur5: dqg.Model) -> None:
-    assert_fast_equals_reference(ur5, np.random.default_rng(1))
+def test_equals_the_reference(checked_model: tuple[dqg.Model, np.random.Generator]) -> None:
+    assert_fast_equals_reference(*checked_model)
 
 
 def test_builtin_ur5_table_iv(ur5: dqg.Model) -> None:
@@ -43,21 +43,6 @@ def test_builtin_ur5_table_iv(ur5: dqg.Model) -> None:
     q = 0.1 * np.arange(1, 7)
     expected = [0.0, -6.29883, -1.28212, -0.27943, 0.089465, 0.0]
     np.testing.assert_allclose(ur5.compile()(q), expected, atol=5e-6)
-
-
-@pytest.mark.parametrize("seed", range(8))
-def test_random_trees_every_joint_kind(seed: int) -> None:
-    rng = np.random.default_rng(100 + seed)
-    model = random_tree(rng, n_links=int(rng.integers(2, 14))).build(f"tree{seed}")
-    assert_fast_equals_reference(model, rng)
-
-
-@pytest.mark.parametrize("kind", ["revolute", "prismatic", "helical"])
-def test_trees_of_one_kind(kind: str) -> None:
-    rng = np.random.default_rng(7)
-    model = random_tree(rng, n_links=10, kinds=(kind,)).build(kind)
-    assert set(model.joint_kinds) == {kind}
-    assert_fast_equals_reference(model, rng)
 
 
 def test_denavit_hartenberg_model() -> None:
