@@ -1335,28 +1335,19 @@ ptrdiff_t dqg_dynamics_rows_within(enum dqg_dyn_kind kind, const double *plan, p
                                    double *out, ptrdiff_t rows, int threads,
                                    const double *lower, const double *upper)
 {
-    struct dyn_job job;
+    const ptrdiff_t out_size =
+        kind == DQG_DYN_RNEA ? n : kind == DQG_DYN_CRBA ? n * n : 10 * n * n_links;
+    struct dyn_job job = {.kind = kind, .plan = plan, .n = n, .links = links,
+                          .n_links = n_links, .g0 = g0, .q = q, .qd = qd, .qdd = qdd,
+                          .out = out, .out_size = out_size, .lower = lower, .upper = upper};
     double work_per_row;
-    job.kind = kind;
-    job.plan = plan;
-    job.n = n;
-    job.links = links;
-    job.n_links = n_links;
-    job.g0 = g0;
-    job.q = q;
-    job.qd = qd;
-    job.qdd = qdd;
-    job.out = out;
-    job.lower = lower;
-    job.upper = upper;
-    job.out_size = kind == DQG_DYN_RNEA ? n : kind == DQG_DYN_CRBA ? n * n : 10 * n * n_links;
     if (rows <= 0 || n <= 0) {
-        if (rows > 0 && job.out_size > 0)
-            memset(out, 0, (size_t)rows * (size_t)job.out_size * sizeof(double));
+        if (rows > 0 && out_size > 0)
+            memset(out, 0, (size_t)rows * (size_t)out_size * sizeof(double));
         return 0;
     }
     /* a joint evaluation is a joint of RNEA; the mass matrix and the regressor do more */
-    work_per_row = kind == DQG_DYN_RNEA ? (double)n : (double)n + (double)job.out_size;
+    work_per_row = kind == DQG_DYN_RNEA ? (double)n : (double)n + (double)out_size;
     if ((double)rows * work_per_row < DQG_DYN_PARALLEL_MIN_WORK)
         threads = 1;
 #if defined(DYN_CHUNKS)
