@@ -51,7 +51,10 @@ setup(
                 f"{CSRC}/{c}.c" for c in ("module", "dynmodule", "batch", "passes", "dynamics")
             ],
             depends=[
-                *(f"{CSRC}/{h}.h" for h in ("batch", "dynamics", "passes", "sincos", "steps")),
+                *(
+                    f"{CSRC}/{h}.h"
+                    for h in ("batch", "boundary", "dynamics", "passes", "sincos", "steps")
+                ),
                 "src/dqgravity/fast/joint_steps.h",
             ],
             optional=True,

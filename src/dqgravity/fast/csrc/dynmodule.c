@@ -32,18 +32,9 @@
 #include <string.h>
 
 #include "batch.h"
+#include "boundary.h"
 #include "dynamics.h"
 #include "passes.h"
-
-int dqg_add_dynamics(PyObject *module);
-
-/* A PyMem copy of a float64 buffer of shape (rows, cols) (rows < 0: any rows), its row
- * count in *rows_out; NULL with TypeError, ValueError or MemoryError (module.c). */
-double *dqg_copy_matrix(PyObject *obj, const char *name, Py_ssize_t rows, Py_ssize_t cols,
-                        Py_ssize_t *rows_out);
-
-/* Below this many joint evaluations a call keeps the GIL (as module.c's gravity calls). */
-#define DYN_RELEASE_GIL_MIN_WORK 256
 
 /* ------------------------------------------------------------------------------------ */
 /* DynamicsPlan                                                                          */
@@ -62,10 +53,7 @@ static PyTypeObject DynPlanType;
 
 static void dynplan_dealloc(DynPlanObject *self)
 {
-    PyMem_Free(self->values);
-    PyMem_Free(self->links);
-    PyMem_Free(self->limits);
-    Py_TYPE(self)->tp_free((PyObject *)self);
+    dqg_free_object((PyObject *)self, self->values, self->links, self->limits);
 }
 
 static PyObject *dynplan_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
@@ -154,14 +142,8 @@ PyDoc_STRVAR(dynplan_doc,
              "positions, or None. rnea() and crba() return None for q outside them.");
 
 static PyTypeObject DynPlanType = {
-    PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "dqgravity.fast._core.DynamicsPlan",
-    .tp_basicsize = sizeof(DynPlanObject),
-    .tp_dealloc = (destructor)dynplan_dealloc,
+    DQG_TYPE_SLOTS("DynamicsPlan", DynPlanObject, dynplan),
     .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = dynplan_doc,
-    .tp_getset = dynplan_getset,
-    .tp_new = dynplan_new,
 };
 
 /* ------------------------------------------------------------------------------------ */
@@ -202,20 +184,6 @@ static const double *data_of(PyObject *a)
     return (const double *)PyArray_DATA((PyArrayObject *)a);
 }
 
-/* threads as an int in [1, DQG_MAX_THREADS], or -1 with an exception. */
-static int threads_of(PyObject *obj)
-{
-    const long threads = PyLong_AsLong(obj);
-    if (threads == -1 && PyErr_Occurred())
-        return -1;
-    if (threads < 1 || threads > DQG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
-                     threads);
-        return -1;
-    }
-    return (int)threads;
-}
-
 /* The batch of a plan, run with the GIL released for enough work; with limits (the hot
  * paths), positions outside the plan's limits count as bad (tested by each thread). */
 static Py_ssize_t run_rows(enum dqg_dyn_kind kind, const DynPlanObject *plan, const double *g0,
@@ -225,7 +193,7 @@ static Py_ssize_t run_rows(enum dqg_dyn_kind kind, const DynPlanObject *plan, co
     const double *lower = limits ? plan->limits : NULL;
     const double *upper = lower != NULL ? lower + plan->n : NULL;
     Py_ssize_t bad;
-    if (rows * plan->n < DYN_RELEASE_GIL_MIN_WORK)
+    if (rows * plan->n < DQG_RELEASE_GIL_MIN_WORK)
         return dqg_dynamics_rows_within(kind, plan->values, plan->n, plan->links, plan->n_links,
                                         g0, q, qd, qdd, out, rows, threads, lower, upper);
     Py_BEGIN_ALLOW_THREADS
@@ -274,7 +242,7 @@ static int hot_args(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t arrays,
             return 0;
         }
     }
-    *threads = threads_of(args[arrays + 1]);
+    *threads = dqg_threads_of(args[arrays + 1]);
     *rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2 ? PyArray_DIMS((PyArrayObject *)args[1])[0]
                                                         : 1;
     return *threads >= 0;
@@ -413,7 +381,7 @@ static PyObject *core_dynamics(PyObject *module, PyObject *const *args, Py_ssize
         return NULL;
     }
     plan = (const DynPlanObject *)args[1];
-    threads = threads_of(args[7]);
+    threads = dqg_threads_of(args[7]);
     if (threads < 0)
         return NULL;
     if (!is_plain_float64(args[3]) || PyArray_NDIM((PyArrayObject *)args[3]) != 2) {
@@ -461,14 +429,8 @@ static PyMethodDef dynamics_methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-/* A named span of columns: name, first column, width. */
-struct column {
-    const char *name;
-    int start, width;
-};
-
 /* The dynamics plan's columns as the C side reads them, for DYNAMICS_LAYOUT. */
-static const struct column dyn_layout[] = {
+static const struct dqg_column dyn_layout[] = {
     {"rn", DQG_DYN_RN, 4},           {"rnu", DQG_DYN_RNU, 4},
     {"tn", DQG_DYN_TN, 3},           {"ru", DQG_DYN_RU, 3},
     {"u", DQG_DYN_U, 3},             {"turn", DQG_DYN_TURN, 1},
@@ -480,30 +442,11 @@ static const struct column dyn_layout[] = {
 };
 
 /* A link row's columns, for LINK_LAYOUT. */
-static const struct column link_layout[] = {
+static const struct dqg_column link_layout[] = {
     {"r", DQG_LINK_R, 4},
     {"t", DQG_LINK_T, 3},
     {"joint", DQG_LINK_JOINT, 1},
 };
-
-/* {name: (start, stop)} of a table of count columns, or NULL with an exception. */
-static PyObject *layout_dict(const struct column *table, size_t count)
-{
-    PyObject *d = PyDict_New();
-    size_t k;
-    if (d == NULL)
-        return NULL;
-    for (k = 0; k < count; ++k) {
-        PyObject *span = Py_BuildValue("(ii)", table[k].start, table[k].start + table[k].width);
-        if (span == NULL || PyDict_SetItemString(d, table[k].name, span) < 0) {
-            Py_XDECREF(span);
-            Py_DECREF(d);
-            return NULL;
-        }
-        Py_DECREF(span);
-    }
-    return d;
-}
 
 /* Adds DynamicsPlan, the calls and the layouts to the module: 0, or -1 with an exception. */
 int dqg_add_dynamics(PyObject *module)
@@ -523,12 +466,12 @@ int dqg_add_dynamics(PyObject *module)
         PyModule_AddIntConstant(module, "DYNAMICS_PARALLEL_MIN_WORK",
                                 DQG_DYN_PARALLEL_MIN_WORK) < 0)
         return -1;
-    layout = layout_dict(dyn_layout, sizeof dyn_layout / sizeof dyn_layout[0]);
+    layout = dqg_layout_dict(dyn_layout, sizeof dyn_layout / sizeof dyn_layout[0]);
     if (layout == NULL || PyModule_AddObject(module, "DYNAMICS_LAYOUT", layout) < 0) {
         Py_XDECREF(layout);
         return -1;
     }
-    layout = layout_dict(link_layout, sizeof link_layout / sizeof link_layout[0]);
+    layout = dqg_layout_dict(link_layout, sizeof link_layout / sizeof link_layout[0]);
     if (layout == NULL || PyModule_AddObject(module, "LINK_LAYOUT", layout) < 0) {
         Py_XDECREF(layout);
         return -1;

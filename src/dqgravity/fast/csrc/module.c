@@ -44,19 +44,8 @@
 #include <string.h>
 
 #include "batch.h"
+#include "boundary.h"
 #include "passes.h"
-
-/* The dynamics' types and calls (dynmodule.c): 0, or -1 with an exception. */
-int dqg_add_dynamics(PyObject *module);
-
-/* Also dynmodule.c's (defined below). */
-double *dqg_copy_matrix(PyObject *obj, const char *name, Py_ssize_t rows, Py_ssize_t cols,
-                        Py_ssize_t *rows_out);
-
-/* Below this many joint evaluations (rows x joints, a few microseconds) a call keeps the
- * GIL: releasing and taking it back costs as much as a few joints, and other threads wait
- * little. */
-#define RELEASE_GIL_MIN_WORK 256
 
 /* Interned strings, created at module initialisation and never changed after. */
 static PyObject *str_general;
@@ -212,6 +201,19 @@ static PyObject *count_result(Py_ssize_t bad)
     return PyLong_FromSsize_t(bad);
 }
 
+int dqg_threads_of(PyObject *obj)
+{
+    const long threads = PyLong_AsLong(obj);
+    if (threads == -1 && PyErr_Occurred())
+        return -1;
+    if (threads < 1 || threads > DQG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
+                     threads);
+        return -1;
+    }
+    return (int)threads;
+}
+
 /* ------------------------------------------------------------------------------------ */
 /* Plan: an immutable, checked copy of a plan                                           */
 /* ------------------------------------------------------------------------------------ */
@@ -231,10 +233,15 @@ static PyTypeObject PlanType;
 
 static void plan_dealloc(PlanObject *self)
 {
-    PyMem_Free(self->packed_memory);
-    PyMem_Free(self->limits);
-    PyMem_Free(self->values);
-    Py_TYPE(self)->tp_free((PyObject *)self);
+    dqg_free_object((PyObject *)self, self->packed_memory, self->limits, self->values);
+}
+
+void dqg_free_object(PyObject *self, void *a, void *b, void *c)
+{
+    PyMem_Free(a);
+    PyMem_Free(b);
+    PyMem_Free(c);
+    Py_TYPE(self)->tp_free(self);
 }
 
 /* Read-only buffer (n + 1, DQG_PLAN_COLUMNS) of float64, for inspection from Python. */
@@ -402,15 +409,9 @@ PyDoc_STRVAR(plan_doc,
              "(gravity() and passes() ignore the limits).");
 
 static PyTypeObject PlanType = {
-    PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "dqgravity.fast._core.Plan",
-    .tp_basicsize = sizeof(PlanObject),
-    .tp_dealloc = (destructor)plan_dealloc,
+    DQG_TYPE_SLOTS("Plan", PlanObject, plan),
     .tp_as_buffer = &plan_as_buffer,
     .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = plan_doc,
-    .tp_getset = plan_getset,
-    .tp_new = plan_new,
 };
 
 /* The arguments that gravity() and passes() share: views of plan, g0, q, out and any
@@ -578,21 +579,16 @@ static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_
     static const char *const names[] = {"plan", "g0", "q", "out"};
     struct pass_args a;
     Py_ssize_t bad;
-    long threads;
+    int threads;
     (void)module;
 
     if (nargs != 5) {
         PyErr_Format(PyExc_TypeError, "gravity() takes 5 arguments (%zd given)", nargs);
         return NULL;
     }
-    threads = PyLong_AsLong(args[4]);
-    if (threads == -1 && PyErr_Occurred())
+    threads = dqg_threads_of(args[4]);
+    if (threads < 0)
         return NULL;
-    if (threads < 1 || threads > DQG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
-                     threads);
-        return NULL;
-    }
     if (pass_args_get(&a, args, 4, names, 1) < 0)
         return NULL;
     {
@@ -600,13 +596,13 @@ static PyObject *core_gravity(PyObject *module, PyObject *const *args, Py_ssize_
         const double *q = a.data[ARG_Q];
         double *out = a.data[ARG_OUT];
         const int one = a.v[ARG_Q].ndim == 1;
-        if (a.rows * a.n < RELEASE_GIL_MIN_WORK) {
+        if (a.rows * a.n < DQG_RELEASE_GIL_MIN_WORK) {
             bad = one ? dqg_gravity_one(&a.plan, g0, q, out)
-                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, (int)threads);
+                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, threads);
         } else {
             Py_BEGIN_ALLOW_THREADS
             bad = one ? dqg_gravity_one(&a.plan, g0, q, out)
-                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, (int)threads);
+                      : dqg_gravity_rows(&a.plan, g0, q, out, a.rows, threads);
             Py_END_ALLOW_THREADS
         }
     }
@@ -658,7 +654,7 @@ static PyObject *core_passes(PyObject *module, PyObject *const *args, Py_ssize_t
         double *out = a.data[ARG_OUT];
         double *centroids = a.data[CENTROIDS];
         double *gravity = a.data[GRAVITY];
-        if (rows * n < RELEASE_GIL_MIN_WORK) {
+        if (rows * n < DQG_RELEASE_GIL_MIN_WORK) {
             bad = dqg_passes_rows(&a.plan, g0, q, out, centroids, gravity, rows);
         } else {
             Py_BEGIN_ALLOW_THREADS
@@ -739,7 +735,7 @@ static Py_ssize_t kernel_compute(const KernelObject *self, const PlanObject *pla
     dqg_plan packed = plan->packed; /* with the limits: tested block by block */
     Py_ssize_t bad = 0;
     /* the GIL released for enough work (Py_BEGIN_ALLOW_THREADS, written out) */
-    PyThreadState *saved = rows * n >= RELEASE_GIL_MIN_WORK ? PyEval_SaveThread() : NULL;
+    PyThreadState *saved = rows * n >= DQG_RELEASE_GIL_MIN_WORK ? PyEval_SaveThread() : NULL;
     if (packed.lower != NULL && q == out) {
         /* in place: every row tested before any is overwritten */
         bad = dqg_count_outside(q, rows, n, packed.lower, packed.upper);
@@ -1086,15 +1082,10 @@ PyDoc_STRVAR(kernel_set_threads_doc,
 
 static PyObject *kernel_set_threads(KernelObject *self, PyObject *arg)
 {
-    const long threads = PyLong_AsLong(arg);
-    if (threads == -1 && PyErr_Occurred())
+    const int threads = dqg_threads_of(arg);
+    if (threads < 0)
         return NULL;
-    if (threads < 1 || threads > DQG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
-                     threads);
-        return NULL;
-    }
-    self->threads = (int)threads;
+    self->threads = threads;
     Py_RETURN_NONE;
 }
 
@@ -1172,18 +1163,12 @@ PyDoc_STRVAR(kernel_doc,
              "weak references: a subclass's __slots__ must not list __weakref__.");
 
 static PyTypeObject KernelType = {
-    PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "dqgravity.fast._core.Kernel",
-    .tp_basicsize = sizeof(KernelObject),
-    .tp_dealloc = (destructor)kernel_dealloc,
+    DQG_TYPE_SLOTS("Kernel", KernelObject, kernel),
     .tp_vectorcall_offset = offsetof(KernelObject, vectorcall),
     .tp_call = PyVectorcall_Call,
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE | Py_TPFLAGS_HAVE_VECTORCALL,
-    .tp_doc = kernel_doc,
     .tp_weaklistoffset = offsetof(KernelObject, weakrefs),
     .tp_methods = kernel_methods,
-    .tp_getset = kernel_getset,
-    .tp_new = kernel_new,
 };
 
 /* ------------------------------------------------------------------------------------ */
@@ -1213,10 +1198,7 @@ static struct PyModuleDef core_module = {
 /* The plan's columns as the C side reads them, for PLAN_LAYOUT: name, first column and
  * width (that of the packed field it fills, where there is one). */
 #define FIELD_WIDTH(type, field) ((int)(sizeof(((type *)0)->field) / sizeof(double)))
-static const struct {
-    const char *name;
-    int start, width;
-} plan_layout[] = {
+static const struct dqg_column plan_layout[] = {
     {"rn", DQG_COL_RN, FIELD_WIDTH(struct dqg_down, rn)},
     {"rnu", DQG_COL_RNU, FIELD_WIDTH(struct dqg_down, rnu)},
     {"tn", DQG_COL_TN, FIELD_WIDTH(struct dqg_down, tn)},
@@ -1228,17 +1210,15 @@ static const struct {
     {"turn", DQG_COL_TURN, 1},
 };
 
-/* {name: (start, stop)} of plan_layout, or NULL with an exception. */
-static PyObject *plan_layout_dict(void)
+PyObject *dqg_layout_dict(const struct dqg_column *table, size_t count)
 {
     PyObject *d = PyDict_New();
     size_t k;
     if (d == NULL)
         return NULL;
-    for (k = 0; k < sizeof plan_layout / sizeof plan_layout[0]; ++k) {
-        PyObject *span = Py_BuildValue("(ii)", plan_layout[k].start,
-                                       plan_layout[k].start + plan_layout[k].width);
-        if (span == NULL || PyDict_SetItemString(d, plan_layout[k].name, span) < 0) {
+    for (k = 0; k < count; ++k) {
+        PyObject *span = Py_BuildValue("(ii)", table[k].start, table[k].start + table[k].width);
+        if (span == NULL || PyDict_SetItemString(d, table[k].name, span) < 0) {
             Py_XDECREF(span);
             Py_DECREF(d);
             return NULL;
@@ -1287,7 +1267,8 @@ PyMODINIT_FUNC PyInit__core(void)
         }
     }
     {
-        PyObject *layout = plan_layout_dict();
+        PyObject *layout =
+            dqg_layout_dict(plan_layout, sizeof plan_layout / sizeof plan_layout[0]);
         if (layout == NULL || PyModule_AddObject(m, "PLAN_LAYOUT", layout) < 0) {
             Py_XDECREF(layout);
             goto fail;
