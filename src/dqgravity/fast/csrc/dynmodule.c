@@ -219,33 +219,41 @@ static PyObject *hot_result(PyArrayObject *out, Py_ssize_t bad)
     Py_RETURN_NONE;
 }
 
+/* What a hot path reads from its arguments (hot_args). */
+struct hot_call {
+    const DynPlanObject *plan;
+    int threads;
+    Py_ssize_t rows; /* of the arrays: N, or 1 */
+    PyObject *early; /* what the call returns if hot_args returns 0 */
+};
+
 /* The arguments of a hot path in args: (plan, the given count of arrays, threads). 1 with
- * the plan in *plan, the threads in *threads and the arrays' rows (N, or 1) in *rows; else
- * 0 with *early what the call returns: None (a new reference) when an array is not a plain
- * float64 array (n,) or (N, n) of the first one's shape, NULL with TypeError (usage, the
- * call's signature, in the message) or ValueError for the threads. */
+ * the plan, the threads and the arrays' rows in *call; else 0 with call->early what the
+ * call returns: None (a new reference) when an array is not a plain float64 array (n,) or
+ * (N, n) of the first one's shape, NULL with TypeError (usage, the call's signature, in the
+ * message) or ValueError for the threads. */
 static int hot_args(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t arrays,
-                    const char *usage, const DynPlanObject **plan, int *threads,
-                    Py_ssize_t *rows, PyObject **early)
+                    const char *usage, struct hot_call *call)
 {
     Py_ssize_t k;
-    *early = NULL;
+    call->early = NULL;
     if (nargs != arrays + 2 || !Py_IS_TYPE(args[0], &DynPlanType)) {
         PyErr_Format(PyExc_TypeError, "%s: plan a DynamicsPlan", usage);
         return 0;
     }
-    *plan = (const DynPlanObject *)args[0];
+    call->plan = (const DynPlanObject *)args[0];
     for (k = 1; k <= arrays; ++k) {
-        if (!is_rows(args[k], (*plan)->n) || (k > 1 && !same_dims(args[1], args[k]))) {
+        if (!is_rows(args[k], call->plan->n) || (k > 1 && !same_dims(args[1], args[k]))) {
             Py_INCREF(Py_None);
-            *early = Py_None;
+            call->early = Py_None;
             return 0;
         }
     }
-    *threads = dqg_threads_of(args[arrays + 1]);
-    *rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2 ? PyArray_DIMS((PyArrayObject *)args[1])[0]
-                                                        : 1;
-    return *threads >= 0;
+    call->threads = dqg_threads_of(args[arrays + 1]);
+    call->rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2
+                     ? PyArray_DIMS((PyArrayObject *)args[1])[0]
+                     : 1;
+    return call->threads >= 0;
 }
 
 /* One configuration of a plan of at most DQG_DYN_STACK_JOINTS joints, straight to
@@ -273,26 +281,22 @@ PyDoc_STRVAR(rnea_doc,
 
 static PyObject *core_rnea(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    const DynPlanObject *plan;
+    struct hot_call c;
     PyArrayObject *out;
-    Py_ssize_t n, rows;
-    int threads;
-    PyObject *early;
     (void)module;
-    if (!hot_args(args, nargs, 3, "rnea(plan, q, qd, qdd, threads)", &plan, &threads, &rows,
-                  &early))
-        return early;
-    n = plan->n;
+    if (!hot_args(args, nargs, 3, "rnea(plan, q, qd, qdd, threads)", &c))
+        return c.early;
     out = (PyArrayObject *)PyArray_SimpleNew(PyArray_NDIM((PyArrayObject *)args[1]),
                                              PyArray_DIMS((PyArrayObject *)args[1]), NPY_DOUBLE);
     if (out == NULL)
         return NULL;
-    if (rows == 1 && n <= DQG_DYN_STACK_JOINTS)
-        return hot_result(out, rnea_one(plan, data_of(args[1]), data_of(args[2]),
+    if (c.rows == 1 && c.plan->n <= DQG_DYN_STACK_JOINTS)
+        return hot_result(out, rnea_one(c.plan, data_of(args[1]), data_of(args[2]),
                                         data_of(args[3]), (double *)PyArray_DATA(out)));
-    return hot_result(out, run_rows(DQG_DYN_RNEA, plan, plan->values + n * DQG_DYN_COLUMNS,
+    return hot_result(out, run_rows(DQG_DYN_RNEA, c.plan,
+                                    c.plan->values + c.plan->n * DQG_DYN_COLUMNS,
                                     data_of(args[1]), data_of(args[2]), data_of(args[3]),
-                                    (double *)PyArray_DATA(out), rows, threads, 1));
+                                    (double *)PyArray_DATA(out), c.rows, c.threads, 1));
 }
 
 PyDoc_STRVAR(crba_doc,
@@ -302,25 +306,22 @@ PyDoc_STRVAR(crba_doc,
 
 static PyObject *core_crba(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    const DynPlanObject *plan;
+    struct hot_call c;
     PyArrayObject *out;
     npy_intp dims[3];
-    Py_ssize_t n, rows;
-    int nd, threads;
-    PyObject *early;
+    int nd;
     (void)module;
-    if (!hot_args(args, nargs, 1, "crba(plan, q, threads)", &plan, &threads, &rows, &early))
-        return early;
-    n = plan->n;
+    if (!hot_args(args, nargs, 1, "crba(plan, q, threads)", &c))
+        return c.early;
     nd = PyArray_NDIM((PyArrayObject *)args[1]);
-    dims[0] = rows;
-    dims[nd - 1] = n;
-    dims[nd] = n;
+    dims[0] = c.rows;
+    dims[nd - 1] = c.plan->n;
+    dims[nd] = c.plan->n;
     out = (PyArrayObject *)PyArray_SimpleNew(nd + 1, dims, NPY_DOUBLE);
     if (out == NULL)
         return NULL;
-    return hot_result(out, run_rows(DQG_DYN_CRBA, plan, NULL, data_of(args[1]), NULL, NULL,
-                                    (double *)PyArray_DATA(out), rows, threads, 1));
+    return hot_result(out, run_rows(DQG_DYN_CRBA, c.plan, NULL, data_of(args[1]), NULL, NULL,
+                                    (double *)PyArray_DATA(out), c.rows, c.threads, 1));
 }
 
 /* ------------------------------------------------------------------------------------ */
