@@ -182,17 +182,22 @@ def _vector_text(v: Array) -> str:
     return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
 
 
-# -- payloads ----------------------------------------------------------------------------
-class _Uncertainty:
-    """Standard errors from ``covariance`` (mass first) and ``com_covariance``."""
+class _StdErrors:
+    """``std_errors`` of an estimate with a ``covariance``."""
 
     covariance: Array
-    com_covariance: Array
 
     @property
     def std_errors(self) -> Array:
-        """Standard errors, in the order of ``covariance``: ``(m, m cx, m cy, m cz, ...)``."""
+        """Standard errors of the estimate, in the order of ``covariance``."""
         return np.sqrt(np.diag(self.covariance))
+
+
+# -- payloads ----------------------------------------------------------------------------
+class _Uncertainty(_StdErrors):
+    """Standard errors from ``covariance`` ``(m, m cx, m cy, m cz, ...)`` and ``com_covariance``."""
+
+    com_covariance: Array
 
     @property
     def mass_std(self) -> float:

@@ -26,6 +26,7 @@ from .leastsq import (
     _fit,
     _pivoted_qr,
     _require_dof,
+    _StdErrors,
 )
 
 if TYPE_CHECKING:
@@ -102,7 +103,7 @@ def _parameter_names(robot: Model) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True, eq=False)
-class RobotIdentification:
+class RobotIdentification(_StdErrors):
     """The identifiable combinations of all link centroids (:func:`identify_robot`).
 
     With ``theta = robot.centroid_parameters()`` (4 L,), the efforts depend on ``theta``
@@ -141,11 +142,6 @@ class RobotIdentification:
     covariance: Array
     residual_rms: float
     condition_number: float
-
-    @property
-    def std_errors(self) -> Array:
-        """Standard errors (r,) of the base parameters."""
-        return np.sqrt(np.diag(self.covariance))
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
