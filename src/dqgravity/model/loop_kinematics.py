@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -38,6 +38,7 @@ Loop = Any
 __all__ = [
     "LoopChain",
     "LoopEnd",
+    "PackedEnds",
     "TendonRows",
     "ancestors",
     "check_tendon",
@@ -141,6 +142,15 @@ def constraint(
     return np.concatenate(rows, axis=-1), np.concatenate(jac, axis=-2)
 
 
+class PackedEnds(NamedTuple):
+    """A :class:`LoopChain`'s loop ends as arrays, one row an end (E of them)."""
+
+    joint: IntArray  # (E,) the chain joint that carries the end, -1 for the base
+    anchor: Array  # (E, 3) the end in that joint's frame
+    turn: Array  # (E, k) turn weights of the chain's joints that move the end
+    slide: Array  # (E, k) their slide weights
+
+
 @dataclass(frozen=True, eq=False)
 class LoopChain:
     """The joints that move some end of a loop, packed for :meth:`LoopClosure.evaluate`:
@@ -161,8 +171,7 @@ class LoopChain:
     ends: tuple[tuple[int, Array, Array], ...]  # per side: (joint k or -1, the anchor in
     # the joint's frame (3,), which chain joints move it (k,))
     weld: bool  # a weld among the loops: :func:`constraint` (quaternions) evaluates it
-    packed: tuple[IntArray, Array, Array, Array]  # the ends as arrays: joint (E,), anchor
-    # (E, 3), turn and slide weights of the chain's joints that move the end (E, k)
+    packed: PackedEnds  # the ends as arrays
 
     @classmethod
     def of(cls, tree: Model, sides: Sequence[tuple[Loop, LoopEnd, LoopEnd]]) -> LoopChain:
@@ -206,7 +215,7 @@ class LoopChain:
             slide[joints],
             tuple(ends),
             any(loop.kind == "weld" for loop, _, _ in sides),
-            (
+            PackedEnds(
                 np.array([k for k, _, _ in ends], dtype=np.int64),
                 np.array([anchor for _, anchor, _ in ends]).reshape(-1, 3),
                 np.array([m * turn[joints] for _, _, m in ends]).reshape(len(ends), -1),
@@ -242,30 +251,15 @@ class LoopChain:
         count, not their size, is the cost)."""
         rot, origin = self.frames(x)
         w = (rot[:, :-1] @ self.axis[..., None])[..., 0]  # the axes in the base frame
-        k = self.end_joint
-        points = origin[:, k] + (rot[:, k] @ self.end_anchor[..., None])[..., 0]  # (B, E, 3)
+        ends = self.packed
+        k = ends.joint
+        points = origin[:, k] + (rot[:, k] @ ends.anchor[..., None])[..., 0]  # (B, E, 3)
         # a joint turns an end about its axis and slides it along: (B, E, k, 3)
         rates = _cross(w[:, None], points[:, :, None] - origin[:, None, :-1])
-        rates = rates * self.end_turn[..., None] + w[:, None] * self.end_slide[..., None]
+        rates = rates * ends.turn[..., None] + w[:, None] * ends.slide[..., None]
         c = (points[:, 0::2] - points[:, 1::2]).reshape(len(x), -1)
         a = np.swapaxes(rates[:, 0::2] - rates[:, 1::2], -1, -2)  # (B, loops, 3, k)
         return c, a.reshape(len(x), -1, len(self.joints))
-
-    @property
-    def end_joint(self) -> IntArray:
-        return self.packed[0]
-
-    @property
-    def end_anchor(self) -> Array:
-        return self.packed[1]
-
-    @property
-    def end_turn(self) -> Array:
-        return self.packed[2]
-
-    @property
-    def end_slide(self) -> Array:
-        return self.packed[3]
 
 
 @dataclass(frozen=True, eq=False)
