@@ -33,7 +33,10 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from ..levels import Layout, Levels
 
-__all__ = ["Backend", "leaves", "tree_map"]
+__all__ = ["Backend", "ScanStep", "leaves", "tree_map"]
+
+#: A step of :meth:`Backend.scan`: ``(carry, x) -> (carry, y)``, each a tree of arrays.
+ScanStep = Callable[[Any, Any], tuple[Any, Any]]
 
 
 def tree_map(f: Callable[..., Any], *trees: Any) -> Any:
@@ -117,14 +120,7 @@ class Backend:
         rows = picked.shape[0] // k
         return xp.sum(xp.reshape(picked, (rows, k, *picked.shape[1:])), axis=1)
 
-    def scan(
-        self,
-        step: Callable[[Any, Any], tuple[Any, Any]],
-        init: Any,
-        xs: Any,
-        *,
-        reverse: bool = False,
-    ) -> tuple[Any, Any]:
+    def scan(self, step: ScanStep, init: Any, xs: Any, *, reverse: bool = False) -> tuple[Any, Any]:
         """``jax.lax.scan`` semantics: ``carry, y = step(carry, x)`` for each ``x`` along the
         first axis of the trees ``xs`` (last to first with ``reverse``); the final carry and
         the ``y`` stacked along a first axis in the order of ``xs``. Here a Python loop."""

@@ -15,11 +15,10 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from ..._dispatch import is_traced
-from .base import Backend
+from .base import Backend, ScanStep
 
 if TYPE_CHECKING:
     from ..levels import Layout, Levels
@@ -69,14 +68,7 @@ class JaxBackend(Backend):
         model, and 5.2 against 11.4 us, reduced, both faster level by level)."""
         return layout.slots < ALL_SLOTS_WIDTH * max(layout.depth, 1)
 
-    def scan(
-        self,
-        step: Callable[[Any, Any], tuple[Any, Any]],
-        init: Any,
-        xs: Any,
-        *,
-        reverse: bool = False,
-    ) -> tuple[Any, Any]:
+    def scan(self, step: ScanStep, init: Any, xs: Any, *, reverse: bool = False) -> tuple[Any, Any]:
         from jax import lax
 
         carry, ys = lax.scan(step, init, xs, reverse=reverse)
