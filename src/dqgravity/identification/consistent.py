@@ -218,6 +218,18 @@ def _relaxed(
     return np.zeros(p)
 
 
+def met_combinations(free_directions: Array | None, r: int) -> Array | None:
+    """An orthonormal basis (r, r - k') of the combinations of the r base parameters
+    orthogonal to ``free_directions`` (k, r), the ones the data determine; None when no
+    direction is free."""
+    if free_directions is None or not free_directions.size:
+        return None
+    u, s, _ = np.linalg.svd(free_directions.T, full_matrices=False)
+    basis = u[:, s > s[0] * 1e-8]  # (r, k') orthonormal
+    keep: Array = np.linalg.svd(np.eye(r) - basis @ basis.T)[0][:, : r - basis.shape[1]]
+    return keep
+
+
 def nearest_consistent(
     prior: Array,
     base_matrix: Array,
@@ -238,12 +250,8 @@ def nearest_consistent(
     centre of mass stays within per axis of its link frame. See the module documentation
     for the constraints and the metric.
     """
-    if free_directions is not None and free_directions.size:
-        u, s, _ = np.linalg.svd(free_directions.T, full_matrices=False)
-        basis = u[:, s > s[0] * 1e-8]  # (r, k') orthonormal
-        keep = np.linalg.svd(np.eye(len(beta)) - basis @ basis.T)[0][
-            :, : len(beta) - basis.shape[1]
-        ]
+    keep = met_combinations(free_directions, len(beta))
+    if keep is not None:
         base_matrix = keep.T @ base_matrix
         beta = keep.T @ beta
         beta_std = np.sqrt(np.maximum(np.einsum("rk,r->k", keep**2, beta_std**2), 0.0))

@@ -52,7 +52,7 @@ import numpy as np
 
 from .._typing import Array
 from ..algebra.inertia import inertia_matrix, inertia_six
-from .consistent import COM_BOX, at_bounds, com_bounds, mass_limit, missing_links
+from .consistent import COM_BOX, at_bounds, com_bounds, mass_limit, met_combinations, missing_links
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -158,11 +158,9 @@ def _met_part(
     base_matrix: Array, beta: Array, cov: Array, free_directions: Array | None
 ) -> tuple[Array, Array, Array]:
     """``(B, beta, cov)`` of the combinations orthogonal to ``free_directions`` (k, r)."""
-    if free_directions is None or not free_directions.size:
+    keep = met_combinations(free_directions, len(beta))
+    if keep is None:
         return base_matrix, beta, cov
-    u, s, _ = np.linalg.svd(free_directions.T, full_matrices=False)
-    basis = u[:, s > s[0] * 1e-8]
-    keep = np.linalg.svd(np.eye(len(beta)) - basis @ basis.T)[0][:, : len(beta) - basis.shape[1]]
     return keep.T @ base_matrix, keep.T @ beta, keep.T @ cov @ keep
 
 
