@@ -32,18 +32,9 @@
 #include <string.h>
 
 #include "batch.h"
+#include "boundary.h"
 #include "dynamics.h"
 #include "passes.h"
-
-int dqg_add_dynamics(PyObject *module);
-
-/* A PyMem copy of a float64 buffer of shape (rows, cols) (rows < 0: any rows), its row
- * count in *rows_out; NULL with TypeError, ValueError or MemoryError (module.c). */
-double *dqg_copy_matrix(PyObject *obj, const char *name, Py_ssize_t rows, Py_ssize_t cols,
-                        Py_ssize_t *rows_out);
-
-/* Below this many joint evaluations a call keeps the GIL (as module.c's gravity calls). */
-#define DYN_RELEASE_GIL_MIN_WORK 256
 
 /* ------------------------------------------------------------------------------------ */
 /* DynamicsPlan                                                                          */
@@ -62,10 +53,7 @@ static PyTypeObject DynPlanType;
 
 static void dynplan_dealloc(DynPlanObject *self)
 {
-    PyMem_Free(self->values);
-    PyMem_Free(self->links);
-    PyMem_Free(self->limits);
-    Py_TYPE(self)->tp_free((PyObject *)self);
+    dqg_free_object((PyObject *)self, self->values, self->links, self->limits);
 }
 
 static PyObject *dynplan_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
@@ -154,14 +142,8 @@ PyDoc_STRVAR(dynplan_doc,
              "positions, or None. rnea() and crba() return None for q outside them.");
 
 static PyTypeObject DynPlanType = {
-    PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "dqgravity.fast._core.DynamicsPlan",
-    .tp_basicsize = sizeof(DynPlanObject),
-    .tp_dealloc = (destructor)dynplan_dealloc,
+    DQG_TYPE_SLOTS("DynamicsPlan", DynPlanObject, dynplan),
     .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = dynplan_doc,
-    .tp_getset = dynplan_getset,
-    .tp_new = dynplan_new,
 };
 
 /* ------------------------------------------------------------------------------------ */
@@ -202,20 +184,6 @@ static const double *data_of(PyObject *a)
     return (const double *)PyArray_DATA((PyArrayObject *)a);
 }
 
-/* threads as an int in [1, DQG_MAX_THREADS], or -1 with an exception. */
-static int threads_of(PyObject *obj)
-{
-    const long threads = PyLong_AsLong(obj);
-    if (threads == -1 && PyErr_Occurred())
-        return -1;
-    if (threads < 1 || threads > DQG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
-                     threads);
-        return -1;
-    }
-    return (int)threads;
-}
-
 /* The batch of a plan, run with the GIL released for enough work; with limits (the hot
  * paths), positions outside the plan's limits count as bad (tested by each thread). */
 static Py_ssize_t run_rows(enum dqg_dyn_kind kind, const DynPlanObject *plan, const double *g0,
@@ -225,7 +193,7 @@ static Py_ssize_t run_rows(enum dqg_dyn_kind kind, const DynPlanObject *plan, co
     const double *lower = limits ? plan->limits : NULL;
     const double *upper = lower != NULL ? lower + plan->n : NULL;
     Py_ssize_t bad;
-    if (rows * plan->n < DYN_RELEASE_GIL_MIN_WORK)
+    if (rows * plan->n < DQG_RELEASE_GIL_MIN_WORK)
         return dqg_dynamics_rows_within(kind, plan->values, plan->n, plan->links, plan->n_links,
                                         g0, q, qd, qdd, out, rows, threads, lower, upper);
     Py_BEGIN_ALLOW_THREADS
@@ -251,33 +219,41 @@ static PyObject *hot_result(PyArrayObject *out, Py_ssize_t bad)
     Py_RETURN_NONE;
 }
 
+/* What a hot path reads from its arguments (hot_args). */
+struct hot_call {
+    const DynPlanObject *plan;
+    int threads;
+    Py_ssize_t rows; /* of the arrays: N, or 1 */
+    PyObject *early; /* what the call returns if hot_args returns 0 */
+};
+
 /* The arguments of a hot path in args: (plan, the given count of arrays, threads). 1 with
- * the plan in *plan, the threads in *threads and the arrays' rows (N, or 1) in *rows; else
- * 0 with *early what the call returns: None (a new reference) when an array is not a plain
- * float64 array (n,) or (N, n) of the first one's shape, NULL with TypeError (usage, the
- * call's signature, in the message) or ValueError for the threads. */
+ * the plan, the threads and the arrays' rows in *call; else 0 with call->early what the
+ * call returns: None (a new reference) when an array is not a plain float64 array (n,) or
+ * (N, n) of the first one's shape, NULL with TypeError (usage, the call's signature, in the
+ * message) or ValueError for the threads. */
 static int hot_args(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t arrays,
-                    const char *usage, const DynPlanObject **plan, int *threads,
-                    Py_ssize_t *rows, PyObject **early)
+                    const char *usage, struct hot_call *call)
 {
     Py_ssize_t k;
-    *early = NULL;
+    call->early = NULL;
     if (nargs != arrays + 2 || !Py_IS_TYPE(args[0], &DynPlanType)) {
         PyErr_Format(PyExc_TypeError, "%s: plan a DynamicsPlan", usage);
         return 0;
     }
-    *plan = (const DynPlanObject *)args[0];
+    call->plan = (const DynPlanObject *)args[0];
     for (k = 1; k <= arrays; ++k) {
-        if (!is_rows(args[k], (*plan)->n) || (k > 1 && !same_dims(args[1], args[k]))) {
+        if (!is_rows(args[k], call->plan->n) || (k > 1 && !same_dims(args[1], args[k]))) {
             Py_INCREF(Py_None);
-            *early = Py_None;
+            call->early = Py_None;
             return 0;
         }
     }
-    *threads = threads_of(args[arrays + 1]);
-    *rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2 ? PyArray_DIMS((PyArrayObject *)args[1])[0]
-                                                        : 1;
-    return *threads >= 0;
+    call->threads = dqg_threads_of(args[arrays + 1]);
+    call->rows = PyArray_NDIM((PyArrayObject *)args[1]) == 2
+                     ? PyArray_DIMS((PyArrayObject *)args[1])[0]
+                     : 1;
+    return call->threads >= 0;
 }
 
 /* One configuration of a plan of at most DQG_DYN_STACK_JOINTS joints, straight to
@@ -305,26 +281,22 @@ PyDoc_STRVAR(rnea_doc,
 
 static PyObject *core_rnea(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    const DynPlanObject *plan;
+    struct hot_call c;
     PyArrayObject *out;
-    Py_ssize_t n, rows;
-    int threads;
-    PyObject *early;
     (void)module;
-    if (!hot_args(args, nargs, 3, "rnea(plan, q, qd, qdd, threads)", &plan, &threads, &rows,
-                  &early))
-        return early;
-    n = plan->n;
+    if (!hot_args(args, nargs, 3, "rnea(plan, q, qd, qdd, threads)", &c))
+        return c.early;
     out = (PyArrayObject *)PyArray_SimpleNew(PyArray_NDIM((PyArrayObject *)args[1]),
                                              PyArray_DIMS((PyArrayObject *)args[1]), NPY_DOUBLE);
     if (out == NULL)
         return NULL;
-    if (rows == 1 && n <= DQG_DYN_STACK_JOINTS)
-        return hot_result(out, rnea_one(plan, data_of(args[1]), data_of(args[2]),
+    if (c.rows == 1 && c.plan->n <= DQG_DYN_STACK_JOINTS)
+        return hot_result(out, rnea_one(c.plan, data_of(args[1]), data_of(args[2]),
                                         data_of(args[3]), (double *)PyArray_DATA(out)));
-    return hot_result(out, run_rows(DQG_DYN_RNEA, plan, plan->values + n * DQG_DYN_COLUMNS,
+    return hot_result(out, run_rows(DQG_DYN_RNEA, c.plan,
+                                    c.plan->values + c.plan->n * DQG_DYN_COLUMNS,
                                     data_of(args[1]), data_of(args[2]), data_of(args[3]),
-                                    (double *)PyArray_DATA(out), rows, threads, 1));
+                                    (double *)PyArray_DATA(out), c.rows, c.threads, 1));
 }
 
 PyDoc_STRVAR(crba_doc,
@@ -334,25 +306,22 @@ PyDoc_STRVAR(crba_doc,
 
 static PyObject *core_crba(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    const DynPlanObject *plan;
+    struct hot_call c;
     PyArrayObject *out;
     npy_intp dims[3];
-    Py_ssize_t n, rows;
-    int nd, threads;
-    PyObject *early;
+    int nd;
     (void)module;
-    if (!hot_args(args, nargs, 1, "crba(plan, q, threads)", &plan, &threads, &rows, &early))
-        return early;
-    n = plan->n;
+    if (!hot_args(args, nargs, 1, "crba(plan, q, threads)", &c))
+        return c.early;
     nd = PyArray_NDIM((PyArrayObject *)args[1]);
-    dims[0] = rows;
-    dims[nd - 1] = n;
-    dims[nd] = n;
+    dims[0] = c.rows;
+    dims[nd - 1] = c.plan->n;
+    dims[nd] = c.plan->n;
     out = (PyArrayObject *)PyArray_SimpleNew(nd + 1, dims, NPY_DOUBLE);
     if (out == NULL)
         return NULL;
-    return hot_result(out, run_rows(DQG_DYN_CRBA, plan, NULL, data_of(args[1]), NULL, NULL,
-                                    (double *)PyArray_DATA(out), rows, threads, 1));
+    return hot_result(out, run_rows(DQG_DYN_CRBA, c.plan, NULL, data_of(args[1]), NULL, NULL,
+                                    (double *)PyArray_DATA(out), c.rows, c.threads, 1));
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -413,7 +382,7 @@ static PyObject *core_dynamics(PyObject *module, PyObject *const *args, Py_ssize
         return NULL;
     }
     plan = (const DynPlanObject *)args[1];
-    threads = threads_of(args[7]);
+    threads = dqg_threads_of(args[7]);
     if (threads < 0)
         return NULL;
     if (!is_plain_float64(args[3]) || PyArray_NDIM((PyArrayObject *)args[3]) != 2) {
@@ -461,14 +430,8 @@ static PyMethodDef dynamics_methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-/* A named span of columns: name, first column, width. */
-struct column {
-    const char *name;
-    int start, width;
-};
-
 /* The dynamics plan's columns as the C side reads them, for DYNAMICS_LAYOUT. */
-static const struct column dyn_layout[] = {
+static const struct dqg_column dyn_layout[] = {
     {"rn", DQG_DYN_RN, 4},           {"rnu", DQG_DYN_RNU, 4},
     {"tn", DQG_DYN_TN, 3},           {"ru", DQG_DYN_RU, 3},
     {"u", DQG_DYN_U, 3},             {"turn", DQG_DYN_TURN, 1},
@@ -480,30 +443,11 @@ static const struct column dyn_layout[] = {
 };
 
 /* A link row's columns, for LINK_LAYOUT. */
-static const struct column link_layout[] = {
+static const struct dqg_column link_layout[] = {
     {"r", DQG_LINK_R, 4},
     {"t", DQG_LINK_T, 3},
     {"joint", DQG_LINK_JOINT, 1},
 };
-
-/* {name: (start, stop)} of a table of count columns, or NULL with an exception. */
-static PyObject *layout_dict(const struct column *table, size_t count)
-{
-    PyObject *d = PyDict_New();
-    size_t k;
-    if (d == NULL)
-        return NULL;
-    for (k = 0; k < count; ++k) {
-        PyObject *span = Py_BuildValue("(ii)", table[k].start, table[k].start + table[k].width);
-        if (span == NULL || PyDict_SetItemString(d, table[k].name, span) < 0) {
-            Py_XDECREF(span);
-            Py_DECREF(d);
-            return NULL;
-        }
-        Py_DECREF(span);
-    }
-    return d;
-}
 
 /* Adds DynamicsPlan, the calls and the layouts to the module: 0, or -1 with an exception. */
 int dqg_add_dynamics(PyObject *module)
@@ -523,12 +467,12 @@ int dqg_add_dynamics(PyObject *module)
         PyModule_AddIntConstant(module, "DYNAMICS_PARALLEL_MIN_WORK",
                                 DQG_DYN_PARALLEL_MIN_WORK) < 0)
         return -1;
-    layout = layout_dict(dyn_layout, sizeof dyn_layout / sizeof dyn_layout[0]);
+    layout = dqg_layout_dict(dyn_layout, sizeof dyn_layout / sizeof dyn_layout[0]);
     if (layout == NULL || PyModule_AddObject(module, "DYNAMICS_LAYOUT", layout) < 0) {
         Py_XDECREF(layout);
         return -1;
     }
-    layout = layout_dict(link_layout, sizeof link_layout / sizeof link_layout[0]);
+    layout = dqg_layout_dict(link_layout, sizeof link_layout / sizeof link_layout[0]);
     if (layout == NULL || PyModule_AddObject(module, "LINK_LAYOUT", layout) < 0) {
         Py_XDECREF(layout);
         return -1;
