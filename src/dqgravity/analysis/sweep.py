@@ -28,20 +28,24 @@ MAX_POINTS = 1_000_000
 
 @dataclass(frozen=True, eq=False)
 class TorqueSweep:
-    """Every joint's effort while one joint sweeps its range (see :func:`torque_sweep`).
-
-    ``joint`` is the swept joint's name and ``index`` its position in ``joint_names``;
-    ``values`` (points,) are its positions, ``q`` (points, n) the poses and ``torques``
-    (points, n) the efforts.
-    """
+    """Every joint's effort while one joint sweeps its range (see :func:`torque_sweep`)."""
 
     joint: str
+    """The swept joint's name."""
     index: int
+    """The swept joint's position in ``joint_names``."""
     joint_names: tuple[str, ...]
+    """Every joint, shape (n,): the order of the columns of ``q`` and ``torques``."""
     units: tuple[str, ...]
+    """Per joint: ``"N m"`` (revolute, helical) or ``"N"`` (prismatic)."""
     values: Array
+    """The swept joint's positions (points,) [rad or m], evenly spaced over its search range
+    (:func:`~dqgravity.analysis.limits.search_limits`)."""
     q: Array
+    """The poses (points, n): the other joints held at ``torque_sweep``'s ``q``, the swept
+    one at ``values``."""
     torques: Array
+    """The efforts (points, n) [N m or N] at those poses."""
 
 
 def torque_sweep(
