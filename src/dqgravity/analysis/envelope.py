@@ -66,41 +66,32 @@ FD_STEP = 1e-6
 
 @dataclass(frozen=True, eq=False)
 class TorqueEnvelope:
-    """Peak holding efforts over the joint ranges (see :func:`torque_envelope`).
-
-    Attributes
-    ----------
-    joint_names, units : tuple[str, ...]
-        Per joint; units ``"N m"`` (revolute, helical) or ``"N"`` (prismatic).
-    max_abs : float64 (n,)
-        The largest ``|tau_i|`` found over the ranges.
-    argmax_q : float64 (n, n)
-        Row ``i`` is the pose where joint ``i``'s peak occurs.
-    peak : float64 (n,)
-        The signed effort ``tau_i(argmax_q[i])``.
-    lower, upper : float64 (n,)
-        The ranges searched (unlimited revolute joints: one turn).
-    n_samples : int
-        Random poses drawn before the local search.
-    per : str
-        ``"joint"``: a row per joint; ``"actuator"``: a row per actuator (then
-        ``joint_names`` holds the actuators' names, the rows' names under the field every
-        reader of an envelope takes them from, and ``units`` their force or torque).
-    coordinates : tuple[str, ...]
-        The joints of ``q``, the columns of ``argmax_q`` (``joint_names`` for a joint
-        envelope of an open tree; a coupled model's independent joints).
-    """
+    """Peak holding efforts over the joint ranges (see :func:`torque_envelope`)."""
 
     joint_names: tuple[str, ...]
+    """The rows' names: the joints, or the actuators (``per``) under the field every reader
+    of an envelope takes them from."""
     units: tuple[str, ...]
+    """Per row: ``"N m"`` (revolute, helical) or ``"N"`` (prismatic); an actuator's force
+    or torque."""
     max_abs: Array
+    """The largest ``|tau_i|`` found over the ranges, float64 (n,)."""
     argmax_q: Array
+    """float64 (n, n): row ``i`` is the pose where joint ``i``'s peak occurs."""
     peak: Array
+    """The signed effort ``tau_i(argmax_q[i])``, float64 (n,)."""
     lower: Array
+    """The lower ends of the ranges searched, float64 (n,) (unlimited revolute joints: one
+    turn)."""
     upper: Array
+    """The upper ends of the ranges searched, float64 (n,)."""
     n_samples: int
+    """Random poses drawn before the local search."""
     per: str = "joint"
+    """``"joint"``: a row per joint; ``"actuator"``: a row per actuator."""
     coordinates: tuple[str, ...] = ()
+    """The joints of ``q``, the columns of ``argmax_q`` (``joint_names`` for a joint
+    envelope of an open tree; a coupled model's independent joints)."""
 
     @property
     def names(self) -> tuple[str, ...]:
