@@ -56,104 +56,94 @@ class Calibration:
     do not determine is its prior (gains: the prior given, 1 by default; offsets and
     friction that were not asked for: 0) or NaN (friction asked for but not determined),
     and ``undetermined`` says which and why. Standard errors are NaN for values not fitted.
-
-    Attributes
-    ----------
-    model : Model
-        The corrected robot (link centroids); kinematics as the prior's.
-    prior : Model
-        The robot given to :func:`calibrate`.
-    gains : array (n,)
-        Drive gains ``g_i``: effort per unit of signal [N m or N per unit].
-    offsets : array (n,)
-        Signal offsets ``o_i`` [signal units].
-    coulomb, viscous : array (n,)
-        Friction ``c_i`` [N m or N] and ``v_i`` [N m s/rad or N s/m], both >= 0.
-    gains_std, offsets_std, coulomb_std, viscous_std : array (n,)
-        Their standard errors.
-    static, static_std : array (n,)
-        Static friction ``S_i >= c_i`` [N m or N] and its standard error: at rest
-        (``|qd_i| < rest_speed``) the joint holds any friction in ``[-S_i, S_i]``
-        (:mod:`dqgravity.identification.holding`); NaN for a joint never at rest, 0 when
-        friction was not asked for. :meth:`signal` predicts the band's centre there,
-        :meth:`band` its edges.
-    rest_speed : float
-        The speed [rad/s or m/s] below which a joint counted as at rest.
-    bounded : tuple of str
-        The friction held at its bound: ``"coulomb 'joint'"`` or ``"viscous 'joint'"`` at
-        0 (the data alone would make it negative; a note says by how much), ``"static
-        'joint'"`` at the joint's Coulomb friction.
-    residual_rms : array (n,)
-        Root mean square of each joint's signal not explained [signal units]; a row at rest
-        counts only by how far it leaves its static band.
-    undetermined : dict[str, str]
-        ``"gain 'joint'"``, ``"coulomb 'joint'"``, ... -> why the data do not determine it.
-    notes : tuple of str
-        What the result rests on and what the data barely determine (e.g. that without a
-        known payload no gain is fitted; a gain with a large standard error): no reason to
-        distrust the result.
-    warnings : tuple of str
-        Reasons to distrust the result (:mod:`.plausibility`): a flipped or swapped
-        column, a residual far above the noise, no consistent model, a gain far from the
-        prior given; also emitted as :class:`PlausibilityWarning`.
-    base_parameters, base_std : array (r,)
-        The identified base parameters and their standard errors; ``base_matrix`` (r, 4 L)
-        maps centroid parameters to them (after ``dynamics="fit"`` (r, 10 L + n): every
-        link's ten inertial parameters, :meth:`Model.inertial_parameters`, then the
-        armatures).
-    consistent : bool
-        The corrected model reproduces the base parameters exactly (else it is the
-        consistent model nearest to them, and a warning says so).
-    dynamics : str
-        How the fit treated the motion's efforts (``calibrate(dynamics=...)``):
-        ``"prior"`` took the prior inertias' off the signals, ``"none"`` fitted a robot at
-        rest, ``"fit"`` identified the link inertias and the joint armatures too. Except
-        after ``"fit"`` the corrected model keeps the prior's rotational inertias about each
-        centre of mass and its armatures; :meth:`signal` and :meth:`torque` include its
-        motion efforts when given ``qdd``.
-    payload : dict[str, Centroid]
-        The known payload as fitted and used, per link all its loads together: a load given
-        as a mass only (``known_payload={link: mass}``) with its fitted centre of mass.
-    payload_com_std : dict[str, array (3,)]
-        The standard errors [m] of those centres of mass: 0 for a load given whole (a
-        link carrying both kinds: the fitted one's share of it).
-    masses_withheld : str
-        Why ``model`` is the prior (``""`` when it is the corrected model): the signals'
-        unit is unknown (no known payload, no gains given, not declared to be efforts), so
-        the masses would be divided by the unknown gains. It says how to fix it; also in
-        ``notes``. :meth:`write_urdf` then refuses to write.
     """
 
     model: Model
+    """The corrected robot (link centroids); kinematics as the prior's."""
     prior: Model
+    """The robot given to :func:`calibrate`."""
     gains: Array
+    """Drive gains ``g_i`` (n,): effort per unit of signal [N m or N per unit]."""
     offsets: Array
+    """Signal offsets ``o_i`` (n,) [signal units]."""
     coulomb: Array
+    """Coulomb friction ``c_i >= 0`` (n,) [N m or N]."""
     viscous: Array
+    """Viscous friction ``v_i >= 0`` (n,) [N m s/rad or N s/m]."""
     gains_std: Array
+    """The standard errors of ``gains`` (n,)."""
     offsets_std: Array
+    """The standard errors of ``offsets`` (n,)."""
     coulomb_std: Array
+    """The standard errors of ``coulomb`` (n,)."""
     viscous_std: Array
+    """The standard errors of ``viscous`` (n,)."""
     residual_rms: Array
+    """Root mean square (n,) of each joint's signal not explained [signal units]; a row at
+    rest counts only by how far it leaves its static band."""
     undetermined: dict[str, str]
+    """``"gain 'joint'"``, ``"coulomb 'joint'"``, ... -> why the data do not determine it."""
     notes: tuple[str, ...]
+    """What the result rests on and what the data barely determine (e.g. that without a
+    known payload no gain is fitted; a gain with a large standard error): no reason to
+    distrust the result."""
     warnings: tuple[str, ...]
+    """Reasons to distrust the result (:mod:`.plausibility`): a flipped or swapped column, a
+    residual far above the noise, no consistent model, a gain far from the prior given;
+    also emitted as :class:`PlausibilityWarning`."""
     base_parameters: Array
+    """The identified base parameters (r,)."""
     base_std: Array
+    """The standard errors of ``base_parameters`` (r,)."""
     base_matrix: Array
+    """(r, 4 L): maps centroid parameters to the base parameters (after ``dynamics="fit"``
+    (r, 10 L + n): every link's ten inertial parameters,
+    :meth:`Model.inertial_parameters`, then the armatures)."""
     consistent: bool
+    """The corrected model reproduces the base parameters exactly (else it is the
+    consistent model nearest to them, and a warning says so)."""
     gravity: Array
+    """Gravity (3,) in the world frame [m/s^2] of the calibration; :meth:`signal`,
+    :meth:`band` and :meth:`torque` use it."""
     base_orientation: Array
+    """The base's orientation (w, x, y, z) in the world of the calibration, used likewise."""
     n_samples: int
+    """The number of poses fitted."""
     condition_number: float
+    """Of the fit's last linearised system, its columns scaled to unit norm (the ratio of
+    its extreme singular values)."""
     dynamics: str = "none"
+    """How the fit treated the motion's efforts (``calibrate(dynamics=...)``): ``"prior"``
+    took the prior inertias' off the signals, ``"none"`` fitted a robot at rest, ``"fit"``
+    identified the link inertias and the joint armatures too. Except after ``"fit"`` the
+    corrected model keeps the prior's rotational inertias about each centre of mass and its
+    armatures; :meth:`signal` and :meth:`torque` include its motion efforts when given
+    ``qdd``."""
     payload: Mapping[str, Centroid] = field(default_factory=dict)
+    """The known payload as fitted and used, per link all its loads together: a load given
+    as a mass only (``known_payload={link: mass}``) with its fitted centre of mass."""
     payload_com_std: Mapping[str, Array] = field(default_factory=dict)
+    """The standard errors [m] (3,) of those centres of mass: 0 for a load given whole (a
+    link carrying both kinds: the fitted one's share of it)."""
     masses_withheld: str = ""
-    static: Array = field(default_factory=lambda: np.zeros(0))  # (n,); empty: not given
+    """Why ``model`` is the prior (``""`` when it is the corrected model): the signals'
+    unit is unknown (no known payload, no gains given, not declared to be efforts), so the
+    masses would be divided by the unknown gains. It says how to fix it; also in
+    ``notes``. :meth:`write_urdf` then refuses to write."""
+    static: Array = field(default_factory=lambda: np.zeros(0))
+    """Static friction ``S_i >= c_i`` (n,) [N m or N] (empty: not given): at rest
+    (``|qd_i| < rest_speed``) the joint holds any friction in ``[-S_i, S_i]``
+    (:mod:`dqgravity.identification.holding`); NaN for a joint never at rest, 0 when
+    friction was not asked for. :meth:`signal` predicts the band's centre there,
+    :meth:`band` its edges."""
     static_std: Array = field(default_factory=lambda: np.zeros(0))
+    """The standard errors of ``static`` (n,)."""
     rest_speed: float = 0.0
+    """The speed [rad/s or m/s] below which a joint counted as at rest."""
     bounded: tuple[str, ...] = ()
+    """The friction held at its bound: ``"coulomb 'joint'"`` or ``"viscous 'joint'"`` at 0
+    (the data alone would make it negative; a note says by how much), ``"static 'joint'"``
+    at the joint's Coulomb friction."""
 
     def _pose(self) -> dict[str, Any]:
         return {"gravity": self.gravity, "base_orientation": self.base_orientation}
