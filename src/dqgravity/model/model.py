@@ -79,120 +79,95 @@ class Model:
     of rows, the degrees of freedom: the length of every result and, without ball joints,
     of ``q``; ``nq`` is the length of ``q`` (a ball joint's three rows take one quaternion
     in it; see :mod:`dqgravity.model.configuration`), and ``L`` the number of links.
-
-    Attributes
-    ----------
-    name : str
-    joint_names : tuple[str, ...]
-        Movable joints, shape (n,): the order of every result (and of ``q`` without ball
-        joints). A ball joint ``hip`` is the three rows ``hip:x``, ``hip:y``, ``hip:z``; a
-        URDF planar joint ``base`` the rows ``base:t1``, ``base:t2``, ``base:theta``.
-    joint_kinds : tuple[str, ...]
-        ``"revolute"``, ``"continuous"``, ``"prismatic"``, ``"helical"``, ``"ball"`` or
-        ``"planar"`` per row.
-    joint_type : int64 (n,)
-        ``JOINT_REVOLUTE`` (continuous included), ``JOINT_PRISMATIC``, ``JOINT_HELICAL`` or
-        ``JOINT_BALL`` (the three rows of a ball joint).
-    joint_parent : int64 (n,)
-        Index of the parent joint, ``-1`` for the base; ``joint_parent[i] < i``.
-    joint_axis : float64 (n, 3)
-        Unit joint axis ``u_i`` in ``O_i``.
-    joint_pitch : float64 (n,)
-        Helical pitch [m/rad]: ``J_i`` rotates by ``q_i`` and translates ``pitch * q_i``.
-    joint_neutral : float64 (n, 8)
-        ``N_i``, ``parent_from_joint`` at ``q_i = 0`` as a dual quaternion (eq. 35).
-    joint_lower, joint_upper : float64 (n,)
-        Position limits [rad or m]; ``-inf``/``inf`` when unlimited.
-    link_names : tuple[str, ...]
-        Links in topological order, shape (L,); ``link_names[0]`` is the base link.
-    link_parent : int64 (L,)
-        Index of the parent link, ``-1`` for the base link.
-    link_joint : int64 (L,)
-        The movable joint whose body the link belongs to, ``-1`` for the base body.
-    link_placement : float64 (L, 8)
-        ``joint_from_link``: the link frame in the frame of ``link_joint`` (or the base).
-    link_centroid : float64 (L, 4)
-        Each link's own centroid ``(m, m cx, m cy, m cz)`` in the link frame.
-    default_gravity : tuple (3,)
-        Gravity in the world frame [m/s^2] when a call passes none: ``(0, 0, -9.81)``, or
-        what the robot file says (MJCF ``<option gravity>``; zero when gravity is disabled).
-    source_file : str or None
-        The robot file the model was read from (URDF or MJCF), ``None`` for a model built
-        in code; :meth:`dqgravity.Calibration.write_urdf` edits a copy of it.
-    floating_base : str or None
-        The joint that lets the base float, when the robot file has one: a URDF
-        ``floating`` joint at the root or an MJCF ``free`` joint. The loader drops it and
-        makes its child link the base; gravity then reaches the robot through
-        ``base_orientation``. ``None`` for a base fixed in the world.
-    link_inertia : float64 (L, 6)
-        Each link's rotational inertia ``(ixx, ixy, ixz, iyy, iyz, izz)`` [kg m^2] about its
-        centre of mass, in the link frame's axes (what URDF's ``<inertia>`` holds once its
-        ``rpy`` is applied). All zero for a point mass, the default.
-    joint_armature : float64 (n,)
-        Rotor inertia reflected through the gear [kg m^2 or kg]: the dynamics add
-        ``joint_armature[i] * qdd[i]`` to joint ``i``'s effort (MJCF ``armature``; zero
-        from URDF and the default).
-    couplings : tuple of Coupling
-        Joints whose position follows another's, as the robot file says (URDF
-        ``<mimic>``, MJCF ``<equality joint>``; :mod:`dqgravity.model.couplings`). The
-        model itself is the open tree, every joint its own coordinate;
-        ``dqgravity.load(path, couplings=True)`` gives the coupled mechanism.
-    actuators : tuple of Actuator
-        The motors and their transmissions to the joints, as the robot file says (MJCF
-        ``<actuator>``; :mod:`dqgravity.model.actuators`); see
-        :func:`dqgravity.actuator_efforts`.
-    loops : tuple of Loop
-        Links the robot file joins outside the tree (MJCF ``<equality connect>`` and
-        ``weld``; :mod:`dqgravity.model.loops`). The model is their open tree;
-        ``dqgravity.load(path, couplings=True)`` gives the closed mechanism.
-    body_centroid : float64 (n, 4)
-        ``C_i``: the centroid of every link rigidly moved by joint ``i``, in ``O_i``.
-    base_centroid : float64 (4,)
-        The centroid of the links fixed to the base, in the base frame ``O_0``.
-    body_inertia : float64 (n, 6)
-        The rotational inertia of body ``i`` (the links of ``C_i``) about the origin of
-        ``O_i``, in ``O_i`` axes: each link's turned into ``O_i`` and moved by the
-        parallel-axis theorem (:func:`dqgravity.algebra.inertia.inertia_about_origin`).
-    base_inertia : float64 (6,)
-        The same for the links fixed to the base, about the origin of ``O_0``.
-    ball_rows : int64 (b,)
-        The first row of each ball joint.
-    q_angle_columns : int64 (n,)
-        The entry of ``q`` each row reads, ``-1`` for the rows of a ball joint.
-    q_quaternion_columns : int64 (b,)
-        Where each ball joint's quaternion ``(w, x, y, z)`` starts in ``q``.
     """
 
     name: str
+    """The robot's name."""
     joint_names: tuple[str, ...]
+    """Movable joints, shape (n,): the order of every result (and of ``q`` without ball joints).
+    A ball joint ``hip`` is the three rows ``hip:x``, ``hip:y``, ``hip:z``; a URDF planar joint
+    ``base`` the rows ``base:t1``, ``base:t2``, ``base:theta``."""
     joint_kinds: tuple[str, ...]
+    """``"revolute"``, ``"continuous"``, ``"prismatic"``, ``"helical"``, ``"ball"`` or
+    ``"planar"`` per row."""
     joint_type: IntArray
+    """int64 (n,): ``JOINT_REVOLUTE`` (continuous included), ``JOINT_PRISMATIC``,
+    ``JOINT_HELICAL`` or ``JOINT_BALL`` (the three rows of a ball joint)."""
     joint_parent: IntArray
+    """int64 (n,): index of the parent joint, ``-1`` for the base; ``joint_parent[i] < i``."""
     joint_axis: Array
+    """float64 (n, 3): unit joint axis ``u_i`` in ``O_i``."""
     joint_pitch: Array
+    """float64 (n,): helical pitch [m/rad]: ``J_i`` rotates by ``q_i`` and translates
+    ``pitch * q_i``."""
     joint_neutral: Array
+    """float64 (n, 8): ``N_i``, ``parent_from_joint`` at ``q_i = 0`` as a dual quaternion
+    (eq. 35)."""
     joint_lower: Array
+    """float64 (n,): lower position limits [rad or m]; ``-inf`` when unlimited."""
     joint_upper: Array
+    """float64 (n,): upper position limits [rad or m]; ``inf`` when unlimited."""
     link_names: tuple[str, ...]
+    """Links in topological order, shape (L,); ``link_names[0]`` is the base link."""
     link_parent: IntArray
+    """int64 (L,): index of the parent link, ``-1`` for the base link."""
     link_joint: IntArray
+    """int64 (L,): the movable joint whose body the link belongs to, ``-1`` for the base body."""
     link_placement: Array
+    """float64 (L, 8): ``joint_from_link``: the link frame in the frame of ``link_joint`` (or
+    the base)."""
     link_centroid: Array
+    """float64 (L, 4): each link's own centroid ``(m, m cx, m cy, m cz)`` in the link frame."""
     default_gravity: Any = DEFAULT_GRAVITY
+    """tuple (3,): gravity in the world frame [m/s^2] when a call passes none:
+    ``(0, 0, -9.81)``, or what the robot file says (MJCF ``<option gravity>``; zero when gravity
+    is disabled)."""
     source_file: str | None = None
+    """The robot file the model was read from (URDF or MJCF), ``None`` for a model built in
+    code; :meth:`dqgravity.Calibration.write_urdf` edits a copy of it."""
     floating_base: str | None = None
+    """The joint that lets the base float, when the robot file has one: a URDF ``floating``
+    joint at the root or an MJCF ``free`` joint. The loader drops it and makes its child link
+    the base; gravity then reaches the robot through ``base_orientation``. ``None`` for a base
+    fixed in the world."""
     link_inertia: Any = None
+    """float64 (L, 6): each link's rotational inertia ``(ixx, ixy, ixz, iyy, iyz, izz)``
+    [kg m^2] about its centre of mass, in the link frame's axes (what URDF's ``<inertia>``
+    holds once its ``rpy`` is applied). All zero for a point mass, the default."""
     joint_armature: Any = None
+    """float64 (n,): rotor inertia reflected through the gear [kg m^2 or kg]: the dynamics add
+    ``joint_armature[i] * qdd[i]`` to joint ``i``'s effort (MJCF ``armature``; zero from URDF
+    and the default)."""
     couplings: tuple[Any, ...] = ()
+    """tuple of Coupling: joints whose position follows another's, as the robot file says (URDF
+    ``<mimic>``, MJCF ``<equality joint>``; :mod:`dqgravity.model.couplings`). The model itself
+    is the open tree, every joint its own coordinate; ``dqgravity.load(path, couplings=True)``
+    gives the coupled mechanism."""
     actuators: tuple[Any, ...] = ()
+    """tuple of Actuator: the motors and their transmissions to the joints, as the robot file
+    says (MJCF ``<actuator>``; :mod:`dqgravity.model.actuators`); see
+    :func:`dqgravity.actuator_efforts`."""
     loops: tuple[Any, ...] = ()
+    """tuple of Loop: links the robot file joins outside the tree (MJCF ``<equality connect>``
+    and ``weld``; :mod:`dqgravity.model.loops`). The model is their open tree;
+    ``dqgravity.load(path, couplings=True)`` gives the closed mechanism."""
     body_centroid: Array = field(init=False)
+    """float64 (n, 4): ``C_i``: the centroid of every link rigidly moved by joint ``i``, in
+    ``O_i``."""
     base_centroid: Array = field(init=False)
+    """float64 (4,): the centroid of the links fixed to the base, in the base frame ``O_0``."""
     body_inertia: Array = field(init=False)
+    """float64 (n, 6): the rotational inertia of body ``i`` (the links of ``C_i``) about the
+    origin of ``O_i``, in ``O_i`` axes: each link's turned into ``O_i`` and moved by the
+    parallel-axis theorem (:func:`dqgravity.algebra.inertia.inertia_about_origin`)."""
     base_inertia: Array = field(init=False)
+    """float64 (6,): the same for the links fixed to the base, about the origin of ``O_0``."""
     ball_rows: IntArray = field(init=False)
+    """int64 (b,): the first row of each ball joint."""
     q_angle_columns: IntArray = field(init=False)
+    """int64 (n,): the entry of ``q`` each row reads, ``-1`` for the rows of a ball joint."""
     q_quaternion_columns: IntArray = field(init=False)
+    """int64 (b,): where each ball joint's quaternion ``(w, x, y, z)`` starts in ``q``."""
     _link_index: dict[str, int] = field(init=False, repr=False)
     _joint_index: dict[str, int] = field(init=False, repr=False)
 
