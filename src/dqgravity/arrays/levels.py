@@ -57,40 +57,37 @@ Down: TypeAlias = "tuple[IntArray, int] | tuple[()] | None"
 
 @dataclass(frozen=True, eq=False)
 class Layout:
-    """Joints in slots, level by level (see the module docstring).
-
-    Attributes
-    ----------
-    slots : int
-        ``S``: ``n`` for the compact layout, ``D W`` for the padded one.
-    bounds : tuple of (start, stop)
-        The slots of each level.
-    up, down : tuples, one entry per level
-        The gathers of the root-to-leaf pass and the segment sums of the leaf-to-root
-        pass, as :data:`Up` and :data:`Down`.
-    joint_of_slot : int64 (S,)
-        The joint in each slot (unused slots: joint 0, whose values they never pass on).
-    slot_of_joint : int64 (n,)
-        The slot of each joint.
-    in_order : bool
-        ``slot_of_joint == arange(n)`` with ``S == n``: results need no reordering.
-    padded : bool
-        Every level has ``width`` slots; ``up_index`` (D, W) and ``down_index``
-        (D, W k) are the gathers and segment sums as arrays (for a scan).
-    """
+    """Joints in slots, level by level (see the module docstring)."""
 
     slots: int
+    """``S``: ``n`` for the compact layout, ``D W`` for the padded one."""
     bounds: tuple[tuple[int, int], ...]
+    """The slots of each level, (start, stop)."""
     up: tuple[Up, ...]
+    """One entry per level: the gathers of the root-to-leaf pass, as :data:`Up`."""
     down: tuple[Down, ...]
+    """One entry per level: the segment sums of the leaf-to-root pass, as :data:`Down`."""
     joint_of_slot: IntArray
+    """int64 (S,): the joint in each slot (unused slots: joint 0, whose values they never pass
+    on)."""
     slot_of_joint: IntArray
+    """int64 (n,): the slot of each joint."""
     in_order: bool
+    """``slot_of_joint == arange(n)`` with ``S == n``: results need no reordering."""
     padded: bool
+    """Every level has ``width`` slots; ``up_index`` and ``down_index`` are the gathers and
+    segment sums as arrays (for a scan)."""
     width: int
+    """``W``: the width of the widest level (in the padded layout, every level's)."""
     children: int
+    """``k``: the most children of one joint (at least 1), the stride of ``down_index``."""
     up_index: IntArray
+    """int64 (D, W): the padded layout's gathers, row ``d`` the position of each slot's parent
+    in level ``d - 1`` (row 0 unused; all zeros in the compact layout)."""
     down_index: IntArray
+    """int64 (D, W k): the padded layout's segment sums, row ``d`` the positions of each slot's
+    children in level ``d + 1``, ``k`` per slot (``W``: none; all ``W`` in the compact
+    layout)."""
 
     @property
     def depth(self) -> int:
