@@ -74,7 +74,13 @@ from .calibrated import Calibration, LinkChange
 from .consistent import COM_BOX
 from .drives import WEAK_GAIN as WEAK_GAIN
 from .drives import Refined, refine
-from .dynamic import dynamic_features, dynamic_structure, parameters_per_row, payload_parameters
+from .dynamic import (
+    States,
+    dynamic_features,
+    dynamic_structure,
+    parameters_per_row,
+    payload_parameters,
+)
 from .holding import REST_SPEED, rest_kinds
 from .known_payload import (
     PASSES,
@@ -135,20 +141,14 @@ def _dynamics_mode(dynamics: str | None, qd: Array | None, qdd: Array | None) ->
 
 
 def motion_efforts(
-    robot: Model,
-    q: Array,
-    qd: Array,
-    qdd: Array,
-    gravity: Any,
-    base_orientation: Any,
-    known_payload: Any,
-    mounted: Array,
+    robot: Model, states: States, pose: Mapping[str, Any], known_payload: Any, mounted: Array
 ) -> tuple[Array, Array]:
     """The motion's efforts (K, n) of ``robot``'s own inertias (inverse dynamics minus
-    gravity), and those the known payload adds on the rows it is mounted on (K, n): a
-    known effort of the payload like its weight, which fixes the gains' scale as its weight
-    does (as ``dynamics="fit"`` counts it)."""
-    pose = {"gravity": gravity, "base_orientation": base_orientation}
+    gravity) at ``pose`` (``gravity``, ``base_orientation``), and those the known payload
+    adds on the rows it is mounted on (K, n): a known effort of the payload like its
+    weight, which fixes the gains' scale as its weight does (as ``dynamics="fit"`` counts
+    it)."""
+    q, qd, qdd = states
     out: Array = robot.inverse_dynamics(q, qd, qdd, **pose) - robot.gravity_torques(q, **pose)
     added = np.zeros_like(out)
     rows = np.flatnonzero(mounted)
@@ -433,29 +433,19 @@ def _features(
     pose = {"gravity": g_world, "base_orientation": base_orientation}
     moving = mode != "none" and bool(known.links)
     motion = None
+    in_motion = None if qda is None or qdda is None else States(qa, qda, qdda)
     if mode == "fit":
-        assert qda is not None and qdda is not None
+        assert in_motion is not None
         chunk = check_size(robot, size, size + 4 * n, per_row=parameters_per_row(robot))
-        features = dynamic_features(
-            robot,
-            qa,
-            qda,
-            qdda,
-            g_world,
-            base_orientation,
-            structure.columns,
-            payload_parameters(robot, known.whole),
-            mounted,
-        )
+        whole = payload_parameters(robot, known.whole)
+        features = dynamic_features(robot, in_motion, pose, structure.columns, whole, mounted)
     else:
         chunk = check_size(robot, size, size + 4 * n)
         loads = _payload_centroids(robot, known.whole)
         features = gravity_features(robot, qa, g0, structure.columns, loads, mounted)
     if mode == "prior":
-        assert qda is not None and qdda is not None
-        motion, added = motion_efforts(
-            robot, qa, qda, qdda, g_world, base_orientation, known.whole, mounted
-        )
+        assert in_motion is not None
+        motion, added = motion_efforts(robot, in_motion, pose, known.whole, mounted)
         features = with_known(features, added)
     if known.links:
         rates = (qda, qdda) if moving else (None, None)

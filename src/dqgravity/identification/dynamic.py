@@ -18,7 +18,8 @@ them (:func:`dynamic_structure`). The features of :mod:`.reduced` are then the c
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -32,6 +33,7 @@ if TYPE_CHECKING:
     from ..model.model import Model
 
 __all__ = [
+    "States",
     "dynamic_features",
     "dynamic_structure",
     "extended_regressor",
@@ -45,6 +47,14 @@ SIX_TO_TEN = (0, 1, 3, 2, 4, 5)
 # Generic speeds [rad/s or m/s] and accelerations of the structural rank test: any generic
 # values reveal the same structure; these keep the columns of like size.
 _SPEED, _ACCELERATION = 1.5, 3.0
+
+
+class States(NamedTuple):
+    """The rows of a moving robot: positions, velocities and accelerations, each (K, n)."""
+
+    q: Array
+    qd: Array
+    qdd: Array
 
 
 def extended_regressor(
@@ -94,22 +104,21 @@ def payload_parameters(robot: Model, payload: Any) -> Array:
 
 def dynamic_features(
     robot: Model,
-    q: Array,
-    qd: Array,
-    qdd: Array,
-    gravity: Any,
-    base_orientation: Any,
+    states: States,
+    pose: Mapping[str, Any],
     columns: IntArray,
     payload: Array,
     mounted: Array,
 ) -> Features:
     """The features of a chunk of rows for :func:`.reduced.reduce_samples`: ``rows ->
-    (Y_e[rows][..., columns] (c, n, r), the known payload's efforts where mounted (c, n))``;
-    ``payload`` is :func:`payload_parameters`."""
+    (Y_e[rows][..., columns] (c, n, r), the known payload's efforts where mounted (c, n))``
+    at ``pose`` (``gravity``, ``base_orientation``); ``payload`` is
+    :func:`payload_parameters`."""
     loaded = bool(np.any(payload))
+    q, qd, qdd = states
 
     def features(rows: slice) -> tuple[Array, Array]:
-        y = extended_regressor(robot, q[rows], qd[rows], qdd[rows], gravity, base_orientation)
+        y = extended_regressor(robot, q[rows], qd[rows], qdd[rows], **pose)
         y_payload = (y @ payload) * mounted[rows, None] if loaded else np.zeros(y.shape[:2])
         return y[..., columns], y_payload
 
