@@ -48,7 +48,8 @@ setup(
         Extension(
             "dqgravity.fast._core",
             sources=[
-                f"{CSRC}/{c}.c" for c in ("module", "dynmodule", "batch", "passes", "dynamics")
+                f"{CSRC}/{c}.c"
+                for c in ("module", "dynmodule", "boundary", "batch", "passes", "dynamics")
             ],
             depends=[
                 *(

@@ -1,6 +1,7 @@
 /*
  * The Python boundary's shared parts: what module.c (the gravity passes, Plan, Kernel)
- * and dynmodule.c (the dynamics, DynamicsPlan) both use. Included after Python.h.
+ * and dynmodule.c (the dynamics, DynamicsPlan) both use, defined in boundary.c (or inline
+ * here). Included after Python.h.
  */
 #ifndef DQG_BOUNDARY_H
 #define DQG_BOUNDARY_H
@@ -22,6 +23,26 @@
     .tp_dealloc = (destructor)prefix##_dealloc, .tp_doc = prefix##_doc,                    \
     .tp_getset = prefix##_getset, .tp_new = prefix##_new
 
+/* A float64 element type: "d", optionally with a native byte-order prefix. */
+static inline int dqg_is_float64(const Py_buffer *view)
+{
+    const char *f = view->format;
+    if (view->itemsize != 8 || f == NULL)
+        return 0;
+#if PY_LITTLE_ENDIAN
+    if (*f == '@' || *f == '=' || *f == '<')
+        ++f;
+#else
+    if (*f == '@' || *f == '=' || *f == '>' || *f == '!')
+        ++f;
+#endif
+    return f[0] == 'd' && f[1] == '\0';
+}
+
+/* view of obj as a C-contiguous float64 buffer, writable if asked: 0, or -1 with TypeError
+ * for an object that is not such a buffer, ValueError for a read-only one asked writable. */
+int dqg_get_float64(PyObject *obj, Py_buffer *view, const char *name, int writable);
+
 /* Frees an instance of one of the module's types and the PyMem blocks it holds (any of
  * them may be NULL): its dealloc. */
 void dqg_free_object(PyObject *self, void *a, void *b, void *c);
@@ -31,7 +52,7 @@ void dqg_free_object(PyObject *self, void *a, void *b, void *c);
 int dqg_threads_of(PyObject *obj);
 
 /* A PyMem copy of a float64 buffer of shape (rows, cols) (rows < 0: any rows), its row
- * count in *rows_out; NULL with TypeError, ValueError or MemoryError (module.c). */
+ * count in *rows_out; NULL with TypeError, ValueError or MemoryError. */
 double *dqg_copy_matrix(PyObject *obj, const char *name, Py_ssize_t rows, Py_ssize_t cols,
                         Py_ssize_t *rows_out);
 

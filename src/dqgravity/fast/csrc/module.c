@@ -69,61 +69,6 @@ static int is_aligned(const void *p)
 /* Buffers                                                                              */
 /* ------------------------------------------------------------------------------------ */
 
-/* A float64 element type: "d", optionally with a native byte-order prefix. */
-static int is_float64(const Py_buffer *view)
-{
-    const char *f = view->format;
-    if (view->itemsize != 8 || f == NULL)
-        return 0;
-#if PY_LITTLE_ENDIAN
-    if (*f == '@' || *f == '=' || *f == '<')
-        ++f;
-#else
-    if (*f == '@' || *f == '=' || *f == '>' || *f == '!')
-        ++f;
-#endif
-    return f[0] == 'd' && f[1] == '\0';
-}
-
-/* view of obj as a C-contiguous float64 buffer, writable if asked. Raises TypeError for
- * an object that is not such a buffer, ValueError for a read-only one asked writable. */
-static int get_float64(PyObject *obj, Py_buffer *view, const char *name, int writable)
-{
-    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
-    if (!PyObject_CheckBuffer(obj)) {
-        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 buffer, got %.200s",
-                     name, Py_TYPE(obj)->tp_name);
-        return -1;
-    }
-    if (PyObject_GetBuffer(obj, view, flags | (writable ? PyBUF_WRITABLE : 0)) < 0) {
-        if (!PyErr_ExceptionMatches(PyExc_BufferError) &&
-            !PyErr_ExceptionMatches(PyExc_ValueError) &&
-            !PyErr_ExceptionMatches(PyExc_TypeError))
-            return -1; /* MemoryError and the like: as they are */
-        PyErr_Clear();
-        if (writable && PyObject_GetBuffer(obj, view, flags) == 0) {
-            const int float64 = is_float64(view);
-            PyBuffer_Release(view);
-            if (float64)
-                PyErr_Format(PyExc_ValueError, "%s is read-only", name);
-            else
-                PyErr_Format(PyExc_TypeError, "%s must be float64 (format 'd')", name);
-            return -1;
-        }
-        PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 buffer", name);
-        return -1;
-    }
-    if (!is_float64(view)) {
-        PyErr_Format(PyExc_TypeError,
-                     "%s must be float64 (format 'd'), got format '%s' of %zd-byte items", name,
-                     view->format == NULL ? "B" : view->format, view->itemsize);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
-
 /* Whether two buffers share any byte. Addresses are compared as integers: comparing
  * pointers into different objects is undefined in C. */
 static int overlap(const Py_buffer *a, const Py_buffer *b)
@@ -201,19 +146,6 @@ static PyObject *count_result(Py_ssize_t bad)
     return PyLong_FromSsize_t(bad);
 }
 
-int dqg_threads_of(PyObject *obj)
-{
-    const long threads = PyLong_AsLong(obj);
-    if (threads == -1 && PyErr_Occurred())
-        return -1;
-    if (threads < 1 || threads > DQG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "threads must be in [1, %d], got %ld", DQG_MAX_THREADS,
-                     threads);
-        return -1;
-    }
-    return (int)threads;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Plan: an immutable, checked copy of a plan                                           */
 /* ------------------------------------------------------------------------------------ */
@@ -234,14 +166,6 @@ static PyTypeObject PlanType;
 static void plan_dealloc(PlanObject *self)
 {
     dqg_free_object((PyObject *)self, self->packed_memory, self->limits, self->values);
-}
-
-void dqg_free_object(PyObject *self, void *a, void *b, void *c)
-{
-    PyMem_Free(a);
-    PyMem_Free(b);
-    PyMem_Free(c);
-    Py_TYPE(self)->tp_free(self);
 }
 
 /* Read-only buffer (n + 1, DQG_PLAN_COLUMNS) of float64, for inspection from Python. */
@@ -272,34 +196,6 @@ static int plan_getbuffer(PlanObject *self, Py_buffer *view, int flags)
     return 0;
 }
 
-/* A PyMem copy (memcpy: any alignment) of a C-contiguous float64 buffer of shape (rows,
- * cols) (rows < 0: any rows), its row count in *rows_out; NULL with an exception (TypeError
- * as get_float64, ValueError for the shape, MemoryError). The copies of a Plan's limits
- * and of a DynamicsPlan's arrays (dynmodule.c). */
-double *dqg_copy_matrix(PyObject *obj, const char *name, Py_ssize_t rows, Py_ssize_t cols,
-                        Py_ssize_t *rows_out)
-{
-    Py_buffer view;
-    double *copy;
-    if (get_float64(obj, &view, name, 0) < 0)
-        return NULL;
-    if (view.ndim != 2 || (rows >= 0 && view.shape[0] != rows) || view.shape[1] != cols) {
-        PyErr_Format(PyExc_ValueError, "%s must have shape (%zd, %zd)", name, rows, cols);
-        PyBuffer_Release(&view);
-        return NULL;
-    }
-    copy = (double *)PyMem_Malloc(view.len > 0 ? (size_t)view.len : 1);
-    if (copy == NULL) {
-        PyBuffer_Release(&view);
-        PyErr_NoMemory();
-        return NULL;
-    }
-    memcpy(copy, view.buf, (size_t)view.len);
-    *rows_out = view.shape[0];
-    PyBuffer_Release(&view);
-    return copy;
-}
-
 /* A checked copy of a plan buffer, with a copy of limits unless that is NULL or None, or
  * obj itself (a new reference) if it is a Plan already and no limits are given; NULL with
  * an exception (TypeError or ValueError as for gravity()'s plan). The values are copied
@@ -315,7 +211,7 @@ static PlanObject *plan_copy(PyObject *obj, PyObject *limits)
         Py_INCREF(obj);
         return (PlanObject *)obj;
     }
-    if (get_float64(obj, &view, "plan", 0) < 0)
+    if (dqg_get_float64(obj, &view, "plan", 0) < 0)
         return NULL;
     n = plan_shape_joints(&view);
     if (n < 0) {
@@ -498,7 +394,7 @@ static int pass_args_get(struct pass_args *a, PyObject *const *args, int count,
         a->copies[k] = NULL;
     }
     for (k = 0; k < count; ++k) {
-        if (get_float64(args[k], &a->v[k], names[k], k >= ARG_OUT) < 0)
+        if (dqg_get_float64(args[k], &a->v[k], names[k], k >= ARG_OUT) < 0)
             goto fail;
         a->held = k + 1;
     }
@@ -837,7 +733,7 @@ static PyObject *kernel_run_into(KernelObject *self, const PlanObject *plan, PyO
     }
     /* a buffer misaligned for doubles goes to _general too, which computes into aligned
      * memory (gravity()) */
-    fast = is_float64(&qv) && is_float64(&ov) && (qv.ndim == 1 || qv.ndim == 2) &&
+    fast = dqg_is_float64(&qv) && dqg_is_float64(&ov) && (qv.ndim == 1 || qv.ndim == 2) &&
            qv.shape[qv.ndim - 1] == n && same_shape(&qv, &ov) &&
            (!overlap(&qv, &ov) || same_memory(&qv, &ov)) && is_aligned(qv.buf) &&
            is_aligned(ov.buf);
@@ -1209,24 +1105,6 @@ static const struct dqg_column plan_layout[] = {
     {"parent", DQG_COL_PARENT, 1},
     {"turn", DQG_COL_TURN, 1},
 };
-
-PyObject *dqg_layout_dict(const struct dqg_column *table, size_t count)
-{
-    PyObject *d = PyDict_New();
-    size_t k;
-    if (d == NULL)
-        return NULL;
-    for (k = 0; k < count; ++k) {
-        PyObject *span = Py_BuildValue("(ii)", table[k].start, table[k].start + table[k].width);
-        if (span == NULL || PyDict_SetItemString(d, table[k].name, span) < 0) {
-            Py_XDECREF(span);
-            Py_DECREF(d);
-            return NULL;
-        }
-        Py_DECREF(span);
-    }
-    return d;
-}
 
 PyMODINIT_FUNC PyInit__core(void)
 {
