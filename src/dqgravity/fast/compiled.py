@@ -80,12 +80,38 @@ def _base_gravity(gravity: Any, base_orientation: Any) -> Array:
     """``g_0 = r_base^* g r_base`` (eq. 34 at the base), validated.
 
     The defaults are recognised by identity and cost nothing; anything else is validated
-    at every call (a few microseconds: a control loop keeps its pose arguments in
-    :class:`CompiledGravity` instead).
+    at every call (a control loop keeps its pose arguments in :class:`CompiledGravity`
+    instead, whose :meth:`~CompiledGravity.set` costs about as much once).
     """
     if gravity is DEFAULT_GRAVITY and base_orientation is DEFAULT_BASE_ORIENTATION:
         return _DEFAULT_G0
-    return np.ascontiguousarray(_reference.checked_base_gravity(gravity, base_orientation))
+    return rotated_into_base(check_gravity(gravity), check_base_orientation(base_orientation))
+
+
+def rotated_into_base(g: Array, r: Array) -> Array:
+    """``g_0 = r^* g r`` (eq. 34 at the base) of one checked gravity (3,) and unit
+    quaternion (4,), as a new float64 array (3,).
+
+    :func:`dqgravity.reference.gravity.base_gravity` (its oracle, to round-off) written
+    out on Python floats: ``R(r)^T g``, the transposed rotation matrix of ``r`` applied to
+    ``g``, without the NumPy overhead of the quaternion products on 4-element arrays, which
+    the calls with a pose of their own and :meth:`CompiledGravity.set` pay at every call.
+    """
+    w, x, y, z = r.tolist()
+    gx, gy, gz = g.tolist()
+    return np.array(
+        [
+            (1.0 - 2.0 * (y * y + z * z)) * gx
+            + 2.0 * (x * y + w * z) * gy
+            + 2.0 * (x * z - w * y) * gz,
+            2.0 * (x * y - w * z) * gx
+            + (1.0 - 2.0 * (x * x + z * z)) * gy
+            + 2.0 * (y * z + w * x) * gz,
+            2.0 * (x * z + w * y) * gx
+            + 2.0 * (y * z - w * x) * gy
+            + (1.0 - 2.0 * (x * x + y * y)) * gz,
+        ]
+    )
 
 
 def _as_batch(model: Model, q: Any, per_config: int | None = None) -> tuple[Array, tuple[int, ...]]:
@@ -342,7 +368,7 @@ class CompiledGravity(_KernelBase):  # type: ignore[misc]
 
     def _install(self, g: Array, b: Array, p: Payload | None, body_plan: Plan) -> None:
         """Make the state of validated values and swap it in, with the core's plan."""
-        g0 = _reference.base_gravity(g, b)
+        g0 = rotated_into_base(g, b)
         plan = body_plan.copy()
         plan[-1, 0:3] = g0  # g0, read by the core from the last row
         plan.setflags(write=False)
