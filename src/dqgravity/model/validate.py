@@ -236,8 +236,10 @@ def check_gravity(gravity: ArrayLike) -> Array:
     arr = as_float_array(gravity, "gravity")
     if arr.shape != (3,):
         raise InputError(f"gravity must have shape (3,), got shape {arr.shape}: {gravity!r}")
-    _check_finite(arr, "gravity")
-    if np.max(np.abs(arr)) > MAX_GRAVITY:
+    values = arr.tolist()  # three floats: cheaper than NumPy's reductions on a (3,) array
+    if not all(map(math.isfinite, values)):
+        _check_finite(arr, "gravity")
+    if max(map(abs, values)) > MAX_GRAVITY:
         raise InputError(f"gravity {arr.tolist()} is beyond {MAX_GRAVITY:g} m/s^2")
     return arr
 
@@ -250,8 +252,9 @@ def check_base_orientation(base_orientation: ArrayLike) -> Array:
             f"base_orientation must be a quaternion (w, x, y, z) of shape (4,), "
             f"got shape {arr.shape}: {base_orientation!r}"
         )
-    _check_finite(arr, "base_orientation")
-    norm = float(np.linalg.norm(arr))
+    norm = math.hypot(*arr.tolist())  # four floats: cheaper than NumPy's norm on a (4,) array
+    if math.isnan(norm) or math.isinf(norm):
+        _check_finite(arr, "base_orientation")  # raises for NaN or infinity, naming it
     if abs(norm - 1.0) > UNIT_TOLERANCE:
         raise InputError(
             f"base_orientation {arr.tolist()} is not a unit quaternion: its norm is {norm!r}, "
