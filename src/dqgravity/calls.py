@@ -124,8 +124,8 @@ def _documented_by(source: Callable[..., Any]) -> Callable[[_F], _F]:
 
 
 def _routed(
-    numpy_call: Callable[..., Any], per_config: int, model: Model, q: Any, **pose: Any
-) -> Any:
+    numpy_call: Callable[..., _R], per_config: int, model: Model, q: Any, **pose: Any
+) -> _R:
     """``numpy_call(model, q, **pose)`` behind :func:`route`; the other libraries' arrays
     run the function of the same name in :mod:`dqgravity.arrays.api`. ``per_config``
     (float64 values a configuration's results hold, per joint; 0: none) marks a call the C
@@ -143,12 +143,13 @@ def _routed(
             check_batch_size(shape, max(per_config * model.n, shape[-1]))
         values: Any = numpy_call(model, cpu_values(q), **pose)
         if isinstance(values, tuple):
-            return tuple(tensor_like(q, v) for v in values)
-        return tensor_like(q, values)
+            return tuple(tensor_like(q, v) for v in values)  # type: ignore[return-value]
+        return tensor_like(q, values)  # type: ignore[no-any-return]
     refuse_ball_joints(model, f"{name} on arrays of another library (pass NumPy arrays)")
     from .arrays import api
 
-    return getattr(api, name)(model, q, **pose)
+    result: _R = getattr(api, name)(model, q, **pose)
+    return result
 
 
 @_documented_by(_fast.gravity_torques)
@@ -173,7 +174,7 @@ def gravity_torques(
         result: Array = model.default_kernel(q)
         return result
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_fast.gravity_torques, 1, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_fast.gravity_torques, 1, model, q, **pose)
 
 
 @_documented_by(_fast.passes)
@@ -186,7 +187,7 @@ def passes(
     payload: PayloadLike = None,
 ) -> tuple[Array, Array, Array]:
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_fast.passes, 8, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_fast.passes, 8, model, q, **pose)
 
 
 @_documented_by(_fast.centroids)
@@ -199,7 +200,7 @@ def centroids(
     payload: PayloadLike = None,
 ) -> Array:
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_fast.centroids, 8, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_fast.centroids, 8, model, q, **pose)
 
 
 @_documented_by(_fast.local_gravity)
@@ -212,7 +213,7 @@ def local_gravity(
     payload: PayloadLike = None,
 ) -> Array:
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_fast.local_gravity, 8, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_fast.local_gravity, 8, model, q, **pose)
 
 
 @_documented_by(_energy.center_of_mass)
@@ -225,7 +226,7 @@ def center_of_mass(
     payload: PayloadLike = None,
 ) -> Array:
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_energy.center_of_mass, 0, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_energy.center_of_mass, 0, model, q, **pose)
 
 
 @_documented_by(_energy.potential_energy)
@@ -238,7 +239,7 @@ def potential_energy(
     payload: PayloadLike = None,
 ) -> Array:
     pose = {"gravity": gravity, "base_orientation": base_orientation, "payload": payload}
-    return _routed(_energy.potential_energy, 0, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_energy.potential_energy, 0, model, q, **pose)
 
 
 @_documented_by(_regressor.gravity_regressor)
@@ -250,7 +251,7 @@ def gravity_regressor(
     base_orientation: ArrayLike = DEFAULT_BASE_ORIENTATION,
 ) -> Array:
     pose = {"gravity": gravity, "base_orientation": base_orientation}
-    return _routed(_regressor.gravity_regressor, 0, model, q, **pose)  # type: ignore[no-any-return]
+    return _routed(_regressor.gravity_regressor, 0, model, q, **pose)
 
 
 @_documented_by(_derivatives.gravity_jacobian)

@@ -30,10 +30,7 @@ from .._typing import Array
 from ..algebra.dual_quaternion import dqtranslation
 from ..algebra.quaternion import qrotate
 from ..model.configuration import refuse_ball_joints
-from ..model.defaults import (
-    MODEL_POSE,
-    pose_arguments,
-)
+from ..model.defaults import MODEL_POSE, pose_arguments
 from ..model.joint_types import joint_rates
 from ..model.payload import payload_inertias
 from ..model.validate import (

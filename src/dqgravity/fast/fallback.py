@@ -136,11 +136,11 @@ def _checked_q(model: Model, q: ArrayLike) -> Array:
     return check_q(model, q)
 
 
-def _prepare(model: Model, q: ArrayLike, pose: dict[str, Any]) -> tuple[Array, State]:
+def _prepare(model: Model, q: ArrayLike, pose: dict[str, Any], name: str) -> tuple[Array, State]:
     """Validated ``q`` (..., n) and the state of the call with the pose arguments ``pose``
     (``gravity``, ``base_orientation``, ``payload``, each defaulted): the checks of
     :func:`dqgravity.reference.gravity.prepare`, in its order, on the same functions."""
-    gravity, base_orientation, payload = pose_arguments("gravity_torques", pose)
+    gravity, base_orientation, payload = pose_arguments(name, pose)
     qa = _checked_q(model, q)
     state = _model_state(model)
     if gravity is not DEFAULT_GRAVITY or base_orientation is not DEFAULT_BASE_ORIENTATION:
@@ -279,7 +279,7 @@ def gravity_torques(model: Model, q: ArrayLike, **pose: Any) -> Array:
     model with ball joints runs the reference itself."""
     if len(model.ball_rows):
         return _reference.gravity_torques(model, q, **pose)
-    qa, state = _prepare(model, q, pose)
+    qa, state = _prepare(model, q, pose, "gravity_torques")
     return _efforts(state, qa)
 
 
@@ -288,7 +288,7 @@ def passes(model: Model, q: ArrayLike, **pose: Any) -> tuple[Array, Array, Array
     (..., n, 4) and ``g_i`` (..., n, 3), as :func:`gravity_torques` runs them."""
     if len(model.ball_rows):
         return _reference.passes(model, q, **pose)
-    qa, state = _prepare(model, q, pose)
+    qa, state = _prepare(model, q, pose, "passes")
     return _all(state, qa)
 
 

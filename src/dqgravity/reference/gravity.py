@@ -140,7 +140,7 @@ def model_base_gravity(model: Model, gravity: Any, base_orientation: Any) -> Arr
     ``gravity`` None (or the default) is the model's own ``default_gravity`` and
     ``base_orientation`` None the base upright: the pose arguments of the dynamics calls
     and :func:`dqgravity.base_wrench`."""
-    g = model.default_gravity if gravity is None or gravity is DEFAULT_GRAVITY else gravity
+    g = model_gravity(model, DEFAULT_GRAVITY if gravity is None else gravity)
     r = DEFAULT_BASE_ORIENTATION if base_orientation is None else base_orientation
     return checked_base_gravity(g, r)
 
